@@ -1,0 +1,1 @@
+"""ctaf.terrain."""
