@@ -1,0 +1,103 @@
+"""The mission MDP as a generative model: ``step(state, joint_action, rng)``.
+
+One MDP step is one decision epoch: every active robot carries out its action,
+the clock advances by the longest action, then artifacts are reported over the
+radio network. All outcomes come from :class:`ctaf.mission.rules.Rules`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ctaf.capability.model import CapabilityModel
+from ctaf.mission.actions import (FRONTIER, GUIDED, SEARCH, STAY_ACTION, Action,
+                                  JointAction, respects_supervisor)
+from ctaf.mission.rules import Rules, belief_view, initial_state
+from ctaf.mission.state import MissionState
+from ctaf.world.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """Diagnostics of one step."""
+
+    duration_s: float
+    failures: int
+    found: int
+
+
+class MissionModel:
+    """The generative mission model the planner samples and the baselines use."""
+
+    def __init__(self, scenario: Scenario, capability: CapabilityModel):
+        self.scenario = scenario
+        self.rules = Rules(scenario, capability)
+        self.n_robots = self.rules.n_robots
+        self.capacity = self.rules.capacity
+
+    def initial_state(self, rng: np.random.Generator | None = None) -> MissionState:
+        """Ground-truth start state (artifacts drawn with ``rng``) or, without rng, a belief."""
+        return initial_state(self.rules, rng)
+
+    def belief(self, state: MissionState) -> MissionState:
+        """The state as the team knows it (hidden artifacts masked)."""
+        return belief_view(self.rules, state)
+
+    def is_terminal(self, state: MissionState) -> bool:
+        return self.rules.is_terminal(state)
+
+    def robot_actions(self, state: MissionState, i: int) -> list[Action]:
+        return self.rules.robot_actions(state, i)
+
+    def is_legal(self, state: MissionState, joint: JointAction) -> bool:
+        """Joint action legality: each robot's action is available, supervisor respected."""
+        if len(joint) != self.n_robots or not respects_supervisor(joint, self.capacity):
+            return False
+        return all(a in self.rules.robot_actions(state, i) for i, a in enumerate(joint))
+
+    def step(self, state: MissionState, joint: JointAction,
+             rng: np.random.Generator) -> tuple[MissionState, float, StepInfo]:
+        """Sample (next_state, reward, info) for ``joint`` from ``state``.
+
+        Robots act in index order; an inactive robot's action is ignored. A robot
+        whose frontier policy finds nowhere to go stays.
+        """
+        rules = self.rules
+        longest = 0.0
+        failures_before = state.failures
+        found_before = state.unreported + state.reported + state.lost
+        for i, action in enumerate(joint):
+            if not rules.is_active(state, i):
+                continue
+            kind = action.kind
+            if kind == FRONTIER or kind == GUIDED:
+                if kind == FRONTIER:
+                    move = rules.frontier_target(state, i, rng)
+                else:
+                    target = action.target
+                    move = (target, rules.passage_between[(state.robots[i].location, target)])
+                if move is None:
+                    duration = rules.stay_time
+                else:
+                    duration = rules.travel_time[i][move[1]]
+                    state = rules.cross(state, i, move[0], move[1], kind == GUIDED, rng)
+            elif kind == SEARCH:
+                duration = rules.search_time[i][state.robots[i].location]
+                state = rules.search(state, i, rng)
+            else:
+                duration = rules.stay_time
+            if duration > longest:
+                longest = duration
+        if longest == 0.0:
+            longest = rules.stay_time
+        state = state._replace(time_s=state.time_s + longest)
+        state = rules.apply_battery(state)
+        state, reward = rules.report(state)
+        info = StepInfo(longest, state.failures - failures_before,
+                        state.unreported + state.reported + state.lost - found_before)
+        return state, float(reward), info
+
+    def idle_joint(self) -> JointAction:
+        return tuple(STAY_ACTION for _ in range(self.n_robots))

@@ -1,0 +1,331 @@
+"""The one implementation of the mission rules.
+
+Traversal, coverage, detection, reporting over comms, battery and termination
+live here. The MDP's ``step`` (:mod:`ctaf.mission.model`) and the SimPy world
+(:mod:`ctaf.sim.world`) both call these functions, so the planner plans in the
+same world it is judged in. ``sim`` decides *when* a rule fires; the rule decides
+*what* happens.
+
+Rules in brief:
+
+* **Traversal.** Crossing passage e succeeds with p(t | tau_e, xi, supervised) from
+  the capability model. A failure loses the robot for good (FAILED), with its
+  unreported artifacts.
+* **Coverage** Gamma: arriving with working perception lifts a sector to level 1
+  (passed through); a local search lifts it to level 2 (searched). Levels never
+  go down; a robot without perception adds nothing.
+* **Detection.** When a robot raises a sector's coverage, each artifact still
+  hidden there is found with probability ``pass_detection * perception`` (level 1)
+  or ``search_detection * perception`` (level 2). Found artifacts are carried,
+  unreported, by that robot.
+* **Reporting.** After every action the radio network is recomputed: a robot whose
+  sector reaches the base (directly or through operational robots) hands over its
+  artifacts; each reported artifact earns +1.
+* **Frontier-seeking.** The robot's own coverage policy: an unvisited neighbour at
+  random; else the first step toward the nearest unvisited or unsearched known
+  sector; else, if it carries unreported artifacts, toward radio coverage. It does
+  not weigh hazards (it does not know its own limits).
+* **Battery.** A flyer past ``start_s + endurance_s`` lands: DOCKED at the base,
+  FAILED anywhere else.
+* **Termination.** Time limit; no robot left that is, or will be, mobile; or the
+  map is explored (every known sector searched, no unvisited sector known) and no
+  operational robot holds unreported artifacts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ctaf.capability.model import CapabilityModel
+from ctaf.mission.actions import FRONTIER, GUIDED, SEARCH, Action
+from ctaf.mission.state import (DOCKED, FAILED, MOBILE, PERCEIVING, UNKNOWN,
+                                MissionState, RobotState)
+from ctaf.world.comms import CommsModel, connected_sectors
+from ctaf.world.map import MissionMap
+from ctaf.world.scenario import Scenario
+
+_TERRAIN_RISK_ORDER = {"tunnel": 0, "urban": 1, "cave": 2}
+
+
+class Rules:
+    """Precomputed tables of a scenario and the rule functions over them."""
+
+    def __init__(self, scenario: Scenario, capability: CapabilityModel):
+        self.scenario = scenario
+        self.capability = capability
+        self.map = MissionMap(scenario)
+        self.comms = CommsModel(scenario)
+        self.n_sectors = len(scenario.sectors)
+        self.n_robots = len(scenario.robots)
+        self.adjacency = self.map.adjacency
+        self.base = scenario.base_sector
+        self.capacity = scenario.supervisor_capacity
+        self.time_limit = scenario.time_limit_s
+        self.stay_time = scenario.stay_time_s
+        self.passage_ends = tuple((p.a, p.b) for p in scenario.passages)
+        self.passage_between = {}
+        for p in scenario.passages:
+            self.passage_between[(p.a, p.b)] = p.index
+            self.passage_between[(p.b, p.a)] = p.index
+        # p_cross[r][e] = (unsupervised, supervised)
+        self.p_cross: list[list[tuple[float, float]]] = []
+        self.travel_time: list[list[float]] = []
+        self.search_time: list[list[float]] = []
+        for robot in scenario.robots:
+            cap = robot.capability
+            row, times = [], []
+            for p in scenario.passages:
+                ta, tb = (scenario.sectors[p.a].terrain, scenario.sectors[p.b].terrain)
+                terrain = max(ta, tb, key=_TERRAIN_RISK_ORDER.__getitem__)
+                row.append((capability.success_probability(cap, p.hazard, False, terrain),
+                            capability.success_probability(cap, p.hazard, True, terrain)))
+                times.append(p.length_m / cap.speed_mps)
+            self.p_cross.append(row)
+            self.travel_time.append(times)
+            rate = cap.param("search_rate")
+            self.search_time.append([s.search_time_s / rate for s in scenario.sectors])
+        self.perception = tuple(r.capability.perception for r in scenario.robots)
+        self.start_time = tuple(r.start_s for r in scenario.robots)
+        self.battery_deadline = tuple(
+            r.start_s + r.capability.param("endurance_s") for r in scenario.robots)
+        self.pass_detection = scenario.pass_detection
+        self.search_detection = scenario.search_detection
+        self.artifact_prior = tuple(
+            (float(s.artifacts), True) if s.artifacts is not None
+            else (float(s.artifact_probability), False) for s in scenario.sectors)
+        self.vo_mask = self.comms.tables(0)[1]
+
+    # -- robot predicates ----------------------------------------------------
+    def is_active(self, state: MissionState, i: int) -> bool:
+        """Robot i is deployed and can move."""
+        return bool(state.robots[i].status & MOBILE) and state.time_s >= self.start_time[i]
+
+    def can_act_later(self, state: MissionState) -> bool:
+        return any(r.status & MOBILE for r in state.robots)
+
+    # -- movement ----------------------------------------------------------
+    def frontier_target(self, state: MissionState, i: int,
+                        rng: np.random.Generator) -> tuple[int, int] | None:
+        """The robot's autonomous coverage policy: the next (sector, passage), or None."""
+        robot = state.robots[i]
+        loc = robot.location
+        collapsed = state.collapsed
+        open_nbrs = [(j, e) for j, e in self.adjacency[loc] if not collapsed >> e & 1]
+        fresh = [(j, e) for j, e in open_nbrs if not state.visited >> j & 1]
+        if fresh:
+            return fresh[int(rng.integers(len(fresh)))] if len(fresh) > 1 else fresh[0]
+        goal = 0
+        known = self.map.known_mask(state.visited)
+        coverage = state.coverage
+        for s in range(self.n_sectors):
+            if known >> s & 1 and (coverage[s] < 2 or not state.visited >> s & 1):
+                goal |= 1 << s
+        goal &= ~(1 << loc)
+        step = self.map.first_step_toward(loc, goal, state.visited, collapsed) if goal else None
+        if step is None and robot.unreported:
+            link_masks, base_mask = self.comms.tables(state.comms)
+            step = self.map.first_step_toward(loc, base_mask, state.visited, collapsed)
+        return step
+
+    def move_duration(self, i: int, passage: int) -> float:
+        return self.travel_time[i][passage]
+
+    def search_duration(self, i: int, sector: int) -> float:
+        return self.search_time[i][sector]
+
+    def cross(self, state: MissionState, i: int, target: int, passage: int, supervised: bool,
+              rng: np.random.Generator) -> MissionState:
+        """Robot i crosses ``passage`` to ``target``: success or loss, then arrival."""
+        robot = state.robots[i]
+        p = self.p_cross[i][passage][1 if supervised else 0]
+        if state.collapsed >> passage & 1 or rng.random() >= p:
+            lost = state.lost + robot.unreported
+            robots = _replace_robot(state.robots, i, RobotState(
+                robot.location, (robot.status & ~MOBILE) | FAILED, 0))
+            return state._replace(robots=robots, lost=lost)
+        moved = RobotState(target, robot.status, robot.unreported)
+        state = state._replace(robots=_replace_robot(state.robots, i, moved),
+                               visited=state.visited | (1 << target))
+        return self.raise_coverage(state, i, target, 1, rng)
+
+    def search(self, state: MissionState, i: int, rng: np.random.Generator) -> MissionState:
+        """Robot i searches its sector intensively (coverage level 2)."""
+        return self.raise_coverage(state, i, state.robots[i].location, 2, rng)
+
+    def raise_coverage(self, state: MissionState, i: int, sector: int, level: int,
+                       rng: np.random.Generator) -> MissionState:
+        """Coverage update Gamma and artifact detection for robot i in ``sector``."""
+        robot = state.robots[i]
+        if not robot.status & PERCEIVING or state.coverage[sector] >= level:
+            return state
+        coverage = state.coverage[:sector] + (level,) + state.coverage[sector + 1:]
+        remaining = state.remaining[sector]
+        if remaining == UNKNOWN:
+            remaining = self.draw_prior_artifacts(state.coverage[sector], sector, rng)
+        found = 0
+        if remaining > 0:
+            q = (self.search_detection if level == 2 else self.pass_detection) \
+                * self.perception[i]
+            found = int(rng.binomial(remaining, q)) if remaining > 1 else int(rng.random() < q)
+        robots = state.robots
+        if found:
+            robots = _replace_robot(robots, i, RobotState(
+                robot.location, robot.status, robot.unreported + found))
+        remaining_all = state.remaining[:sector] + (remaining - found,) + \
+            state.remaining[sector + 1:]
+        return state._replace(coverage=coverage, remaining=remaining_all, robots=robots)
+
+    def draw_prior_artifacts(self, coverage: int, sector: int,
+                             rng: np.random.Generator) -> int:
+        """Draw a sector's hidden artifact count from its prior (planner beliefs).
+
+        A sector already passed through without a find has its Bernoulli prior
+        updated by Bayes with the mean pass detection of the team.
+        """
+        value, is_count = self.artifact_prior[sector]
+        if is_count:
+            return int(value)
+        p = value
+        if coverage >= 1:
+            q = self.pass_detection * (sum(self.perception) / len(self.perception))
+            p = p * (1 - q) / (1 - p * q) if p * q < 1 else 0.0
+        return int(rng.random() < p)
+
+    # -- reporting, battery, termination -----------------------------------
+    def report(self, state: MissionState) -> tuple[MissionState, int]:
+        """Hand over artifacts of every robot in radio contact with the base."""
+        if not any(r.unreported for r in state.robots):
+            return state, 0
+        link_masks, base_mask = self.comms.tables(state.comms)
+        relays = 0
+        for i, r in enumerate(state.robots):
+            if r.status & MOBILE and state.time_s >= self.start_time[i]:
+                relays |= 1 << r.location
+        reach = connected_sectors(link_masks, base_mask, relays)
+        gained = 0
+        robots = list(state.robots)
+        for i, r in enumerate(robots):
+            if r.unreported and not r.status & FAILED and reach >> r.location & 1:
+                gained += r.unreported
+                robots[i] = RobotState(r.location, r.status, 0)
+        if not gained:
+            return state, 0
+        return state._replace(robots=tuple(robots), reported=state.reported + gained), gained
+
+    def apply_battery(self, state: MissionState) -> MissionState:
+        """Land every flyer whose flight endurance has run out."""
+        robots = None
+        for i, deadline in enumerate(self.battery_deadline):
+            r = state.robots[i]
+            if r.status & MOBILE and state.time_s >= deadline:
+                robots = robots or list(state.robots)
+                flag = DOCKED if r.location == self.base else FAILED
+                lost = 0 if flag == DOCKED else r.unreported
+                robots[i] = RobotState(r.location, (r.status & ~MOBILE) | flag,
+                                       r.unreported - lost)
+                state = state._replace(lost=state.lost + lost)
+        return state if robots is None else state._replace(robots=tuple(robots))
+
+    def fail_mobility(self, state: MissionState, i: int) -> MissionState:
+        """A timed mobility failure: robot i is lost with its unreported artifacts."""
+        r = state.robots[i]
+        if r.status & FAILED:
+            return state
+        robots = _replace_robot(state.robots, i, RobotState(
+            r.location, (r.status & ~MOBILE) | FAILED, 0))
+        return state._replace(robots=robots, lost=state.lost + r.unreported)
+
+    def fail_perception(self, state: MissionState, i: int) -> MissionState:
+        """A timed perception failure: robot i can no longer raise coverage."""
+        r = state.robots[i]
+        robots = _replace_robot(state.robots, i, RobotState(
+            r.location, r.status & ~PERCEIVING, r.unreported))
+        return state._replace(robots=robots)
+
+    def explored(self, state: MissionState) -> bool:
+        """Every known sector visited and searched."""
+        known = self.map.known_mask(state.visited)
+        if known & ~state.visited:
+            return False
+        coverage = state.coverage
+        return all(coverage[s] >= 2 for s in range(self.n_sectors) if known >> s & 1)
+
+    def is_terminal(self, state: MissionState) -> bool:
+        """Time limit, no mobile robot left, or map explored with nothing to report."""
+        if state.time_s >= self.time_limit:
+            return True
+        if not self.can_act_later(state):
+            return True
+        if self.explored(state):
+            return not any(r.unreported and r.status & MOBILE for r in state.robots)
+        return False
+
+    def in_comms(self, state: MissionState, sector: int) -> bool:
+        """Whether a radio in ``sector`` reaches the base (relays included)."""
+        link_masks, base_mask = self.comms.tables(state.comms)
+        relays = 0
+        for i, r in enumerate(state.robots):
+            if r.status & MOBILE and state.time_s >= self.start_time[i]:
+                relays |= 1 << r.location
+        return bool(connected_sectors(link_masks, base_mask, relays) >> sector & 1)
+
+    # -- actions -------------------------------------------------------------
+    def guided_targets(self, state: MissionState, i: int) -> list[int]:
+        """Sectors the supervisor can send robot i to (open neighbours)."""
+        loc = state.robots[i].location
+        return [j for j, e in self.adjacency[loc] if not state.collapsed >> e & 1]
+
+    def robot_actions(self, state: MissionState, i: int) -> list[Action]:
+        """All actions of robot i in ``state`` (a single stay if it cannot act)."""
+        from ctaf.mission.actions import FRONTIER_ACTION, SEARCH_ACTION, STAY_ACTION
+        if not self.is_active(state, i):
+            return [STAY_ACTION]
+        actions = [FRONTIER_ACTION]
+        actions += [Action(GUIDED, j) for j in self.guided_targets(state, i)]
+        actions += [SEARCH_ACTION, STAY_ACTION]
+        return actions
+
+
+def _replace_robot(robots: tuple[RobotState, ...], i: int, new: RobotState):
+    return robots[:i] + (new,) + robots[i + 1:]
+
+
+def initial_state(rules: Rules, rng: np.random.Generator | None = None) -> MissionState:
+    """The start of a mission: every robot at the base, truth drawn with ``rng``.
+
+    With ``rng`` None, sectors specified by probability start UNKNOWN (a belief).
+    """
+    scenario = rules.scenario
+    remaining = []
+    for s in scenario.sectors:
+        if s.artifacts is not None:
+            remaining.append(s.artifacts)
+        elif rng is None:
+            remaining.append(UNKNOWN)
+        else:
+            remaining.append(int(rng.random() < s.artifact_probability))
+    robots = tuple(RobotState(rules.base, MOBILE | PERCEIVING, 0) for _ in scenario.robots)
+    coverage = [0] * rules.n_sectors
+    coverage[rules.base] = 1
+    return MissionState(time_s=0.0, robots=robots, visited=1 << rules.base,
+                        coverage=tuple(coverage), remaining=tuple(remaining), reported=0,
+                        lost=0, collapsed=0, comms=0)
+
+
+def belief_view(rules: Rules, state: MissionState) -> MissionState:
+    """What the team knows: hidden artifact counts of probabilistic sectors unknown."""
+    remaining = tuple(
+        UNKNOWN if (rules.artifact_prior[s][1] is False and state.coverage[s] < 2)
+        else state.remaining[s] for s in range(rules.n_sectors))
+    return state._replace(remaining=remaining)
+
+
+def collapse(state: MissionState, passage: int) -> MissionState:
+    """A passage collapses: the edge is removed for good."""
+    return state._replace(collapsed=state.collapsed | (1 << passage))
+
+
+def nan_safe_mean(values):  # pragma: no cover - tiny helper for metrics
+    return float(np.mean(values)) if len(values) else math.nan

@@ -1,0 +1,431 @@
+"""The scenario schema (``ctaf-scenario/1``) and its loader.
+
+See docs/scenario-format.md. Every validation error is an :class:`InputError`
+naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ctaf.capability.model import (DEFAULT_CAPABILITIES, HAZARD_PARAMETERS, HAZARD_TYPES,
+                                   ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
+from ctaf.errors import InputError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+FORMAT = "ctaf-scenario/1"
+EVENT_KINDS = ("perception_failure", "mobility_failure", "comms_outage", "collapse")
+COMMS_MODELS = ("geometric", "subt")
+
+
+@dataclass(frozen=True)
+class Sector:
+    """A sector m_i of the map."""
+
+    id: str
+    index: int
+    position: tuple[float, float, float]
+    terrain: str
+    extent: tuple[tuple[float, float, float], tuple[float, float, float]]
+    artifacts: int | None
+    artifact_probability: float | None
+    search_time_s: float
+
+
+@dataclass(frozen=True)
+class Passage:
+    """An undirected passage between two sectors, with its hazard tau."""
+
+    index: int
+    a: int
+    b: int
+    length_m: float
+    hazard: Hazard
+    visibility_cost: float = 1.0
+
+    def other(self, sector: int) -> int:
+        return self.b if sector == self.a else self.a
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One robot of the team: its id, capability xi and deployment time."""
+
+    id: str
+    capability: RobotCapability
+    start_s: float = 0.0
+
+    @property
+    def type(self) -> str:
+        return self.capability.type
+
+
+@dataclass(frozen=True)
+class CommsSpec:
+    """Radio parameters (geometric range + line of sight, or the SubT model)."""
+
+    model: str = "geometric"
+    range_m: float = 30.0
+    line_of_sight: bool = True
+    tx_power_dbm: float = 20.0
+    noise_floor_dbm: float = -90.0
+    max_range_m: float = 500.0
+    max_visibility_cost: float = 10.0
+    hop_bonus_m: float = 2.0
+    scale: float = 0.55
+
+
+@dataclass(frozen=True)
+class Event:
+    """A timed event (robot index, passage index and sector indices resolved)."""
+
+    time_s: float
+    kind: str
+    robot: int = -1
+    duration_s: float = 0.0
+    range_factor: float = 1.0
+    sectors: tuple[int, ...] = ()
+    passage: int = -1
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: map, comms, team, supervisor, events, mission limits."""
+
+    name: str
+    description: str
+    source: str
+    sectors: tuple[Sector, ...]
+    passages: tuple[Passage, ...]
+    base_sector: int
+    base_position: tuple[float, float, float]
+    comms: CommsSpec
+    supervisor_capacity: int
+    pass_detection: float
+    search_detection: float
+    robots: tuple[RobotSpec, ...]
+    time_limit_s: float
+    planning_horizon: int
+    stay_time_s: float
+    events: tuple[Event, ...] = field(default=())
+
+    def sector_index(self, sector_id: str) -> int:
+        for s in self.sectors:
+            if s.id == sector_id:
+                return s.index
+        raise KeyError(sector_id)
+
+    def with_team(self, robots: tuple[RobotSpec, ...] | list[RobotSpec]) -> "Scenario":
+        """Return a copy with another team; robot events are dropped."""
+        events = tuple(e for e in self.events if e.robot < 0)
+        return replace(self, robots=tuple(robots), events=events)
+
+    @property
+    def total_artifacts_expected(self) -> float:
+        return sum(s.artifacts if s.artifacts is not None else s.artifact_probability
+                   for s in self.sectors)
+
+
+# ---------------------------------------------------------------------------
+# Loading
+# ---------------------------------------------------------------------------
+def builtin_names() -> list[str]:
+    """Names of the scenarios shipped in the package."""
+    folder = resources.files("ctaf.world") / "builtin"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def resolve(spec: str) -> Path:
+    """Map a built-in name or a path to a file path."""
+    if spec in builtin_names():
+        return Path(str(resources.files("ctaf.world") / "builtin" / f"{spec}.toml"))
+    path = Path(spec)
+    if not path.exists():
+        raise InputError(spec, "scenario", "no such file and not a built-in scenario "
+                         f"(built-ins: {', '.join(builtin_names())})")
+    return path
+
+
+def load_scenario(spec: str | Path) -> Scenario:
+    """Load and validate a scenario from a built-in name or a TOML path."""
+    path = resolve(str(spec))
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(str(path), "toml", f"not valid TOML ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(str(path), "file", f"cannot read ({exc})") from None
+    return parse_scenario(data, str(path))
+
+
+class _Reader:
+    """Typed access to a TOML table that records the dotted field path."""
+
+    def __init__(self, source: str, table: Any, where: str):
+        self.source, self.where = source, where
+        if not isinstance(table, dict):
+            self.fail("", "must be a table")
+        self.table = table
+        self.used: set[str] = set()
+
+    def path(self, key: str) -> str:
+        return f"{self.where}.{key}" if self.where and key else (self.where or key)
+
+    def fail(self, key: str, reason: str):
+        raise InputError(self.source, self.path(key) or "(top level)", reason)
+
+    def get(self, key: str, kind: type | tuple, default: Any = ..., *, positive=False,
+            unit_interval=False, nonnegative=False):
+        self.used.add(key)
+        if key not in self.table:
+            if default is ...:
+                self.fail(key, "is required")
+            return default
+        value = self.table[key]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if isinstance(value, bool) and bool not in kinds:
+            self.fail(key, f"must be {self._kind_name(kinds)}, not a boolean")
+        if not isinstance(value, kinds):
+            self.fail(key, f"must be {self._kind_name(kinds)}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value) and key != "endurance_s":
+            self.fail(key, "must be finite")
+        if positive and not value > 0:
+            self.fail(key, f"must be > 0, got {value}")
+        if nonnegative and value < 0:
+            self.fail(key, f"must be >= 0, got {value}")
+        if unit_interval and not 0.0 <= value <= 1.0:
+            self.fail(key, f"must be within [0, 1], got {value}")
+        return value
+
+    def vector(self, key: str, default: Any = ...) -> tuple[float, float, float]:
+        value = self.get(key, list, default)
+        if value is default and default is not ...:
+            return value
+        if len(value) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                      for v in value):
+            self.fail(key, "must be a list of three numbers [x, y, z]")
+        return tuple(float(v) for v in value)
+
+    def choice(self, key: str, options: tuple[str, ...], default: Any = ...) -> str:
+        value = self.get(key, str, default)
+        if value not in options:
+            self.fail(key, f"must be one of {', '.join(options)}, got {value!r}")
+        return value
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.table) - self.used)
+        if unknown:
+            self.fail(unknown[0], "unknown key")
+
+    @staticmethod
+    def _kind_name(kinds) -> str:
+        names = {float: "a number", int: "an integer", str: "a string", bool: "a boolean",
+                 list: "a list", dict: "a table"}
+        return " or ".join(names.get(k, k.__name__) for k in kinds)
+
+
+def _table_list(top: _Reader, key: str, required: bool) -> list[_Reader]:
+    raw = top.get(key, list, ... if required else [])
+    readers = []
+    for i, item in enumerate(raw):
+        readers.append(_Reader(top.source, item, f"{key}[{i}]"))
+    return readers
+
+
+def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
+    """Parse one ``[[robots]]`` table."""
+    rid = r.get("id", str)
+    if rid in ids:
+        r.fail("id", f"duplicate robot id {rid!r}")
+    ids.add(rid)
+    rtype = r.choice("type", ROBOT_TYPES)
+    start = r.get("start_s", float, 0.0, nonnegative=True)
+    overrides: dict[str, float] = {}
+    if "capability" in r.table:
+        c = _Reader(source, r.get("capability", dict), r.path("capability"))
+        for key in list(c.table):
+            if key not in DEFAULT_CAPABILITIES[rtype]:
+                c.fail(key, f"unknown capability for a {rtype} robot (known: "
+                       f"{', '.join(sorted(DEFAULT_CAPABILITIES[rtype]))})")
+            unit = key == "perception"
+            overrides[key] = c.get(key, float, unit_interval=unit, positive=not unit)
+        c.finish()
+    r.finish()
+    return RobotSpec(rid, RobotCapability.make(rtype, **overrides), start)
+
+
+def parse_scenario(data: dict, source: str) -> Scenario:
+    """Validate parsed TOML ``data`` (from file ``source``) into a :class:`Scenario`."""
+    top = _Reader(source, data, "")
+    fmt = top.get("format", str)
+    if fmt != FORMAT:
+        top.fail("format", f"unsupported version {fmt!r} (this ctaf reads {FORMAT!r})")
+    name = top.get("name", str)
+    description = top.get("description", str, "")
+
+    mission = _Reader(source, top.get("mission", dict), "mission")
+    time_limit = mission.get("time_limit_s", float, positive=True)
+    horizon = mission.get("planning_horizon", int, 5, positive=True)
+    default_search = mission.get("search_time_s", float, 120.0, positive=True)
+    stay_time = mission.get("stay_time_s", float, 30.0, positive=True)
+    mission.finish()
+
+    sectors: list[Sector] = []
+    index_of: dict[str, int] = {}
+    for r in _table_list(top, "sectors", True):
+        sid = r.get("id", str)
+        if sid in index_of:
+            r.fail("id", f"duplicate sector id {sid!r}")
+        pos = r.vector("position_m")
+        terrain = r.choice("terrain", TERRAINS)
+        ext_raw = r.get("extent_m", list, None)
+        if ext_raw is None:
+            extent = (tuple(v - 1.0 for v in pos), tuple(v + 1.0 for v in pos))
+        else:
+            ok = (len(ext_raw) == 2 and all(isinstance(c, list) and len(c) == 3 for c in ext_raw)
+                  and all(isinstance(v, (int, float)) for c in ext_raw for v in c))
+            if not ok:
+                r.fail("extent_m", "must be [[xmin, ymin, zmin], [xmax, ymax, zmax]]")
+            lo, hi = (tuple(float(v) for v in c) for c in ext_raw)
+            if any(a > b for a, b in zip(lo, hi)):
+                r.fail("extent_m", "min corner must not exceed max corner")
+            extent = (lo, hi)
+        count = r.get("artifacts", int, None, nonnegative=True)
+        prob = r.get("artifact_probability", float, None, unit_interval=True)
+        if count is not None and prob is not None:
+            r.fail("artifacts", "give either artifacts or artifact_probability, not both")
+        if count is None and prob is None:
+            count = 0
+        search = r.get("search_time_s", float, default_search, positive=True)
+        r.finish()
+        index_of[sid] = len(sectors)
+        sectors.append(Sector(sid, len(sectors), pos, terrain, extent, count, prob, search))
+    if len(sectors) < 2:
+        top.fail("sectors", "need at least 2 sectors")
+
+    passages: list[Passage] = []
+    seen_pairs: set[tuple[int, int]] = set()
+    for r in _table_list(top, "passages", True):
+        between = r.get("between", list)
+        if len(between) != 2 or not all(isinstance(b, str) for b in between):
+            r.fail("between", "must be two sector ids")
+        for b in between:
+            if b not in index_of:
+                r.fail("between", f"unknown sector {b!r}")
+        a, b = index_of[between[0]], index_of[between[1]]
+        if a == b:
+            r.fail("between", "a passage must join two different sectors")
+        pair = (min(a, b), max(a, b))
+        if pair in seen_pairs:
+            r.fail("between", f"duplicate passage {between[0]}-{between[1]}")
+        seen_pairs.add(pair)
+        dist = math.dist(sectors[a].position, sectors[b].position)
+        length = r.get("length_m", float, max(dist, 1.0), positive=True)
+        vis = r.get("visibility_cost", float, 1.0, nonnegative=True)
+        hazard = Hazard.make("none")
+        if "hazard" in r.table:
+            h = _Reader(source, r.get("hazard", dict), r.path("hazard"))
+            htype = h.choice("type", tuple(t for t in HAZARD_TYPES if t != "none"))
+            params = {}
+            for key in HAZARD_PARAMETERS[htype]:
+                if key in h.table:
+                    unit = key == "density"
+                    params[key] = h.get(key, float, unit_interval=unit, positive=not unit)
+            h.finish()
+            hazard = Hazard.make(htype, **params)
+        r.finish()
+        passages.append(Passage(len(passages), a, b, length, hazard, vis))
+
+    base = _Reader(source, top.get("base", dict), "base")
+    base_id = base.get("sector", str)
+    if base_id not in index_of:
+        base.fail("sector", f"unknown sector {base_id!r}")
+    base_sector = index_of[base_id]
+    base_pos = base.vector("position_m", sectors[base_sector].position)
+    base.finish()
+
+    c = _Reader(source, top.get("comms", dict, {}), "comms")
+    defaults = CommsSpec()
+    comms = CommsSpec(
+        model=c.choice("model", COMMS_MODELS, "geometric"),
+        range_m=c.get("range_m", float, defaults.range_m, positive=True),
+        line_of_sight=c.get("line_of_sight", bool, True),
+        tx_power_dbm=c.get("tx_power_dbm", float, defaults.tx_power_dbm),
+        noise_floor_dbm=c.get("noise_floor_dbm", float, defaults.noise_floor_dbm),
+        max_range_m=c.get("max_range_m", float, defaults.max_range_m, positive=True),
+        max_visibility_cost=c.get("max_visibility_cost", float, defaults.max_visibility_cost,
+                                  nonnegative=True),
+        hop_bonus_m=c.get("hop_bonus_m", float, defaults.hop_bonus_m, nonnegative=True),
+        scale=c.get("scale", float, defaults.scale, positive=True),
+    )
+    c.finish()
+
+    sup = _Reader(source, top.get("supervisor", dict, {}), "supervisor")
+    capacity = sup.get("capacity", int, 1, positive=True)
+    sup.finish()
+
+    det = _Reader(source, top.get("detection", dict, {}), "detection")
+    pass_p = det.get("pass_probability", float, 0.3, unit_interval=True)
+    search_p = det.get("search_probability", float, 0.9, unit_interval=True)
+    det.finish()
+
+    robots: list[RobotSpec] = []
+    ids: set[str] = set()
+    for r in _table_list(top, "robots", True):
+        robots.append(parse_robot(source, r, ids))
+    if not robots:
+        top.fail("robots", "the team needs at least one robot")
+    robot_index = {rb.id: i for i, rb in enumerate(robots)}
+
+    events: list[Event] = []
+    for r in _table_list(top, "events", False):
+        t = r.get("time_s", float, nonnegative=True)
+        kind = r.choice("kind", EVENT_KINDS)
+        if kind in ("perception_failure", "mobility_failure"):
+            rid = r.get("robot", str)
+            if rid not in robot_index:
+                r.fail("robot", f"unknown robot {rid!r}")
+            events.append(Event(t, kind, robot=robot_index[rid]))
+        elif kind == "comms_outage":
+            duration = r.get("duration_s", float, positive=True)
+            factor = r.get("range_factor", float, 1.0, unit_interval=True)
+            cut = r.get("sectors", list, [])
+            for s in cut:
+                if s not in index_of:
+                    r.fail("sectors", f"unknown sector {s!r}")
+            if factor == 1.0 and not cut:
+                r.fail("range_factor", "a comms outage needs range_factor < 1 or sectors")
+            events.append(Event(t, kind, duration_s=duration, range_factor=factor,
+                                 sectors=tuple(index_of[s] for s in cut)))
+        else:
+            pair = r.get("passage", list)
+            if len(pair) != 2 or any(p not in index_of for p in pair):
+                r.fail("passage", "must be two known sector ids")
+            key = (min(index_of[pair[0]], index_of[pair[1]]),
+                   max(index_of[pair[0]], index_of[pair[1]]))
+            match = [p.index for p in passages if (min(p.a, p.b), max(p.a, p.b)) == key]
+            if not match:
+                r.fail("passage", f"no passage between {pair[0]} and {pair[1]}")
+            events.append(Event(t, kind, passage=match[0]))
+        r.finish()
+    events.sort(key=lambda e: e.time_s)
+    top.finish()
+
+    return Scenario(name=name, description=description, source=source,
+                    sectors=tuple(sectors), passages=tuple(passages),
+                    base_sector=base_sector, base_position=base_pos, comms=comms,
+                    supervisor_capacity=capacity, pass_detection=pass_p,
+                    search_detection=search_p, robots=tuple(robots),
+                    time_limit_s=time_limit, planning_horizon=horizon,
+                    stay_time_s=stay_time, events=tuple(events))
