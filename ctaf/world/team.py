@@ -1,0 +1,56 @@
+"""Parse ``--team`` specifications such as ``legged:4,wheeled:2,flying:1``."""
+
+from __future__ import annotations
+
+import re
+
+from ctaf.capability.model import ROBOT_TYPES
+from ctaf.errors import InputError
+
+_ITEM = re.compile(r"^([A-Za-z]+)(?::(\S+))?$")
+
+
+def parse_team(spec: str, source: str = "--team") -> list[dict]:
+    """Turn a team spec into ``[[robots]]`` tables with default capabilities.
+
+    Each comma-separated item is ``TYPE[:COUNT]`` (COUNT defaults to 1). Robots are
+    numbered per type in the order given: ``legged:2,wheeled:1`` gives ``legged1``,
+    ``legged2``, ``wheeled1``. A type may appear more than once; numbering continues.
+
+    Args:
+        spec: the specification, e.g. ``"legged:4,wheeled:2,flying:1"``.
+        source: what to name as the error's source (the CLI option by default).
+
+    Returns:
+        A list of robot dicts ``{"id": ..., "type": ..., "start_s": 0.0}``.
+
+    Raises:
+        InputError: on an empty spec, an unknown type or a count that is not a
+            positive integer.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise InputError(source, "team", "empty team spec (expected e.g. legged:4,wheeled:2)")
+    robots: list[dict] = []
+    counters: dict[str, int] = {}
+    for position, raw in enumerate(spec.split(",")):
+        item = raw.strip()
+        field = f"item {position + 1}"
+        if not item:
+            raise InputError(source, field, f"empty item in {spec!r}")
+        match = _ITEM.match(item)
+        if not match:
+            raise InputError(source, field, f"{item!r} is not TYPE:COUNT")
+        rtype, count_text = match.group(1).lower(), match.group(2)
+        if rtype not in ROBOT_TYPES:
+            raise InputError(source, field, f"unknown robot type {match.group(1)!r} "
+                             f"(known: {', '.join(ROBOT_TYPES)})")
+        if count_text is None:
+            count = 1
+        elif count_text.isdigit() and int(count_text) > 0:
+            count = int(count_text)
+        else:
+            raise InputError(source, field, f"count {count_text!r} must be a positive integer")
+        for _ in range(count):
+            counters[rtype] = counters.get(rtype, 0) + 1
+            robots.append({"id": f"{rtype}{counters[rtype]}", "type": rtype, "start_s": 0.0})
+    return robots
