@@ -25,10 +25,190 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
 
 # --- end physics commands --------------------------------------------------------
 
+# --- mission commands (scenario, simulate) ------------------------------------
+def _register_mission(sub: argparse._SubParsersAction) -> None:
+    """Register ``scenario`` and ``simulate``."""
+    scen = sub.add_parser("scenario", help="list, check, draw and import scenarios")
+    ssub = scen.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
+    p = ssub.add_parser("list", help="list the built-in scenarios")
+    p.set_defaults(func=_scenario_list)
+    p = ssub.add_parser("check", help="validate a scenario and print a summary")
+    p.add_argument("scenario", help="built-in name or TOML path")
+    p.set_defaults(func=_scenario_check)
+    p = ssub.add_parser("show", help="draw the map to a PNG")
+    p.add_argument("scenario")
+    p.add_argument("-o", "--out", default="map.png")
+    p.set_defaults(func=_scenario_show)
+    p = ssub.add_parser("import-subt", help="import a SubT Virtual Testbed world")
+    p.add_argument("dot", help="the world's tile graph (.dot)")
+    p.add_argument("--sdf", help="the world's .sdf (default: next to the .dot)")
+    p.add_argument("--tile-types", help="tile_types.csv (default: searched upward from the .dot)")
+    p.add_argument("-o", "--out", required=True, help="scenario TOML to write")
+    p.add_argument("--team", help="e.g. legged:4,wheeled:2,flying:1")
+    p.set_defaults(func=_scenario_import)
+
+    sim = sub.add_parser("simulate", help="run episodes of a scenario under a policy")
+    sim.add_argument("scenario")
+    sim.add_argument("--policy", default="naive",
+                     choices=["naive", "supervision", "random", "mcts"])
+    sim.add_argument("--episodes", type=_positive_int, default=100)
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--workers", type=_positive_int, default=1)
+    sim.add_argument("--team", help="replace the team, e.g. legged:1,wheeled:1")
+    sim.add_argument("--calibration", help="capability calibration JSON (default: shipped)")
+    sim.add_argument("--prior", action="store_true",
+                     help="use the labelled PRIOR capability table instead of calibration")
+    sim.add_argument("--iterations", type=_positive_int, help="mcts: iterations per decision")
+    sim.add_argument("--depth", type=_positive_int, help="mcts: tree depth (default: horizon)")
+    sim.add_argument("--max-time", type=float, help="mcts: seconds per decision")
+    sim.add_argument("--json", help="write the summary as JSON here")
+    sim.add_argument("--log", help="write each episode's event log (JSONL) into this folder")
+    sim.set_defaults(func=_simulate)
+
+    cmp_ = sub.add_parser("compare", help="compare policies on a scenario (table + CSV/MD)")
+    cmp_.add_argument("scenario")
+    cmp_.add_argument("--policies", default="supervision,naive,random")
+    cmp_.add_argument("--episodes", type=_positive_int, default=1000)
+    cmp_.add_argument("--seed", type=int, default=0)
+    cmp_.add_argument("--workers", type=_positive_int, default=1)
+    cmp_.add_argument("--team")
+    cmp_.add_argument("--calibration")
+    cmp_.add_argument("--prior", action="store_true")
+    cmp_.add_argument("--out", help="folder for compare.csv, compare.md and rows.jsonl")
+    cmp_.set_defaults(func=_compare)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _load(spec: str, team: str | None = None):
+    from ctaf.world.scenario import load_scenario
+    scenario = load_scenario(spec)
+    if team:
+        from ctaf.world.team import parse_team
+        from ctaf.world.scenario import parse_robot, _Reader
+        robots, ids = [], set()
+        for i, raw in enumerate(parse_team(team)):
+            robots.append(parse_robot("--team", _Reader("--team", raw, f"team[{i}]"), ids))
+        scenario = scenario.with_team(robots)
+    return scenario
+
+
+def _scenario_list(args) -> int:
+    from ctaf.world.scenario import builtin_names, load_scenario
+    for name in builtin_names():
+        s = load_scenario(name)
+        print(f"{name:12s} {len(s.sectors):4d} sectors  {len(s.robots)} robots  {s.description}")
+    return 0
+
+
+def _scenario_check(args) -> int:
+    from collections import Counter
+    from ctaf.world.comms import CommsModel
+    s = _load(args.scenario)
+    comms = CommsModel(s)
+    hazards = Counter(p.hazard.type for p in s.passages if p.hazard.type != "none")
+    team = Counter(r.type for r in s.robots)
+    vo = [s.sectors[i].id for i in comms.in_comms_sectors()]
+    print(f"scenario   {s.name} ({s.source})")
+    print(f"sectors    {len(s.sectors)}  ({dict(Counter(x.terrain for x in s.sectors))})")
+    print(f"passages   {len(s.passages)}  hazards: {dict(hazards) or 'none'}")
+    print(f"robots     {len(s.robots)}  ({dict(team)})")
+    print(f"artifacts  {s.total_artifacts_expected:g} expected")
+    print(f"base       {s.sectors[s.base_sector].id}; comms model {s.comms.model}")
+    shown = ", ".join(vo) if len(vo) <= 30 else ", ".join(vo[:30]) + ", ..."
+    print(f"in comms   {len(vo)}/{len(s.sectors)} sectors (V_o): {shown}")
+    print(f"events     {len(s.events)}; time limit {s.time_limit_s:g} s; "
+          f"supervisor capacity {s.supervisor_capacity}")
+    return 0
+
+
+def _scenario_show(args) -> int:
+    from ctaf.experiments.figures import draw_scenario
+    path = draw_scenario(_load(args.scenario), args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def _scenario_import(args) -> int:
+    from ctaf.world.subt import import_subt, write_scenario
+    from ctaf.world.team import parse_team
+    team = parse_team(args.team) if args.team else None
+    data, warnings = import_subt(args.dot, sdf_path=args.sdf, team=team,
+                                 tile_types_path=args.tile_types)
+    for w in warnings:
+        sys.stderr.write(f"warning: {w}\n")
+    write_scenario(data, args.out)
+    from ctaf.world.scenario import load_scenario
+    s = load_scenario(args.out)
+    print(f"wrote {args.out}: {len(s.sectors)} sectors, {len(s.passages)} passages, "
+          f"{s.total_artifacts_expected:g} artifacts, {len(s.robots)} robots")
+    return 0
+
+
+def _simulate(args) -> int:
+    import json
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.metrics import METRICS, fmt_ci, format_table, summarize
+    from ctaf.experiments.runner import run_episodes
+    scenario = _load(args.scenario, args.team)
+    capability = load_model(args.calibration, args.prior)  # validates the file early
+    options = {}
+    if args.policy == "mcts":
+        for key in ("iterations", "depth", "max_time"):
+            if getattr(args, key) is not None:
+                options[key] = getattr(args, key)
+    rows = run_episodes(scenario, args.policy, args.episodes, args.seed, args.workers,
+                        policy_options=options, calibration=args.calibration,
+                        prior=args.prior, log_dir=args.log)
+    summary = summarize(rows)
+    team = ",".join(f"{r.id}:{r.type}" for r in scenario.robots)
+    print(f"{scenario.name}: policy {args.policy}, {args.episodes} episodes, seed {args.seed}, "
+          f"team {team}, capability {capability.label}")
+    body = [[m, fmt_ci(summary[m])] for m in METRICS]
+    print(format_table(["metric", "mean [95% CI]"], body))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"scenario": scenario.name, "policy": args.policy,
+                       "episodes": args.episodes, "seed": args.seed,
+                       "team": [{"id": r.id, "type": r.type} for r in scenario.robots],
+                       "capability": capability.label, "metrics": summary}, fh, indent=2)
+    return 0
+
+
+def _compare(args) -> int:
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.compare import compare_policies
+    scenario = _load(args.scenario, args.team)
+    capability = load_model(args.calibration, args.prior)
+    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    known = {"naive", "supervision", "random", "mcts"}
+    for p in policies:
+        if p not in known:
+            raise InputError("argument", "--policies", f"unknown policy {p!r} "
+                             f"(known: {', '.join(sorted(known))})")
+    table, _ = compare_policies(scenario, policies, args.episodes, args.seed, args.workers,
+                                args.out, args.calibration, args.prior)
+    print(f"{scenario.name}: {args.episodes} episodes per policy, seed {args.seed}, "
+          f"capability {capability.label}")
+    print(table)
+    return 0
+
+
+# --- end mission commands -----------------------------------------------------
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ctaf", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _register_mission(sub)
     _register_physics(sub)
     return parser
 

@@ -116,12 +116,13 @@ class Rules:
         fresh = [(j, e) for j, e in open_nbrs if not state.visited >> j & 1]
         if fresh:
             return fresh[int(rng.integers(len(fresh)))] if len(fresh) > 1 else fresh[0]
-        goal = 0
         known = self.map.known_mask(state.visited)
-        coverage = state.coverage
-        for s in range(self.n_sectors):
-            if known >> s & 1 and (coverage[s] < 2 or not state.visited >> s & 1):
-                goal |= 1 << s
+        goal = known & ~state.visited
+        if robot.status & PERCEIVING:  # a blind robot only scouts new ground
+            coverage = state.coverage
+            for s in range(self.n_sectors):
+                if known >> s & 1 and coverage[s] < 2:
+                    goal |= 1 << s
         goal &= ~(1 << loc)
         step = self.map.first_step_toward(loc, goal, state.visited, collapsed) if goal else None
         if step is None and robot.unreported:

@@ -11,7 +11,7 @@ import csv
 import math
 import re
 import xml.etree.ElementTree as ET
-from collections import Counter, deque
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -347,7 +347,8 @@ def _derive_layout(graph: nx.Graph, fixed: dict[int, np.ndarray], base: int) -> 
 
     Free vertices start one edge length from their BFS parent (golden-angle
     directions), then a Fruchterman-Reingold relaxation in x/y moves only them;
-    z is the mean of the placed neighbours.
+    z is the mean of the placed neighbours. When only the base is anchored, the
+    layout is scaled about the base so the median edge is :data:`LAYOUT_EDGE_M`.
     """
     pos = {v: p.copy() for v, p in fixed.items()}
     if base not in pos:
@@ -386,6 +387,11 @@ def _derive_layout(graph: nx.Graph, fixed: dict[int, np.ndarray], base: int) -> 
         step = disp * (np.minimum(length, temp) / length)[:, None]
         xy[movable] += step[movable]
         temp -= k / iterations
+    if set(fixed) <= {base} and graph.number_of_edges():
+        # Nothing else is anchored: scale about the base so the median edge is k.
+        lengths = [float(np.linalg.norm(xy[index[a]] - xy[index[b]])) for a, b in graph.edges()]
+        centre = xy[index[base]].copy()
+        xy = centre + (xy - centre) * (k / max(float(np.median(lengths)), 1e-6))
     for v in free:
         z_placed = [pos[u][2] for u in graph.neighbors(v) if u in fixed]
         z = float(np.mean(z_placed)) if z_placed else float(pos[base][2])

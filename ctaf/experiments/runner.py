@@ -1,0 +1,168 @@
+"""Episode specs in, result rows out: local parallel batches with resumable storage.
+
+An episode is fully described by its :class:`EpisodeSpec` (scenario, policy and
+its options, capability source, run seed, episode index). Episode ``k`` of a run
+seeded ``s`` draws everything from ``SeedSequence(s, spawn_key=(k,))``, so a result
+does not depend on the worker count or on scheduling order. Batches run through
+joblib (loky); a Dask or Ray backend plugs in through ``joblib.parallel_backend``
+without changing callers. With a results store, rows are appended as chunks finish
+and a rerun only runs the missing episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+from joblib import Parallel, delayed
+
+from ctaf.capability.defaults import load_model
+from ctaf.mission.model import MissionModel
+from ctaf.seeding import episode_rng
+from ctaf.world.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """Everything that determines one episode."""
+
+    policy: str
+    seed: int
+    index: int
+    policy_options: tuple[tuple[str, Any], ...] = ()
+    calibration: str | None = None
+    prior: bool = False
+
+
+def make_policy(name: str, **options):
+    """Build a policy by name (baselines here; the planner registry when present)."""
+    try:
+        from ctaf.planning.registry import make_policy as registry_make
+    except ImportError:  # the planner registry is optional
+        registry_make = None
+    if registry_make is not None:
+        return registry_make(name, **options)
+    from ctaf.planning.baselines import BASELINES
+    return BASELINES[name]()
+
+
+def _model_for(scenario: Scenario, calibration: str | None, prior: bool) -> MissionModel:
+    return MissionModel(scenario, load_model(calibration, prior))
+
+
+def run_spec(scenario: Scenario, spec: EpisodeSpec, model: MissionModel | None = None,
+             log_dir: str | None = None) -> dict:
+    """Run one episode and return its result row."""
+    from ctaf.sim.world import run_episode, write_log
+    model = model or _model_for(scenario, spec.calibration, spec.prior)
+    policy = make_policy(spec.policy, **dict(spec.policy_options))
+    result = run_episode(model, policy, episode_rng(spec.seed, spec.index),
+                         record=log_dir is not None)
+    if log_dir is not None:
+        write_log(result, Path(log_dir) / f"{spec.policy}-{spec.seed}-{spec.index:06d}.jsonl")
+    row = {"policy": spec.policy, "seed": spec.seed, "index": spec.index}
+    row.update(result.row())
+    return row
+
+
+def _run_chunk(scenario: Scenario, specs: list[EpisodeSpec], log_dir: str | None) -> list[dict]:
+    first = specs[0]
+    model = _model_for(scenario, first.calibration, first.prior)
+    return [run_spec(scenario, s, model, log_dir) for s in specs]
+
+
+class ResultsStore:
+    """Append-only JSONL of result rows, keyed by (policy, seed, index)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+
+    def load(self) -> dict[tuple, dict]:
+        rows: dict[tuple, dict] = {}
+        if not self.path.exists():
+            return rows
+        self._drop_partial_tail()
+        with open(self.path) as fh:
+            for line in fh:
+                line = line.strip()
+                if not line:
+                    continue
+                try:
+                    row = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # a line cut short by a kill: rerun that episode
+                rows[(row["policy"], row["seed"], row["index"])] = row
+        return rows
+
+    def _drop_partial_tail(self) -> None:
+        """Cut a last line left unfinished by a kill, so appends start clean."""
+        data = self.path.read_bytes()
+        if data and not data.endswith(b"\n"):
+            with open(self.path, "r+b") as fh:
+                fh.truncate(data.rfind(b"\n") + 1)
+
+    def append(self, rows: Iterable[dict]) -> None:
+        with open(self.path, "a") as fh:
+            for row in rows:
+                fh.write(json.dumps(row) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, workers: int = 1,
+                 policy_options: dict | None = None, calibration: str | None = None,
+                 prior: bool = False, store: str | Path | None = None,
+                 log_dir: str | None = None, progress: bool | None = None,
+                 chunk_size: int | None = None) -> list[dict]:
+    """Run episodes ``0..episodes-1`` of ``policy`` and return their rows in order.
+
+    Args:
+        scenario: the validated scenario.
+        policy: policy name (naive, supervision, random, mcts).
+        episodes: number of episodes.
+        seed: the run's root seed.
+        workers: parallel worker processes (1 runs in this process).
+        policy_options: keyword options for the policy (e.g. iterations).
+        calibration: capability calibration file (default table when None).
+        prior: use the labelled prior table instead of calibration.
+        store: JSONL results file to append to and resume from.
+        log_dir: write each episode's event log there as JSONL.
+        progress: show a progress bar (default: when stderr is a terminal).
+        chunk_size: episodes per task (default: a few tasks per worker).
+    """
+    options = tuple(sorted((policy_options or {}).items()))
+    specs = [EpisodeSpec(policy, seed, k, options, calibration, prior) for k in range(episodes)]
+    results_store = ResultsStore(store) if store else None
+    done = results_store.load() if results_store else {}
+    todo = [s for s in specs if (s.policy, s.seed, s.index) not in done]
+    if log_dir:
+        Path(log_dir).mkdir(parents=True, exist_ok=True)
+    if todo:
+        size = chunk_size or max(1, min(200, len(todo) // (4 * max(1, workers)) or 1))
+        chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
+        show = sys.stderr.isatty() if progress is None else progress
+        bar = None
+        if show:
+            from tqdm import tqdm
+            bar = tqdm(total=len(todo), desc=f"{scenario.name}/{policy}", unit="ep",
+                       disable=not show)
+        if workers <= 1:
+            outputs = (_run_chunk(scenario, c, log_dir) for c in chunks)
+        else:
+            outputs = Parallel(n_jobs=workers, backend="loky", return_as="generator")(
+                delayed(_run_chunk)(scenario, c, log_dir) for c in chunks)
+        for rows in outputs:
+            if results_store:
+                results_store.append(rows)
+            for row in rows:
+                done[(row["policy"], row["seed"], row["index"])] = row
+            if bar is not None:
+                bar.update(len(rows))
+        if bar is not None:
+            bar.close()
+    return [done[(s.policy, s.seed, s.index)] for s in specs]

@@ -1,0 +1,74 @@
+"""Shared fixtures: scenarios, models, and the location of the shared SubT data."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from ctaf.capability.model import CapabilityModel
+from ctaf.capability.prior import PriorTable
+from ctaf.mission.model import MissionModel
+from ctaf.world.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+SUBT_DATA = Path(os.environ.get("CTAF_SUBT_DATA", REPO.parent / "shared" / "data" / "subt"))
+
+
+@pytest.fixture(scope="session")
+def urban():
+    return load_scenario("urban")
+
+
+@pytest.fixture(scope="session")
+def prior_model():
+    return CapabilityModel(PriorTable())
+
+
+@pytest.fixture(scope="session")
+def urban_model(urban, prior_model):
+    return MissionModel(urban, prior_model)
+
+
+def write_toml(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+MINIMAL = '''
+format = "ctaf-scenario/1"
+name = "line"
+[mission]
+time_limit_s = 2000.0
+search_time_s = 60.0
+[base]
+sector = "a"
+[comms]
+range_m = 25.0
+[[sectors]]
+id = "a"
+position_m = [0.0, 0.0, 0.0]
+terrain = "tunnel"
+extent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]
+[[sectors]]
+id = "b"
+position_m = [15.0, 0.0, 0.0]
+terrain = "tunnel"
+extent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]
+artifacts = 1
+[[sectors]]
+id = "c"
+position_m = [30.0, 0.0, 0.0]
+terrain = "tunnel"
+extent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]
+artifacts = 2
+[[passages]]
+between = ["a", "b"]
+[[passages]]
+between = ["b", "c"]
+[[robots]]
+id = "w1"
+type = "wheeled"
+'''

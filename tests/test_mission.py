@@ -1,0 +1,143 @@
+"""The mission MDP: state, legal actions, step, and the rules it shares with the sim."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH_ACTION, STAY_ACTION,
+                                  Action, respects_supervisor)
+from ctaf.mission.state import FAILED, MOBILE, UNKNOWN
+from ctaf.planning.baselines import BASELINES
+from ctaf.planning.policy import joint_action
+
+
+def test_state_is_hashable_and_compact(urban_model):
+    s = urban_model.initial_state(np.random.default_rng(0))
+    assert hash(s) == hash(urban_model.initial_state(np.random.default_rng(0)))
+    assert {s: 1}[s] == 1
+
+
+def test_legal_joint_actions_respect_supervisor(urban_model):
+    s = urban_model.initial_state(np.random.default_rng(0))
+    m1 = urban_model.scenario.sector_index("m1")
+    both = (Action(GUIDED, m1), Action(GUIDED, m1))
+    assert not urban_model.is_legal(s, both)
+    assert urban_model.is_legal(s, (Action(GUIDED, m1), SEARCH_ACTION))
+    assert not urban_model.is_legal(s, (Action(GUIDED, 5), STAY_ACTION))  # not adjacent
+
+
+@pytest.mark.parametrize("policy", ["naive", "supervision", "random"])
+def test_mdp_invariants_over_random_episodes(urban_model, policy):
+    rng = np.random.default_rng(3)
+    pol = BASELINES[policy]()
+    pol.reset(urban_model, rng)
+    for _ in range(150):
+        s = urban_model.initial_state(rng)
+        total = sum(s.remaining)
+        coverage_before = s.coverage
+        steps = 0
+        while not urban_model.is_terminal(s) and steps < 200:
+            joint = joint_action(pol, urban_model, urban_model.belief(s), rng)
+            assert respects_supervisor(joint, urban_model.capacity)
+            s2, reward, info = urban_model.step(s, joint, rng)
+            assert reward == s2.reported - s.reported >= 0
+            assert all(b >= a for a, b in zip(s.coverage, s2.coverage))  # coverage never drops
+            # health is irreversible
+            for r0, r1 in zip(s.robots, s2.robots):
+                assert not (r1.status & MOBILE and not r0.status & MOBILE)
+            s = s2
+            steps += 1
+        found = s.reported + s.unreported + s.lost
+        assert s.reported <= found <= total
+        assert s.failures <= urban_model.n_robots
+
+
+def test_traversal_frequency_matches_capability_model(urban_model):
+    rules = urban_model.rules
+    rng = np.random.default_rng(11)
+    m1, m4 = (urban_model.scenario.sector_index(x) for x in ("m1", "m4"))
+    e = rules.passage_between[(m1, m4)]
+    s0 = urban_model.initial_state(rng)
+    s0 = s0._replace(robots=tuple(r._replace(location=m1) for r in s0.robots),
+                     visited=s0.visited | 1 << m1)
+    n = 4000
+    for robot, supervised in [(0, False), (0, True), (1, False)]:
+        p = rules.p_cross[robot][e][int(supervised)]
+        ok = sum(not rules.cross(s0, robot, m4, e, supervised, rng).robots[robot].status & FAILED
+                 for _ in range(n))
+        assert stats.binomtest(ok, n, p).pvalue > 1e-3
+    assert rules.p_cross[0][e][1] > rules.p_cross[0][e][0]  # supervision is safer
+    assert rules.p_cross[0][e][0] > 0.5 > rules.p_cross[1][e][1]  # legged climbs, wheeled not
+
+
+def test_coverage_two_levels_and_detection(urban_model):
+    rules = urban_model.rules
+    rng = np.random.default_rng(5)
+    s = urban_model.initial_state(rng)
+    m1 = urban_model.scenario.sector_index("m1")
+    s = s._replace(remaining=tuple(3 if i == m1 else r for i, r in enumerate(s.remaining)))
+    e = rules.passage_between[(0, m1)]
+    found_pass, found_search = [], []
+    for _ in range(2000):
+        s1 = rules.cross(s, 0, m1, e, True, rng)
+        if s1.robots[0].status & FAILED:
+            continue
+        assert s1.coverage[m1] == 1
+        s2 = rules.search(s1, 0, rng)
+        assert s2.coverage[m1] == 2
+        found_pass.append(s1.robots[0].unreported)
+        found_search.append(s2.robots[0].unreported - s1.robots[0].unreported)
+        assert rules.search(s2, 0, rng).robots[0].unreported == s2.robots[0].unreported
+    q = rules.perception[0]
+    assert np.mean(found_pass) == pytest.approx(3 * rules.pass_detection * q, rel=0.08)
+    expected_search = (3 - np.mean(found_pass)) * rules.search_detection * q
+    assert np.mean(found_search) == pytest.approx(expected_search, rel=0.08)
+
+
+def test_no_perception_no_coverage(urban_model):
+    rules = urban_model.rules
+    s = urban_model.initial_state(np.random.default_rng(0))
+    s = rules.fail_perception(s, 0)
+    assert rules.search(s, 0, np.random.default_rng(0)).coverage == s.coverage
+
+
+def test_reports_only_in_comms(urban_model):
+    rules = urban_model.rules
+    sc = urban_model.scenario
+    m5, m6 = sc.sector_index("m5"), sc.sector_index("m6")
+    s = urban_model.initial_state(np.random.default_rng(0))
+    far = s._replace(robots=(s.robots[0]._replace(location=m6, unreported=2), s.robots[1]))
+    assert rules.report(far)[1] == 0
+    relayed = far._replace(robots=(far.robots[0], far.robots[1]._replace(location=m5)))
+    assert rules.report(relayed)[1] == 2
+    dead_relay = relayed._replace(robots=(relayed.robots[0],
+                                          relayed.robots[1]._replace(status=FAILED)))
+    assert rules.report(dead_relay)[1] == 0
+
+
+def test_belief_masks_hidden_artifacts(urban_model):
+    s = urban_model.initial_state(np.random.default_rng(0))
+    b = urban_model.belief(s)
+    probabilistic = [i for i, sec in enumerate(urban_model.scenario.sectors)
+                     if sec.artifact_probability is not None]
+    assert all(b.remaining[i] == UNKNOWN for i in probabilistic)
+
+
+def test_frontier_seeking_ignores_hazards_supervision_avoids_them(urban_model):
+    """Naive wheeled robots attempt the stairs; supervised ones are never sent down."""
+    rules = urban_model.rules
+    sc = urban_model.scenario
+    m1 = sc.sector_index("m1")
+    rng = np.random.default_rng(2)
+    s = urban_model.initial_state(rng)
+    s = s._replace(robots=(s.robots[0], s.robots[1]._replace(location=m1)),
+                   visited=s.visited | 1 << m1)
+    targets = {rules.frontier_target(s, 1, rng)[0] for _ in range(200)}
+    assert sc.sector_index("m4") in targets
+    sup = BASELINES["supervision"]()
+    sup.reset(urban_model, rng)
+    for _ in range(50):
+        t = sup.choose_target(urban_model.belief(s), 1, set())
+        assert t is not None and t[0] != sc.sector_index("m4")
