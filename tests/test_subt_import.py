@@ -473,3 +473,15 @@ def test_import_team_spec_error(tmp_path):
     with pytest.raises(InputError) as err:
         import_subt(dot, team="robot:2")
     assert err.value.source == "--team"
+
+
+def test_dot_extra_attributes_and_digraph(tmp_path):
+    (tmp_path / "tile_types.csv").write_text(TILE_CSV)
+    dot = tmp_path / "g.dot"
+    dot.write_text('digraph G {\n  0 [label="0::base_station::BaseStation", shape=box];\n'
+                   '  1 [shape=box, label="1::tunnel_tile_5::tile_1"]\n'
+                   '  0 -> 1 [label=3, color=red];  // comment\n}\n')
+    data, warnings = import_subt(dot)
+    assert [p["visibility_cost"] for p in data["passages"]] == [3.0]
+    assert any("directed" in w for w in warnings)
+    assert any("no w.sdf" in w or "no g.sdf" in w for w in warnings)

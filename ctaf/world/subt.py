@@ -151,8 +151,15 @@ def load_tile_types(path: str | Path) -> dict[str, TileType]:
 
 
 _COMMENT = re.compile(r"/\*.*?\*/", re.S)
-_VERTEX = re.compile(r'^(\d+)\s*\[\s*label\s*=\s*"([^"]*)"\s*\]\s*;?$')
-_EDGE = re.compile(r"^(\d+)\s*--\s*(\d+)\s*(?:\[\s*label\s*=\s*\"?([^\]\"]*)\"?\s*\])?\s*;?$")
+_VERTEX = re.compile(r"^(\d+)\s*\[(.*)\]\s*;?$")
+_EDGE = re.compile(r"^(\d+)\s*(--|->)\s*(\d+)\s*(?:\[(.*)\])?\s*;?$")
+_LABEL = re.compile(r'(?:^|[\s,;])label\s*=\s*(?:"([^"]*)"|([^\s,;\]]+))')
+
+
+def _label(attrs: str | None) -> str | None:
+    """The ``label`` attribute of a dot attribute list, or None."""
+    m = _LABEL.search(attrs or "")
+    return None if m is None else (m.group(1) if m.group(1) is not None else m.group(2))
 
 
 def parse_dot(path: str | Path, warnings: list[str]) -> _World:
@@ -168,13 +175,13 @@ def parse_dot(path: str | Path, warnings: list[str]) -> _World:
     world = _World()
     raw_edges: list[tuple[int, int, float, int]] = []
     opened = closed = False
-    no_label = 0
+    no_label = directed = 0
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("//", 1)[0].strip()
         if not line or line.startswith("#"):
             continue
         if not opened:
-            if re.match(r"^(strict\s+)?graph\b[^{]*\{$", line):
+            if re.match(r"^(strict\s+)?(di)?graph\b[^{]*\{$", line):
                 opened = True
                 continue
             raise InputError(src, f"line {lineno}", f"expected 'graph {{', got {line[:40]!r}")
@@ -186,10 +193,13 @@ def parse_dot(path: str | Path, warnings: list[str]) -> _World:
         m = _VERTEX.match(line)
         if m:
             vid = int(m.group(1))
-            parts = m.group(2).split("::")
+            label = _label(m.group(2))
+            if label is None:
+                raise InputError(src, f"line {lineno}.label", "vertex without a label")
+            parts = label.split("::")
             if len(parts) != 3 or not all(p.strip() for p in parts):
                 raise InputError(src, f"line {lineno}.label",
-                                 f"{m.group(2)!r} is not ID::TILE_TYPE::MODEL_NAME")
+                                 f"{label!r} is not ID::TILE_TYPE::MODEL_NAME")
             if vid in world.vertices:
                 raise InputError(src, f"line {lineno}", f"vertex {vid} declared twice")
             world.vertices[vid] = _Vertex(vid, parts[0].strip(), parts[1].strip(),
@@ -197,19 +207,21 @@ def parse_dot(path: str | Path, warnings: list[str]) -> _World:
             continue
         m = _EDGE.match(line)
         if m:
-            a, b = int(m.group(1)), int(m.group(2))
-            if m.group(3) is None:
+            a, b = int(m.group(1)), int(m.group(3))
+            directed += m.group(2) == "->"
+            label = _label(m.group(4))
+            if label is None:
                 cost = 1.0
                 no_label += 1
             else:
                 try:
-                    cost = float(m.group(3).strip())
+                    cost = float(label.strip())
                 except ValueError:
                     raise InputError(src, f"line {lineno}.label",
-                                     f"edge cost {m.group(3)!r} is not a number") from None
+                                     f"edge cost {label!r} is not a number") from None
                 if not math.isfinite(cost) or cost < 0:
                     raise InputError(src, f"line {lineno}.label",
-                                     f"edge cost {m.group(3)!r} must be >= 0")
+                                     f"edge cost {label!r} must be >= 0")
             raw_edges.append((a, b, cost, lineno))
             continue
         raise InputError(src, f"line {lineno}", f"unrecognised statement {line[:60]!r}")
@@ -222,6 +234,8 @@ def parse_dot(path: str | Path, warnings: list[str]) -> _World:
                          f"found {len(world.vertices)}")
     if no_label:
         warnings.append(f"{src}: {no_label} edge(s) without a cost label; cost 1 assumed")
+    if directed:
+        warnings.append(f"{src}: {directed} directed edge(s) ('->') read as undirected")
     seen: set[tuple[int, int]] = set()
     loops = dups = 0
     for a, b, cost, lineno in raw_edges:
