@@ -95,6 +95,7 @@ class Rules:
         self.artifact_prior = tuple(
             (float(s.artifacts), True) if s.artifacts is not None
             else (float(s.artifact_probability), False) for s in scenario.sectors)
+        self.hidden_counts = tuple(not is_count for _, is_count in self.artifact_prior)
         self.vo_mask = self.comms.tables(0)[1]
 
     # -- robot predicates ----------------------------------------------------
@@ -115,7 +116,7 @@ class Rules:
         open_nbrs = [(j, e) for j, e in self.adjacency[loc] if not collapsed >> e & 1]
         fresh = [(j, e) for j, e in open_nbrs if not state.visited >> j & 1]
         if fresh:
-            return fresh[int(rng.integers(len(fresh)))] if len(fresh) > 1 else fresh[0]
+            return fresh[int(rng.random() * len(fresh))] if len(fresh) > 1 else fresh[0]
         known = self.map.known_mask(state.visited)
         goal = known & ~state.visited
         if robot.status & PERCEIVING:  # a blind robot only scouts new ground
@@ -129,6 +130,14 @@ class Rules:
             link_masks, base_mask = self.comms.tables(state.comms)
             step = self.map.first_step_toward(loc, base_mask, state.visited, collapsed)
         return step
+
+    def has_frontier_target(self, state: MissionState, i: int) -> bool:
+        """Whether frontier-seeking would move robot i (no randomness involved)."""
+        loc = state.robots[i].location
+        for j, e in self.adjacency[loc]:
+            if not state.collapsed >> e & 1 and not state.visited >> j & 1:
+                return True
+        return self.frontier_target(state, i, _NO_DRAW) is not None
 
     def move_duration(self, i: int, passage: int) -> float:
         return self.travel_time[i][passage]
@@ -317,10 +326,19 @@ def initial_state(rules: Rules, rng: np.random.Generator | None = None) -> Missi
 
 def belief_view(rules: Rules, state: MissionState) -> MissionState:
     """What the team knows: hidden artifact counts of probabilistic sectors unknown."""
-    remaining = tuple(
-        UNKNOWN if (rules.artifact_prior[s][1] is False and state.coverage[s] < 2)
-        else state.remaining[s] for s in range(rules.n_sectors))
+    remaining = tuple(UNKNOWN if hidden and c < 2 else r for hidden, c, r in
+                      zip(rules.hidden_counts, state.coverage, state.remaining))
     return state._replace(remaining=remaining)
+
+
+class _NoDraw:
+    """Stands in for a Generator where a rule must not need randomness."""
+
+    def random(self):  # pragma: no cover - only reached on a logic error
+        raise RuntimeError("this rule query must not draw random numbers")
+
+
+_NO_DRAW = _NoDraw()
 
 
 def collapse(state: MissionState, passage: int) -> MissionState:

@@ -41,9 +41,7 @@ class NaiveAutonomy(Policy):
         return self._has_work(state, i, None)
 
     def _has_work(self, state, i, rng) -> bool:
-        # The autonomy's own target choice; a probe with a throwaway generator so
-        # the episode's stream is not consumed by the question.
-        return self.model.rules.frontier_target(state, i, np.random.default_rng(0)) is not None
+        return self.model.rules.has_frontier_target(state, i)
 
 
 class FullSupervision(Policy):

@@ -80,7 +80,8 @@ class MissionWorld:
 
     # -- bookkeeping -----------------------------------------------------------
     def _sync(self) -> MissionState:
-        self.state = self.state._replace(time_s=self.env.now)
+        if self.state.time_s != self.env.now:
+            self.state = self.state._replace(time_s=self.env.now)
         return self.state
 
     def _note(self, robot: int, action: str, outcome: str) -> None:

@@ -1,0 +1,89 @@
+"""Simulation throughput: episodes/s (urban and a >=100-sector SubT world) and raw MDP steps/s.
+
+Targets (issue 2): urban >= 1000 episodes/s per core; a SubT-size world (>= 100
+sectors, 7 robots) >= 50 episodes/s per core; both under the naive policy.
+
+Usage: python benchmarks/sim_throughput.py [--subt PATH.dot] [--episodes N] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ctaf.capability.defaults import load_model
+from ctaf.mission.model import MissionModel
+from ctaf.planning.baselines import NaiveAutonomy
+from ctaf.planning.policy import joint_action
+from ctaf.sim.world import run_episode
+from ctaf.world.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_SUBT = REPO.parent / "shared/data/subt/worlds/final_event/07/final_event_07.dot"
+
+
+def episodes_per_s(model: MissionModel, episodes: int) -> float:
+    start = time.perf_counter()
+    for k in range(episodes):
+        run_episode(model, NaiveAutonomy(), np.random.default_rng(k))
+    return episodes / (time.perf_counter() - start)
+
+
+def mdp_steps_per_s(model: MissionModel, steps: int) -> float:
+    rng = np.random.default_rng(0)
+    policy = NaiveAutonomy()
+    policy.reset(model, rng)
+    state = model.initial_state(rng)
+    joints = []
+    states = []
+    for _ in range(steps):  # record (state, joint) pairs, then time the steps alone
+        if model.is_terminal(state):
+            state = model.initial_state(rng)
+        joint = joint_action(policy, model, model.belief(state), rng)
+        states.append(state)
+        joints.append(joint)
+        state = model.step(state, joint, rng)[0]
+    start = time.perf_counter()
+    for s, a in zip(states, joints):
+        model.step(s, a, rng)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--subt", default=str(DEFAULT_SUBT))
+    parser.add_argument("--episodes", type=int, default=2000)
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    capability = load_model(prior=True)
+    urban = MissionModel(load_scenario("urban"), capability)
+    from ctaf.world.subt import import_subt, write_scenario
+    from ctaf.world.team import parse_team
+    data, _ = import_subt(args.subt, team=parse_team("legged:4,wheeled:2,flying:1"))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "world.toml"
+        write_scenario(data, path)
+        subt = MissionModel(load_scenario(path), capability)
+    episodes_per_s(urban, 50)  # warm-up
+    figures = {
+        "urban_episodes_per_s": episodes_per_s(urban, args.episodes),
+        "subt_sectors": subt.rules.n_sectors,
+        "subt_episodes_per_s": episodes_per_s(subt, max(20, args.episodes // 20)),
+        "urban_mdp_steps_per_s": mdp_steps_per_s(urban, 20000),
+        "subt_mdp_steps_per_s": mdp_steps_per_s(subt, 5000),
+    }
+    figures["urban_vs_target"] = figures["urban_episodes_per_s"] / 1000.0
+    figures["subt_vs_target"] = figures["subt_episodes_per_s"] / 50.0
+    for key, value in figures.items():
+        print(f"{key:24s} {value:12.2f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2))
+
+
+if __name__ == "__main__":
+    main()
