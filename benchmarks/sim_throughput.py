@@ -1,4 +1,4 @@
-"""Simulation throughput: episodes/s (urban and a >=100-sector SubT world) and raw MDP steps/s.
+"""Simulation throughput per core (CPU time): episodes/s (urban and a >=100-sector SubT world) and raw MDP steps/s.
 
 Targets (issue 2): urban >= 1000 episodes/s per core; a SubT-size world (>= 100
 sectors, 7 robots) >= 50 episodes/s per core; both under the naive policy.
@@ -28,6 +28,15 @@ DEFAULT_SUBT = REPO.parent / "shared/data/subt/worlds/final_event/07/final_event
 
 
 def episodes_per_s(model: MissionModel, episodes: int) -> float:
+    """Episodes per CPU-second of this process: a per-core rate that other load on the
+    machine does not distort (wall-clock rates are printed alongside)."""
+    start = time.process_time()
+    for k in range(episodes):
+        run_episode(model, NaiveAutonomy(), np.random.default_rng(k))
+    return episodes / (time.process_time() - start)
+
+
+def wall_episodes_per_s(model: MissionModel, episodes: int) -> float:
     start = time.perf_counter()
     for k in range(episodes):
         run_episode(model, NaiveAutonomy(), np.random.default_rng(k))
@@ -48,10 +57,10 @@ def mdp_steps_per_s(model: MissionModel, steps: int) -> float:
         states.append(state)
         joints.append(joint)
         state = model.step(state, joint, rng)[0]
-    start = time.perf_counter()
+    start = time.process_time()
     for s, a in zip(states, joints):
         model.step(s, a, rng)
-    return steps / (time.perf_counter() - start)
+    return steps / (time.process_time() - start)
 
 
 def main() -> None:
@@ -72,8 +81,10 @@ def main() -> None:
     episodes_per_s(urban, 50)  # warm-up
     figures = {
         "urban_episodes_per_s": episodes_per_s(urban, args.episodes),
+        "urban_wall_episodes_per_s": wall_episodes_per_s(urban, args.episodes // 4),
         "subt_sectors": subt.rules.n_sectors,
         "subt_episodes_per_s": episodes_per_s(subt, max(20, args.episodes // 20)),
+        "subt_wall_episodes_per_s": wall_episodes_per_s(subt, max(10, args.episodes // 80)),
         "urban_mdp_steps_per_s": mdp_steps_per_s(urban, 20000),
         "subt_mdp_steps_per_s": mdp_steps_per_s(subt, 5000),
     }
