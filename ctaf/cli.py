@@ -21,6 +21,122 @@ class _Parser(argparse.ArgumentParser):
 # --- physics commands (terrain, calibrate, calibration) -------------------------
 def _register_physics(sub: argparse._SubParsersAction) -> None:
     """Register ``terrain``, ``calibrate`` and ``calibration`` (issue 4)."""
+    terr = sub.add_parser("terrain", help="hazard meshes")
+    tsub = terr.add_subparsers(dest="terrain_command", required=True, parser_class=_Parser)
+    p = tsub.add_parser("build", help="write hazard OBJ meshes and a manifest")
+    p.add_argument("--out", default="terrain_assets", help="output directory")
+    p.add_argument("--levels", type=_phys_int(1), default=5, help="levels per hazard")
+    p.add_argument("--seed", type=int, default=0, help="terrain seed")
+    p.set_defaults(func=_terrain_build)
+
+    p = sub.add_parser("calibrate", help="run physics trials and write a calibration table")
+    p.add_argument("--proxies", default="wheeled,legged,flying")
+    p.add_argument("--hazards", default="stairs,rubble,shaft,passage")
+    p.add_argument("--levels", type=_phys_int(2), default=5, help="levels per hazard")
+    p.add_argument("--trials", type=_phys_int(1), default=40, help="trials per entry")
+    p.add_argument("--workers", type=_phys_int(1), default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="calibration/default.json")
+    p.add_argument("--log", help="trial log JSONL (default: OUT with .trials.jsonl)")
+    p.add_argument("--record", metavar="DIR", help="save a GIF of one trial per proxy x hazard")
+    p.set_defaults(func=_calibrate)
+
+    calp = sub.add_parser("calibration", help="inspect and verify calibration tables")
+    csub = calp.add_subparsers(dest="calibration_command", required=True, parser_class=_Parser)
+    p = csub.add_parser("show", help="print the table; plot success curves")
+    p.add_argument("file")
+    p.add_argument("-o", "--out", help="PNG of success curves with 95%% bands")
+    p.set_defaults(func=_calibration_show)
+    p = csub.add_parser("verify", help="rerun entries from their seeds; exit 1 on mismatch")
+    p.add_argument("file")
+    p.add_argument("--sample", type=_phys_int(1), help="rerun K random entries (default all)")
+    p.add_argument("--workers", type=_phys_int(1), default=2)
+    p.add_argument("--seed", type=int, default=0, help="seed choosing the sample")
+    p.set_defaults(func=_calibration_verify)
+
+
+def _phys_int(lo: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {value}")
+        return value
+    return parse
+
+
+def _phys_list(text: str, allowed: tuple[str, ...], flag: str) -> list[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise InputError("argument", flag, "empty list")
+    for item in items:
+        if item not in allowed:
+            raise InputError("argument", flag, f"unknown {item!r} (choose from {','.join(allowed)})")
+    return list(dict.fromkeys(items))
+
+
+def _terrain_build(args) -> int:
+    from ctaf.terrain.build import build_assets
+    manifest = build_assets(args.out, args.levels, args.seed)
+    print(f"wrote {len(manifest['meshes'])} meshes and manifest.json to {args.out}")
+    return 0
+
+
+def _calibrate(args) -> int:
+    from pathlib import Path
+    from ctaf.physics.registry import PROXIES, ProxyUnavailable
+    from ctaf.physics.runner import calibrate
+    from ctaf.terrain.levels import HAZARDS
+    proxies = _phys_list(args.proxies, PROXIES, "--proxies")
+    hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
+    log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
+    command = "ctaf " + " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith("ctaf") \
+        else None
+    try:
+        doc, st = calibrate(proxies, hazards, args.levels, args.trials, args.seed, args.out,
+                            log, args.workers, record_dir=args.record, command=command)
+    except ProxyUnavailable as exc:
+        raise InputError("argument", "--proxies", str(exc)) from None
+    print(f"{st.ran} trials run, {st.skipped} resumed from {log}, {st.wall_s:.1f} s; "
+          f"{len(doc['entries'])} entries written to {args.out}")
+    for note in doc["notes"]:
+        print(f"note: {note}")
+    if args.record:
+        print(f"recordings in {args.record}")
+    return 0
+
+
+def _calibration_show(args) -> int:
+    from ctaf.capability.calibration import format_table, load, plot_curves
+    doc = load(args.file)
+    print(format_table(doc))
+    if args.out:
+        plot_curves(doc, args.out)
+        print(f"curves written to {args.out}")
+    return 0
+
+
+def _calibration_verify(args) -> int:
+    import numpy as np
+    from ctaf.capability.calibration import load
+    from ctaf.physics.registry import ProxyUnavailable
+    from ctaf.physics.runner import verify
+    doc = load(args.file)
+    try:
+        rows = verify(doc, args.sample, args.workers, np.random.default_rng(args.seed))
+    except ProxyUnavailable as exc:
+        raise InputError(args.file, "entries.proxy", str(exc)) from None
+    bad = 0
+    for r in rows:
+        params = ",".join(f"{k}={v:g}" for k, v in sorted(r["params"].items()))
+        status = "ok" if r["match"] else "MISMATCH"
+        bad += not r["match"]
+        print(f"{status:8s} {r['proxy']:8s} {r['hazard']:8s} {params}  expected {r['expected']}"
+              f"  got {r['got']}")
+    print(f"{len(rows) - bad}/{len(rows)} entries reproduced exactly")
+    return 1 if bad else 0
 
 
 # --- end physics commands --------------------------------------------------------
@@ -76,6 +192,19 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--prior", action="store_true")
     cmp_.add_argument("--out", help="folder for compare.csv, compare.md and rows.jsonl")
     cmp_.set_defaults(func=_compare)
+
+    exp = sub.add_parser("experiment", help="the paper's experiments (table1, formations)")
+    esub = exp.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
+    p = esub.add_parser("formations", help="team formation analysis (paper Table II)")
+    p.add_argument("scenario", nargs="?", default="urban")
+    p.add_argument("--policy", default="supervision",
+                   choices=["naive", "supervision", "random", "mcts"])
+    p.add_argument("--teams", help="name=spec;name=spec (default: the paper's five)")
+    p.add_argument("--episodes", type=_positive_int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    p.add_argument("--out", default="out/formations")
+    p.set_defaults(func=_formations)
 
 
 def _positive_int(text: str) -> int:
@@ -199,6 +328,26 @@ def _compare(args) -> int:
     print(f"{scenario.name}: {args.episodes} episodes per policy, seed {args.seed}, "
           f"capability {capability.label}")
     print(table)
+    return 0
+
+
+def _formations(args) -> int:
+    from ctaf.experiments.formations import PAPER_FORMATIONS, run_formations
+    scenario = _load(args.scenario)
+    formations = dict(PAPER_FORMATIONS)
+    if args.teams:
+        formations = {}
+        for item in args.teams.split(";"):
+            name, sep, spec = item.partition("=")
+            if not sep or not spec.strip():
+                raise InputError("argument", "--teams", f"expected name=spec, got {item!r}")
+            formations[name.strip()] = spec.strip()
+    table, _ = run_formations(scenario, formations, args.policy, args.episodes, args.seed,
+                              args.workers, args.out)
+    print(f"{scenario.name}: policy {args.policy}, {args.episodes} episodes per formation, "
+          f"seed {args.seed}")
+    print(table)
+    print(f"wrote {args.out}/formations.csv, formations.md, formations.png")
     return 0
 
 

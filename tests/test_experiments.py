@@ -1,0 +1,49 @@
+"""Experiment commands: tables printed and written as CSV / Markdown / PNG."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+from ctaf.experiments.formations import run_formations, team_scenario
+from ctaf.experiments.metrics import mean_ci
+
+
+def test_mean_ci_matches_t_interval():
+    ci = mean_ci([1.0, 2.0, 3.0, 4.0])
+    assert ci["mean"] == 2.5
+    # t(0.975, 3) = 3.182; sd = 1.291; half = 3.182 * 1.291 / 2 = 2.054
+    assert abs(ci["ci95"][0] - (2.5 - 2.054)) < 1e-2
+
+
+def test_team_scenario_replaces_team(urban):
+    s = team_scenario(urban, "legged:2,flying:1")
+    assert [r.type for r in s.robots] == ["legged", "legged", "flying"]
+
+
+def test_formations_diversity_beats_wheeled_only(urban, tmp_path):
+    """Wheeled-only teams cannot take the stairs: they score less than any team with legs."""
+    table, summaries = run_formations(
+        urban, {"wheeled": "wheeled:2", "hybrid": "wheeled:1,legged:1"}, "supervision",
+        episodes=150, seed=3, out_dir=tmp_path)
+    assert summaries["hybrid"]["reward"]["ci95"][0] > summaries["wheeled"]["reward"]["ci95"][1]
+    assert (tmp_path / "formations.png").stat().st_size > 1000
+    rows = list(csv.DictReader(open(tmp_path / "formations.csv")))
+    assert [r["formation"] for r in rows] == ["wheeled", "hybrid"]
+
+
+def test_cli_compare_writes_tables(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "ctaf.cli", "compare", "urban", "--episodes",
+                           "40", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "supervision" in proc.stdout and "random" in proc.stdout
+    md = (tmp_path / "compare.md").read_text().splitlines()
+    assert md[0].startswith("| policy") and len(md) == 5
+
+
+def test_cli_compare_rejects_unknown_policy():
+    proc = subprocess.run([sys.executable, "-m", "ctaf.cli", "compare", "urban", "--policies",
+                           "naive,greedy"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "--policies" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
