@@ -315,14 +315,14 @@ def _simulate(args) -> int:
 def _compare(args) -> int:
     from ctaf.capability.defaults import load_model
     from ctaf.experiments.compare import compare_policies
-    scenario = _load(args.scenario, args.team)
-    capability = load_model(args.calibration, args.prior)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     known = {"naive", "supervision", "random", "mcts"}
     for p in policies:
         if p not in known:
             raise InputError("argument", "--policies", f"unknown policy {p!r} "
                              f"(known: {', '.join(sorted(known))})")
+    scenario = _load(args.scenario, args.team)
+    capability = load_model(args.calibration, args.prior)
     table, _ = compare_policies(scenario, policies, args.episodes, args.seed, args.workers,
                                 args.out, args.calibration, args.prior)
     print(f"{scenario.name}: {args.episodes} episodes per policy, seed {args.seed}, "
@@ -362,7 +362,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+    warnings.formatwarning = _one_line_warning
+    warnings.simplefilter("once")
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
