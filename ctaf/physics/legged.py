@@ -34,8 +34,10 @@ _KNEE_LIMITS = (-2.775, -0.646)
 _ROLL_LIMIT = 1.22
 _TRUNK_MASS = 9.041
 # Crawl schedule: (start phase, end phase, leg or None for a four-foot sway pause).
-_SCHEDULE = ((0.00, 0.20, None), (0.20, 0.35, "RR"), (0.35, 0.50, "FR"),
-             (0.50, 0.70, None), (0.70, 0.85, "RL"), (0.85, 1.00, "FL"))
+_CRAWL = ((0.00, 0.20, ()), (0.20, 0.35, ("RR",)), (0.35, 0.50, ("FR",)),
+          (0.50, 0.70, ()), (0.70, 0.85, ("RL",)), (0.85, 1.00, ("FL",)))
+# Trot: diagonal pairs, no sway.
+_TROT = ((0.0, 0.4, ("FR", "RL")), (0.4, 0.5, ()), (0.5, 0.9, ("FL", "RR")), (0.9, 1.0, ()))
 
 
 def _smooth(s: float) -> float:
@@ -47,6 +49,11 @@ def _smooth(s: float) -> float:
 def _rotz(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rotx(roll: float) -> np.ndarray:
+    c, s = math.cos(roll), math.sin(roll)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _roty(pitch: float) -> np.ndarray:
@@ -115,6 +122,15 @@ class TerrainModel:
                 h = max(h, float(z))
         return h
 
+    def limit_rise(self, x0: float, x1: float, margin: float) -> float:
+        """Pull a foothold ``x1`` back so the step from ``x0`` crosses at most one riser."""
+        if len(self.edges) == 0 or x1 <= x0:
+            return x1
+        ahead = self.edges[(self.edges > x0 + 1e-6) & (self.edges < x1)]
+        if len(ahead) <= 1:
+            return x1
+        return max(x0, float(ahead[1]) - margin)
+
     def safe_x(self, x: float, margin: float) -> float:
         """Move a foothold ``x`` at least ``margin`` away from every riser edge."""
         if len(self.edges) == 0:
@@ -163,11 +179,14 @@ class LeggedProxy(Proxy):
         "foot_margin_m": 0.08,
         "sway_m": 0.04,
         "stance_extra_m": 0.03,
+        "trot": 0.0,
     }
 
     SETTLE_S = 0.5           # stand still before the first step
     LEAD_MAX_M = 0.08        # desired body position may lead the real one by this much
     FILTER_S = 0.25          # time constant of the height/pitch filters
+    FOOT_VEL_GAIN = 0.0     # s, foothold shift per m/s of velocity error
+    ATT_GAIN = 0.0
     POS_GAIN = 0.35
     VEL_GAIN = 1.0
 
@@ -253,9 +272,10 @@ class LeggedProxy(Proxy):
         return np.array([hx, hy + side * (self.lateral + wide), 0.0])
 
     def _joint_targets(self, base: np.ndarray, pitch: float, yaw: float,
-                       actual: tuple[np.ndarray, np.ndarray] | None) -> list[float]:
+                       actual: tuple[np.ndarray, np.ndarray] | None,
+                       roll: float = 0.0) -> list[float]:
         """IK of all legs for a desired trunk pose (swing legs use the actual pose)."""
-        R_des = _rotz(yaw) @ _roty(pitch)
+        R_des = _rotz(yaw) @ _roty(pitch) @ _rotx(roll)
         out: list[float] = []
         for leg in LEGS:
             if actual is not None and leg in self.swing:
@@ -280,10 +300,11 @@ class LeggedProxy(Proxy):
         st = p.getLinkState(self.body, self.toe[leg], physicsClientId=self.client)
         return np.array(st[0])
 
-    def _toe_contact(self, leg: str) -> bool:
+    def _toe_contact(self, leg: str, min_normal_z: float = -1.0) -> bool:
+        """Whether the toe of ``leg`` touches the ground (normal z above a bound)."""
         pts = p.getContactPoints(bodyA=self.body, linkIndexA=self.toe[leg],
                                  physicsClientId=self.client)
-        return any(c[2] != self.body for c in pts)
+        return any(c[2] != self.body and c[7][2] > min_normal_z for c in pts)
 
     # --------------------------------------------------------------- control
     def control(self, client: int, t: float) -> None:
@@ -319,22 +340,23 @@ class LeggedProxy(Proxy):
 
         # Gait phase and swing events.
         phase = ((t - self.phase_t0) / cycle) % 1.0 if walking else 0.0
-        active = None
         sway_y = 0.0
-        A = cap["sway_m"] * self.scale
-        for a, b, leg in _SCHEDULE:
+        trot = cap["trot"] > 0.5
+        schedule = _TROT if trot else _CRAWL
+        A = 0.0 if trot else cap["sway_m"] * self.scale
+        for a, b, legs in schedule:
             if a <= phase < b:
                 s = (phase - a) / (b - a)
-                if leg is None:
+                if not legs:
                     c = -math.cos(math.pi * s)  # gentlest transition between sides
                     sway_y = A * c if a == 0.0 else -A * c
                 else:
-                    active = leg
-                    sway_y = A if leg[1] == "R" else -A
-                    key = (int((t - self.phase_t0) // cycle), leg)
-                    if walking and key not in self.started:
-                        self.started.add(key)
-                        self._start_swing(leg, t, (b - a) * cycle, speed)
+                    sway_y = A if legs[0][1] == "R" else -A
+                    for leg in legs:
+                        key = (int((t - self.phase_t0) // cycle), leg)
+                        if walking and key not in self.started:
+                            self.started.add(key)
+                            self._start_swing(leg, t, (b - a) * cycle, speed)
                 break
         if not walking:
             sway_y = -A if t >= self.SETTLE_S else 0.0
@@ -355,7 +377,14 @@ class LeggedProxy(Proxy):
 
         side = np.array([-math.sin(self.yaw_des), math.cos(self.yaw_des)])
         base = np.array([*(self.pos_des + sway_y * side), self.z_des])
-        targets = self._joint_targets(base, self.pitch_des, self.yaw_des, (pos, R_act))
+        # Attitude feedback: command the stance legs to tilt the trunk past level, so
+        # the low side pushes harder (a proportional roll/pitch servo through the legs).
+        roll_act = math.atan2(R_act[2, 1], R_act[2, 2])
+        pitch_act = -math.asin(max(-1.0, min(1.0, R_act[2, 0])))
+        k_att = self.ATT_GAIN
+        roll_cmd = -k_att * roll_act
+        pitch_cmd = self.pitch_des + k_att * (self.pitch_des - pitch_act)
+        targets = self._joint_targets(base, pitch_cmd, self.yaw_des, (pos, R_act), roll_cmd)
         self._send(targets)
 
     def _start_swing(self, leg: str, t: float, duration: float, speed: float) -> None:
@@ -371,8 +400,13 @@ class LeggedProxy(Proxy):
         off[0] *= math.cos(self.pitch_des)
         goal = np.zeros(3)
         goal[:2] = base_future + (_rotz(yaw) @ off)[:2]
+        # Raibert-style correction: step towards where the body is drifting.
+        vel = np.asarray(p.getBaseVelocity(self.body, physicsClientId=self.client)[0][:2])
+        goal[:2] += self.FOOT_VEL_GAIN * (vel - speed * fwd)
         # Known geometry: keep the foothold off the riser edges.
-        goal[0] = self.terrain.safe_x(float(goal[0]), cap["foot_margin_m"] * self.scale)
+        margin = cap["foot_margin_m"] * self.scale
+        goal[0] = self.terrain.limit_rise(float(start[0]), float(goal[0]), margin)
+        goal[0] = self.terrain.safe_x(float(goal[0]), margin)
         toe_r = 0.0265 * self.scale
         if self.terrain.known:
             goal[2] = self.terrain.height(float(goal[0])) + toe_r
@@ -403,9 +437,10 @@ class LeggedProxy(Proxy):
                 z = apex + (low - apex) * _smooth((s - 0.65) / 0.35)
                 if s >= 1.0:  # no contact yet: reach down a little further
                     z = low - 0.04 * self.scale * min(1.0, (s - 1.0) / 0.2)
-            xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.2) / 0.6)
+            xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.3) / 0.45)
             self.foot[leg] = np.array([xy[0], xy[1], z])
-            if s > 0.75 and self._toe_contact(leg) or s > 1.25:
+            # Touchdown: a contact from below (a riser face does not count).
+            if s > 0.7 and self._toe_contact(leg, 0.6) or s > 1.25:
                 landed = self._toe_pos(leg)
                 self.foot[leg] = landed
                 del self.swing[leg]
