@@ -24,7 +24,9 @@ from ctaf.sim.world import run_episode
 from ctaf.world.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_SUBT = REPO.parent / "shared/data/subt/worlds/final_event/07/final_event_07.dot"
+_WORLD = "data/subt/worlds/final_event/07/final_event_07.dot"
+DEFAULT_SUBT = next((p for p in (REPO.parent / "shared" / _WORLD, Path("/work/shared") / _WORLD)
+                     if p.exists()), REPO.parent / "shared" / _WORLD)
 
 
 def episodes_per_s(model: MissionModel, episodes: int) -> float:

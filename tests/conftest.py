@@ -13,7 +13,19 @@ from ctaf.mission.model import MissionModel
 from ctaf.world.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
-SUBT_DATA = Path(os.environ.get("CTAF_SUBT_DATA", REPO.parent / "shared" / "data" / "subt"))
+
+
+def _subt_data() -> Path:
+    """The shared SubT worlds: $CTAF_SUBT_DATA, else ../shared next to the repo, else /work/shared."""
+    if os.environ.get("CTAF_SUBT_DATA"):
+        return Path(os.environ["CTAF_SUBT_DATA"])
+    for candidate in (REPO.parent / "shared" / "data" / "subt", Path("/work/shared/data/subt")):
+        if candidate.is_dir():
+            return candidate
+    return REPO.parent / "shared" / "data" / "subt"
+
+
+SUBT_DATA = _subt_data()
 
 
 @pytest.fixture(scope="session")

@@ -15,8 +15,7 @@ from ctaf.errors import InputError
 from ctaf.world.subt import import_subt, write_scenario
 from ctaf.world.team import parse_team
 
-DATA = Path(os.environ.get("CTAF_SUBT_DATA",
-                           Path(__file__).resolve().parents[1].parent / "shared/data/subt"))
+from conftest import SUBT_DATA as DATA
 WORLDS = DATA / "worlds"
 needs_data = pytest.mark.skipif(not WORLDS.is_dir(),
                                 reason=f"SubT data not found at {DATA} (set CTAF_SUBT_DATA)")
