@@ -1,0 +1,307 @@
+"""Calibration runs: plan entries, run trials on parallel workers, log, resume, verify.
+
+Seeds: each entry (proxy, hazard, params, capability) gets a 32-bit seed from
+``SeedSequence(root, spawn_key=(hash of the entry,))``; trial ``i`` of the entry
+draws from ``SeedSequence(entry seed, spawn_key=(i,))``. So a trial's result
+depends only on (root seed, entry, i), never on the worker count or order.
+
+Trial log (JSONL, ``log_format`` 1): one line per finished trial, appended and
+flushed by the parent process as results arrive. On start the log is read back;
+trials already in it are skipped, a torn last line from a killed run is ignored,
+and duplicates (same entry key, seed and trial) are counted once.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from ctaf.capability import calibration as cal
+from ctaf.physics.registry import PROXIES, ProxyUnavailable, default_capability, proxy_class
+from ctaf.terrain.levels import HAZARDS, LEVEL_SPECS, levels
+
+LOG_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One (proxy, hazard, level) cell of a calibration table."""
+
+    proxy: str
+    hazard: str
+    params: dict[str, float]
+    capability: dict[str, float]
+    seed: int
+    trials: int
+
+    @property
+    def key(self) -> str:
+        return entry_key(self.proxy, self.hazard, self.params, self.capability)
+
+
+def entry_key(proxy: str, hazard: str, params: dict, capability: dict) -> str:
+    """Canonical text identifying an entry (independent of dict order)."""
+    return json.dumps([proxy, hazard, dict(sorted(params.items())),
+                       dict(sorted(capability.items()))], sort_keys=True)
+
+
+def entry_seed(root_seed: int, key: str) -> int:
+    """The entry's 32-bit seed, derived from the root seed and the entry key."""
+    h = int(hashlib.sha256(key.encode()).hexdigest()[:8], 16)
+    return int(np.random.SeedSequence(int(root_seed), spawn_key=(h,)).generate_state(1)[0])
+
+
+def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
+         seed: int) -> list[Entry]:
+    """The entries of a calibration: every proxy x hazard x level.
+
+    Raises:
+        ProxyUnavailable: a proxy cannot be imported (e.g. legged not written yet).
+        ValueError: unknown hazard.
+    """
+    out = []
+    for proxy in proxies:
+        proxy_class(proxy)
+        capability = default_capability(proxy)
+        for hazard in hazards:
+            if hazard not in LEVEL_SPECS:
+                raise ValueError(f"unknown hazard {hazard!r}")
+            for params in levels(hazard, k):
+                key = entry_key(proxy, hazard, params, capability)
+                out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
+                                 trials))
+    return out
+
+
+def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
+    from ctaf.physics.trial import run_trial
+
+    t0 = time.perf_counter()
+    res = run_trial(entry.proxy, entry.hazard, entry.params, entry.seed, trial,
+                    capability=entry.capability)
+    return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
+            "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
+            "seed": entry.seed, "trial": trial, **res,
+            "wall_s": round(time.perf_counter() - t0, 4)}
+
+
+def read_log(path: str | Path) -> dict[tuple[str, int, int], dict[str, Any]]:
+    """Trials in a log, keyed by (entry key, entry seed, trial); torn lines skipped."""
+    done: dict[tuple[str, int, int], dict[str, Any]] = {}
+    p = Path(path)
+    if not p.exists():
+        return done
+    with p.open() as fh:
+        for line in fh:
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                rec = json.loads(line)
+                k = (rec["key"], int(rec["seed"]), int(rec["trial"]))
+                rec["outcome"]
+            except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+                continue  # torn or foreign line
+            done.setdefault(k, rec)
+    return done
+
+
+@dataclass
+class RunStats:
+    """What one run did."""
+
+    planned: int = 0
+    skipped: int = 0
+    ran: int = 0
+    wall_s: float = 0.0
+    trial_wall_s: list[float] = field(default_factory=list)
+
+
+def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
+                progress: bool | None = None,
+                on_result: Callable[[dict], None] | None = None) -> RunStats:
+    """Run every trial of ``entries`` not yet in the log, appending each to it.
+
+    Args:
+        entries: planned entries.
+        log_path: the append-only JSONL trial log (created if missing).
+        workers: parallel worker processes (joblib loky); 1 runs in-process.
+        progress: show a tqdm bar (default: only when stderr is a TTY).
+        on_result: called with each new log record (tests use it to kill a run).
+    """
+    from tqdm import tqdm
+
+    log = Path(log_path)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    done = read_log(log)
+    todo = [(e, i) for e in entries for i in range(e.trials) if (e.key, e.seed, i) not in done]
+    st = RunStats(planned=sum(e.trials for e in entries))
+    st.skipped = st.planned - len(todo)
+    if progress is None:
+        progress = sys.stderr.isatty()
+    t0 = time.perf_counter()
+    # A killed writer may leave a torn last line: start on a fresh line.
+    if log.exists() and log.stat().st_size:
+        with log.open("rb") as fh:
+            fh.seek(-1, 2)
+            torn = fh.read(1) != b"\n"
+    else:
+        torn = False
+    with log.open("a") as fh, tqdm(total=len(todo), disable=not progress, unit="trial",
+                                   desc="calibrate", dynamic_ncols=True) as bar:
+        if torn:
+            fh.write("\n")
+        if workers <= 1 or len(todo) <= 1:
+            results = (_run_one(e, i) for e, i in todo)
+        else:
+            from joblib import Parallel, delayed
+
+            results = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered",
+                               batch_size=1, pre_dispatch="2*n_jobs")(
+                delayed(_run_one)(e, i) for e, i in todo)
+        for rec in results:
+            fh.write(json.dumps(rec, sort_keys=True) + "\n")
+            fh.flush()
+            st.ran += 1
+            st.trial_wall_s.append(rec["wall_s"])
+            bar.update(1)
+            if on_result is not None:
+                on_result(rec)
+    st.wall_s = time.perf_counter() - t0
+    return st
+
+
+def summarize(entries: list[Entry], log_path: str | Path) -> list[dict[str, Any]]:
+    """Table entries from the log's trials 0..N-1 of each planned entry."""
+    done = read_log(log_path)
+    out = []
+    for e in entries:
+        outcomes = []
+        for i in range(e.trials):
+            rec = done.get((e.key, e.seed, i))
+            if rec is None:
+                raise RuntimeError(f"trial {i} of {e.proxy}/{e.hazard} {e.params} missing "
+                                   f"from {log_path}")
+            outcomes.append(rec["outcome"])
+        out.append(cal.summarize_entry(e.proxy, e.hazard, e.params, e.capability, e.seed,
+                                       outcomes))
+    return out
+
+
+def provenance(seed: int, command: str | None = None, **extra: Any) -> dict[str, Any]:
+    """pybullet version, seed, date, git commit (and anything extra)."""
+    try:
+        version = metadata.version("pybullet")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).resolve().parents[2],
+                                timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        commit = "unknown"
+    return {"pybullet": version, "seed": int(seed),
+            "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "git_commit": commit, "command": command, "dt_s": 1.0 / 240.0, **extra}
+
+
+def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed: int,
+              out: str | Path, log_path: str | Path, workers: int = 1,
+              progress: bool | None = None, record_dir: str | Path | None = None,
+              command: str | None = None) -> tuple[dict[str, Any], RunStats]:
+    """Run (or resume) a calibration and write the table to ``out``."""
+    entries = plan(proxies, hazards, k, trials, seed)
+    st = run_entries(entries, log_path, workers, progress)
+    summary = summarize(entries, log_path)
+    missing = [p for p in PROXIES if p not in proxies]
+    notes = [f"proxy {p} not calibrated in this file" for p in missing]
+    doc = cal.make_table(summary, provenance(seed, command, levels=k, trials_per_entry=trials,
+                                             trial_log=str(log_path), workers=workers), notes)
+    cal.save(doc, out)
+    if record_dir is not None:
+        record(entries, record_dir)
+    return doc, st
+
+
+def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
+    """Render trial 0 of one level per (proxy, hazard) to ``out_dir/<proxy>_<hazard>.gif``.
+
+    The level is the reference staircase for stairs and the middle level otherwise.
+    """
+    from ctaf.physics.trial import run_trial
+
+    groups: dict[tuple[str, str], list[Entry]] = {}
+    for e in entries:
+        groups.setdefault((e.proxy, e.hazard), []).append(e)
+    paths = []
+    for (proxy, hazard), group in groups.items():
+        x = LEVEL_SPECS[hazard].parameter
+        group.sort(key=lambda e: e.params[x])
+        pick = group[len(group) // 2]
+        if hazard == "stairs":
+            pick = min(group, key=lambda e: abs(e.params["rise_m"] - 0.15))
+        path = Path(out_dir) / f"{proxy}_{hazard}.gif"
+        res = run_trial(pick.proxy, pick.hazard, pick.params, pick.seed, 0,
+                        capability=pick.capability, record=path)
+        meta = {"proxy": proxy, "hazard": hazard, "params": pick.params, "seed": pick.seed,
+                "trial": 0, "outcome": res["outcome"], "sim_time_s": res["sim_time_s"]}
+        path.with_suffix(".json").write_text(json.dumps(meta, indent=1) + "\n")
+        paths.append(path)
+    return paths
+
+
+def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
+           rng: np.random.Generator | None = None,
+           progress: bool | None = None) -> list[dict[str, Any]]:
+    """Rerun entries from their recorded seeds and compare counts.
+
+    Args:
+        doc: a validated calibration document.
+        sample: how many entries to rerun (all when None), chosen with ``rng``.
+        workers: parallel workers.
+        rng: chooses the sample (default: ``default_rng(0)``).
+        progress: show a progress bar.
+
+    Returns:
+        One row per rerun entry: ``{proxy, hazard, params, expected, got, match}``
+        (``expected``/``got`` are ``{outcome: count}``).
+    """
+    import tempfile
+
+    items = list(range(len(doc["entries"])))
+    if sample is not None and sample < len(items):
+        rng = rng if rng is not None else np.random.default_rng(0)
+        items = sorted(rng.choice(len(items), size=sample, replace=False).tolist())
+    chosen = []
+    for i in items:
+        e = doc["entries"][i]
+        chosen.append(Entry(e["proxy"], e["hazard"], dict(e["params"]), dict(e["capability"]),
+                            int(e["seed"]), int(e["trials"])))
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "verify.jsonl"
+        run_entries(chosen, log, workers, progress)
+        got = summarize(chosen, log)
+    rows = []
+    for i, g in zip(items, got):
+        e = doc["entries"][i]
+        exp = {"success": e["successes"], **e["failures"]}
+        obs = {"success": g["successes"], **g["failures"]}
+        exp = {k: v for k, v in exp.items() if v}
+        obs = {k: v for k, v in obs.items() if v}
+        rows.append({"proxy": e["proxy"], "hazard": e["hazard"], "params": e["params"],
+                     "expected": exp, "got": obs, "match": exp == obs})
+    return rows
+
+
+__all__ = ["Entry", "plan", "run_entries", "summarize", "calibrate", "verify", "record",
+           "read_log", "entry_key", "entry_seed", "provenance", "ProxyUnavailable", "HAZARDS"]

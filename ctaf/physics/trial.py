@@ -1,0 +1,190 @@
+"""One randomized trial: build the world, spawn a proxy, step, classify the outcome.
+
+Every trial opens its own ``pybullet.DIRECT`` connection (a fresh connection gives
+bit-identical results; restoreState does not), builds the hazard as one concave
+mass-0 triangle mesh, and steps at 240 Hz until the proxy reaches the goal box or
+fails. Outcomes:
+
+- ``success``: the base is inside the goal box;
+- ``flipped``: a ground proxy's up-axis tilts past ~73 degrees (a flyer's past 90);
+- ``fell``: the base drops 0.25 m below the highest point it reached (off a tread,
+  back down the stairs, off the floor edge);
+- ``collision``: the proxy's own check (the flyer striking terrain in flight);
+- ``stuck``: the distance to the goal has not shrunk by 5 cm in 3 s;
+- ``timeout``: the course's time limit ran out.
+
+All randomness comes from one Generator derived from (entry seed, trial index):
+terrain seed, terrain friction, then whatever the proxy draws in ``spawn``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ctaf.physics.pb import p, pybullet_data
+from ctaf.physics.quiet import quiet
+from ctaf.physics.registry import make_proxy
+from ctaf.terrain import Terrain, generate
+
+DT = 1.0 / 240.0
+CHECK_EVERY = 12           # classify every 0.05 s of sim time
+STUCK_WINDOW_S = 3.0
+STUCK_PROGRESS_M = 0.05
+FALL_DROP_M = 0.25
+OUTCOMES = ("success", "flipped", "stuck", "fell", "collision", "timeout")
+
+
+def trial_rng(seed: int, trial: int) -> np.random.Generator:
+    """The Generator of trial ``trial`` of an entry seeded with ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(trial),)))
+
+
+def time_limit(course, capability: dict[str, float]) -> float:
+    """The course's time limit, stretched for a proxy slower than ~1 m/s.
+
+    Courses set limits for a ~1 m/s robot; a proxy whose capability names a lower
+    ``speed_mps`` gets ``1.5 * path_m / speed_mps + 4`` s if that is longer.
+    """
+    limit = float(course.time_limit_s)
+    speed = capability.get("speed_mps")
+    path = course.geometry.get("path_m")
+    if speed and path and speed > 0:
+        limit = max(limit, 1.5 * float(path) / float(speed) + 4.0)
+    return limit
+
+
+def build_world(client: int, terrain: Terrain, friction: float, visual: bool = False) -> int:
+    """Create the gravity, time step and the terrain as a concave static mesh."""
+    p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=client)
+    p.setGravity(0, 0, -9.81, physicsClientId=client)
+    p.setTimeStep(DT, physicsClientId=client)
+    verts = terrain.vertices.tolist()
+    idx = terrain.faces.reshape(-1).tolist()
+    col = p.createCollisionShape(p.GEOM_MESH, vertices=verts, indices=idx,
+                                 physicsClientId=client)
+    vis = -1
+    if visual:
+        vis = p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=idx,
+                                  rgbaColor=(0.62, 0.58, 0.52, 1.0), physicsClientId=client)
+    body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
+                             baseVisualShapeIndex=vis, physicsClientId=client)
+    p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client)
+    return body
+
+
+def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, trial: int,
+              capability: dict[str, float] | None = None, record: str | Path | None = None,
+              bare: bool = False) -> dict[str, Any]:
+    """Run one trial and return its outcome record.
+
+    Args:
+        proxy: wheeled, legged or flying.
+        hazard: stairs, rubble, shaft, passage or flat.
+        params: hazard parameters (see :mod:`ctaf.terrain.levels`).
+        seed: the entry seed.
+        trial: trial index within the entry.
+        capability: overrides of the proxy's capability parameters.
+        record: a path (``.gif``, or a directory for PNG frames) to render to.
+        bare: skip the controller and classification (benchmark baseline).
+
+    Returns:
+        ``{"outcome", "sim_time_s", "steps", "terrain_seed", "final_xyz", "randomized"}``.
+    """
+    rng = trial_rng(seed, trial)
+    terrain_seed = int(rng.integers(0, 2**31 - 1))
+    friction = float(rng.uniform(0.7, 1.1))
+    terrain = generate(hazard, params, terrain_seed)
+    course = terrain.course
+    robot = make_proxy(proxy, capability)
+    with quiet():
+        client = p.connect(p.DIRECT)
+    frames: list[np.ndarray] = []
+    try:
+        terrain_id = build_world(client, terrain, friction, visual=record is not None)
+        body = robot.spawn(client, course, rng)
+        robot.terrain_id = terrain_id
+        check = getattr(robot, "failure", None)
+        goal_c = (np.asarray(course.goal_min) + np.asarray(course.goal_max)) / 2
+        n_max = int(math.ceil(time_limit(course, robot.capability) / DT))
+        best, best_t, max_z = math.inf, 0.0, -math.inf
+        outcome, step = "timeout", 0
+        frame_every = int(round(1 / (12 * DT)))
+        for step in range(1, n_max + 1):
+            t = step * DT
+            if not bare:
+                robot.control(client, t)
+            p.stepSimulation(physicsClientId=client)
+            if record is not None and step % frame_every == 1:
+                frames.append(_frame(client, body, hazard))
+            if bare or step % CHECK_EVERY:
+                continue
+            pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+            if course.reached(pos):
+                outcome = "success"
+                break
+            up_z = p.getMatrixFromQuaternion(orn)[8]
+            if up_z < (0.3 if robot.ground else 0.0):
+                outcome = "flipped"
+                break
+            if check is not None:
+                reason = check(client, t)
+                if reason:
+                    outcome = reason
+                    break
+            if robot.ground:
+                max_z = max(max_z, pos[2])
+                if pos[2] < max_z - FALL_DROP_M or pos[2] < -1.0:
+                    outcome = "fell"
+                    break
+                dist = math.hypot(goal_c[0] - pos[0], goal_c[1] - pos[1])
+            else:
+                dist = math.dist(goal_c, pos)
+            if dist < best - STUCK_PROGRESS_M:
+                best, best_t = dist, t
+            elif t - best_t > STUCK_WINDOW_S:
+                outcome = "stuck"
+                break
+        pos, _ = p.getBasePositionAndOrientation(body, physicsClientId=client)
+    finally:
+        p.disconnect(client)
+    if record is not None and frames:
+        save_frames(frames, Path(record))
+    return {"outcome": outcome, "sim_time_s": round(step * DT, 6), "steps": step,
+            "terrain_seed": terrain_seed, "final_xyz": [round(float(v), 4) for v in pos],
+            "randomized": {"terrain_friction": round(friction, 6),
+                           **{k: round(float(v), 6) for k, v in
+                              getattr(robot, "randomized", {}).items()}}}
+
+
+def _frame(client: int, body: int, hazard: str, size: tuple[int, int] = (240, 180)) -> np.ndarray:
+    pos, _ = p.getBasePositionAndOrientation(body, physicsClientId=client)
+    if hazard == "shaft":
+        view = p.computeViewMatrixFromYawPitchRoll(pos, 2.5, 0.0, -20.0, 0.0, 2,
+                                                   physicsClientId=client)
+    else:
+        view = p.computeViewMatrixFromYawPitchRoll(pos, 3.0, 45.0, -25.0, 0.0, 2,
+                                                   physicsClientId=client)
+    proj = p.computeProjectionMatrixFOV(60.0, size[0] / size[1], 0.05, 30.0,
+                                        physicsClientId=client)
+    _, _, rgba, _, _ = p.getCameraImage(size[0], size[1], view, proj,
+                                        renderer=p.ER_TINY_RENDERER, physicsClientId=client)
+    return np.asarray(rgba, dtype=np.uint8).reshape(size[1], size[0], 4)[:, :, :3]
+
+
+def save_frames(frames: list[np.ndarray], path: Path) -> Path:
+    """Write ``frames`` as an animated GIF (``*.gif``) or as PNGs in a directory."""
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    if path.suffix.lower() == ".gif":
+        path.parent.mkdir(parents=True, exist_ok=True)
+        images[0].save(path, save_all=True, append_images=images[1:], duration=83, loop=0)
+    else:
+        path.mkdir(parents=True, exist_ok=True)
+        for i, im in enumerate(images):
+            im.save(path / f"frame_{i:04d}.png")
+    return path

@@ -1,0 +1,100 @@
+"""Real-physics checks of the proxies (few trials each; marked slow)."""
+
+from __future__ import annotations
+
+import pytest
+
+from ctaf.physics.registry import ProxyUnavailable, proxy_class
+from ctaf.physics.trial import OUTCOMES, run_trial
+from ctaf.terrain import levels
+
+STAIRS = {"run_m": 0.30, "steps": 6}
+SHAFT = {"height_m": 4.0, "roughness_m": 0.02}
+RUBBLE = {"density": 0.3}
+
+
+def _rate(proxy, hazard, params, n, seed=1):
+    outcomes = [run_trial(proxy, hazard, params, seed, i)["outcome"] for i in range(n)]
+    assert all(o in OUTCOMES for o in outcomes)
+    return sum(o == "success" for o in outcomes) / n, outcomes
+
+
+def _need_legged():
+    try:
+        proxy_class("legged")
+    except ProxyUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.mark.slow
+def test_trial_is_deterministic():
+    a = run_trial("flying", "shaft", {**SHAFT, "width_m": 0.55}, 3, 2)
+    b = run_trial("flying", "shaft", {**SHAFT, "width_m": 0.55}, 3, 2)
+    assert a == b
+    c = run_trial("flying", "shaft", {**SHAFT, "width_m": 0.55}, 3, 3)
+    assert c["randomized"] != a["randomized"]
+
+
+@pytest.mark.slow
+def test_wheeled_success_falls_with_rise_and_fails_reference_stairs():
+    low, _ = _rate("wheeled", "stairs", {**STAIRS, "rise_m": 0.05}, 5)
+    mid, _ = _rate("wheeled", "stairs", {**STAIRS, "rise_m": 0.10}, 5)
+    ref, outcomes = _rate("wheeled", "stairs", {**STAIRS, "rise_m": 0.15}, 6)
+    assert low >= 0.8 and mid >= 0.6
+    assert ref <= 0.2 and low > ref
+    assert all(o != "timeout" for o in outcomes)  # it fails for a physical reason
+
+
+@pytest.mark.slow
+def test_legged_climbs_reference_stairs():
+    _need_legged()
+    ref, outcomes = _rate("legged", "stairs", {**STAIRS, "rise_m": 0.15}, 5)
+    assert ref >= 0.6, outcomes
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("proxy", ["wheeled", "legged"])
+def test_no_ground_proxy_gets_through_a_shaft(proxy):
+    if proxy == "legged":
+        _need_legged()
+    p, outcomes = _rate(proxy, "shaft", {**SHAFT, "width_m": 1.5}, 3)
+    assert p == 0.0, outcomes
+
+
+@pytest.mark.slow
+def test_flyer_success_falls_as_shaft_narrows_to_span():
+    wide, _ = _rate("flying", "shaft", {**SHAFT, "width_m": 1.5}, 6)
+    narrow, _ = _rate("flying", "shaft", {**SHAFT, "width_m": 0.45}, 6)
+    tight, outcomes = _rate("flying", "shaft", {**SHAFT, "width_m": 0.30}, 4)
+    assert wide >= 0.8 and wide > narrow >= tight
+    assert tight == 0.0 and "collision" in outcomes
+
+
+@pytest.mark.slow
+def test_thrust_to_weight_below_one_cannot_climb():
+    r = run_trial("flying", "shaft", {**SHAFT, "width_m": 1.5}, 1, 0,
+                  capability={"thrust_to_weight": 0.9})
+    assert r["outcome"] != "success" and r["final_xyz"][2] < 0.5
+
+
+@pytest.mark.slow
+def test_rubble_stops_wheeled_but_not_the_flyer():
+    high = {**RUBBLE, "height_m": 0.30}
+    wheeled, _ = _rate("wheeled", "rubble", high, 4)
+    flyer, _ = _rate("flying", "rubble", high, 4)
+    low_wheeled, _ = _rate("wheeled", "rubble", {**RUBBLE, "height_m": 0.05}, 3)
+    assert wheeled <= 0.25 and low_wheeled >= 2 / 3
+    assert flyer >= 0.75
+
+
+@pytest.mark.slow
+def test_rubble_hurts_wheeled_more_than_legged():
+    _need_legged()
+    legged, outcomes = _rate("legged", "rubble", {**RUBBLE, "height_m": 0.2375}, 4)
+    wheeled_mid, _ = _rate("wheeled", "rubble", {**RUBBLE, "height_m": 0.2375}, 4)
+    assert legged > wheeled_mid, outcomes
+
+
+def test_levels_cover_reference_stairs():
+    assert any(lv["rise_m"] == 0.15 and lv["run_m"] == 0.30 and lv["steps"] == 6
+               for lv in levels("stairs", 5))
