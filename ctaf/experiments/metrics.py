@@ -10,7 +10,7 @@ from typing import Iterable, Sequence
 import numpy as np
 from scipy import stats
 
-METRICS = ("reward", "robot_failures", "mission_time_s", "explored_fraction")
+METRICS = ("reward", "robot_failures", "mission_time_s", "explored_fraction", "found_unreported")
 
 
 def mean_ci(values: Sequence[float], level: float = 0.95) -> dict:
