@@ -446,8 +446,12 @@ def _stairs(climb: float) -> dict:
             "steps": steps}
 
 
-def _tile_hazard(v: _Vertex, attach: int | None) -> dict | None:
-    """Hazard the tile puts on a passage entering it at connection point ``attach``."""
+def _tile_hazard(v: _Vertex, attach: int | None, entry: int | None = None) -> dict | None:
+    """Hazard the tile puts on a passage entering it at connection point ``attach``.
+
+    The climb is measured from the tile's *entry* connection point (the one on the
+    cheapest route from the base), or from its lowest one when that is unknown.
+    """
     kind = v.kind
     if kind == "none":
         return None
@@ -465,10 +469,10 @@ def _tile_hazard(v: _Vertex, attach: int | None) -> dict | None:
         return {"type": "slope", "angle_deg": NOMINAL_SLOPE_DEG}
     pts = v.points
     levels = pts if not (kind == "shaft" and len(pts) < 2) else np.vstack([pts, v.origin])
-    low_idx = int(np.argmin(levels[:, 2]))
+    low_idx = int(np.argmin(levels[:, 2])) if entry is None else entry
     if attach is None:
         return None
-    climb = float(pts[attach, 2] - levels[low_idx, 2])
+    climb = abs(float(pts[attach, 2] - levels[low_idx, 2]))
     if climb < CLIMB_THRESHOLD_M:
         return None
     if kind == "stairs":
@@ -712,6 +716,20 @@ def import_subt(dot_path: str | Path, sdf_path: str | Path | None = None,
     passages = []
     conflicts = 0
     hazards_of: dict[tuple[int, int], list[dict]] = {}
+    # Entry point of each tile: where the cheapest route from the base comes in.
+    # Climbs are measured from there, so a multi-level tile charges the level
+    # change to the passages that leave it at another level, not to the way in.
+    entry: dict[int, int] = {}
+    for vid, route in nx.single_source_dijkstra_path(graph, base, weight="cost").items():
+        v = verts[vid]
+        if len(route) < 2 or v.points is None or not v.real:
+            continue
+        prev = verts[route[-2]]
+        _, idx, gap = _joint(prev, v)
+        if (idx is None or gap > MATCH_TOLERANCE_M) and prev.centre is not None:
+            idx = int(np.argmin(np.linalg.norm(v.points - prev.centre, axis=1)))
+        if idx is not None:
+            entry[vid] = idx
     joints: dict[tuple[int, int], np.ndarray] = {}
     for a, b in sorted((min(e), max(e)) for e in graph.edges()):
         va, vb = verts[a], verts[b]
@@ -730,7 +748,7 @@ def import_subt(dot_path: str | Path, sdf_path: str | Path | None = None,
                 continue
             if idx is None and v.points is not None and v.real and other.centre is not None:
                 idx = int(np.argmin(np.linalg.norm(v.points - other.centre, axis=1)))
-            h = _tile_hazard(v, idx)
+            h = _tile_hazard(v, idx, entry.get(v.vid))
             if h:
                 found.append(h)
         hazards_of[(a, b)] = found
