@@ -84,3 +84,17 @@ between = ["b", "c"]
 id = "w1"
 type = "wheeled"
 '''
+
+
+@pytest.fixture(scope="session")
+def urban_model_factory(urban, prior_model):
+    """Urban models with a given supervisor capacity (cached)."""
+    from dataclasses import replace
+    cache = {}
+
+    def make(capacity: int) -> MissionModel:
+        if capacity not in cache:
+            cache[capacity] = MissionModel(replace(urban, supervisor_capacity=capacity),
+                                           prior_model)
+        return cache[capacity]
+    return make
