@@ -36,8 +36,6 @@ _TRUNK_MASS = 9.041
 # Crawl schedule: (start phase, end phase, leg or None for a four-foot sway pause).
 _CRAWL = ((0.00, 0.20, ()), (0.20, 0.35, ("RR",)), (0.35, 0.50, ("FR",)),
           (0.50, 0.70, ()), (0.70, 0.85, ("RL",)), (0.85, 1.00, ("FL",)))
-# Trot: diagonal pairs, no sway.
-_TROT = ((0.0, 0.4, ("FR", "RL")), (0.4, 0.5, ()), (0.5, 0.9, ("FL", "RR")), (0.9, 1.0, ()))
 
 
 def _smooth(s: float) -> float:
@@ -49,11 +47,6 @@ def _smooth(s: float) -> float:
 def _rotz(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rotx(roll: float) -> np.ndarray:
-    c, s = math.cos(roll), math.sin(roll)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _roty(pitch: float) -> np.ndarray:
@@ -179,14 +172,13 @@ class LeggedProxy(Proxy):
         "foot_margin_m": 0.08,
         "sway_m": 0.04,
         "stance_extra_m": 0.03,
-        "trot": 0.0,
     }
 
     SETTLE_S = 0.5           # stand still before the first step
     LEAD_MAX_M = 0.08        # desired body position may lead the real one by this much
     FILTER_S = 0.25          # time constant of the height/pitch filters
-    FOOT_VEL_GAIN = 0.0     # s, foothold shift per m/s of velocity error
-    ATT_GAIN = 0.0
+    FOOT_LOW_WEIGHT = 0.5    # foothold score per metre above the lowest scanned spot
+    CONTROL_EVERY = 2        # physics steps per controller update (120 Hz at 240 Hz)
     POS_GAIN = 0.35
     VEL_GAIN = 1.0
 
@@ -201,6 +193,7 @@ class LeggedProxy(Proxy):
         self.lateral = _HIP_LATERAL * self.scale
         self.hip_xy = {k: np.array(v) * self.scale for k, v in _HIP_XY.items()}
         self.terrain = TerrainModel(course)
+        self.max_z = float((course.geometry or {}).get("max_z", 0.5))
         self.h_nom = cap["body_height_m"] * self.scale
 
         start = np.asarray(course.start_xyz, dtype=float)
@@ -241,13 +234,13 @@ class LeggedProxy(Proxy):
 
         # Gait state.
         self.yaw_des = yaw0
-        self.pos_des = np.array([xy0[0], xy0[1]])
+        self.pos_des = [float(xy0[0]), float(xy0[1])]
         self.z_des = z0
         self.pitch_des = 0.0
         self.foot: dict[str, np.ndarray] = {}
         self.swing: dict[str, dict[str, Any]] = {}
         self.last_t = None
-        self.done = False
+        self._tick = -1
         self.started: set[tuple[int, str]] = set()
         R = _rotz(yaw0)
         for leg in LEGS:
@@ -272,21 +265,35 @@ class LeggedProxy(Proxy):
         return np.array([hx, hy + side * (self.lateral + wide), 0.0])
 
     def _joint_targets(self, base: np.ndarray, pitch: float, yaw: float,
-                       actual: tuple[np.ndarray, np.ndarray] | None,
-                       roll: float = 0.0) -> list[float]:
-        """IK of all legs for a desired trunk pose (swing legs use the actual pose)."""
-        R_des = _rotz(yaw) @ _roty(pitch) @ _rotx(roll)
+                       actual: tuple[np.ndarray, np.ndarray] | None) -> list[float]:
+        """IK of all legs for a desired trunk pose (swing legs use the actual pose).
+
+        Stance feet are placed relative to the *desired* pose, so their joint
+        servos push the trunk towards it; swing feet are placed relative to the
+        *actual* pose, so they follow their world-frame path.
+        """
+        cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+        # Columns of R = Rz(yaw) Ry(pitch); local = R^T (foot - origin).
+        R_des = ((cy * cp, sy * cp, -sp), (-sy, cy, 0.0), (cy * sp, sy * sp, cp))
+        ox, oy, oz = float(base[0]), float(base[1]), float(base[2])
         out: list[float] = []
         for leg in LEGS:
+            f = self.foot[leg]
             if actual is not None and leg in self.swing:
-                origin, R = actual
+                o, R = actual
+                dx, dy, dz = f[0] - o[0], f[1] - o[1], f[2] - o[2]
+                lx = R[0][0] * dx + R[1][0] * dy + R[2][0] * dz
+                ly = R[0][1] * dx + R[1][1] * dy + R[2][1] * dz
+                lz = R[0][2] * dx + R[1][2] * dy + R[2][2] * dz
             else:
-                origin, R = base, R_des
-            local = R.T @ (self.foot[leg] - origin)
+                dx, dy, dz = f[0] - ox, f[1] - oy, f[2] - oz
+                r0, r1, r2 = R_des
+                lx = r0[0] * dx + r0[1] * dy + r0[2] * dz
+                ly = r1[0] * dx + r1[1] * dy + r1[2] * dz
+                lz = r2[0] * dx + r2[1] * dy + r2[2] * dz
             hx, hy = self.hip_xy[leg]
-            rel = local - np.array([hx, hy, 0.0])
             side = 1.0 if leg[1] == "L" else -1.0
-            out.extend(leg_ik(rel, side, self.lateral, self.link))
+            out.extend(leg_ik((lx - hx, ly - hy, lz), side, self.lateral, self.link))
         return out
 
     def _send(self, targets: list[float]) -> None:
@@ -295,6 +302,46 @@ class LeggedProxy(Proxy):
             self.body, self.joints, p.POSITION_CONTROL, targetPositions=targets,
             forces=[_EFFORT * self.scale ** 3] * n, positionGains=[self.POS_GAIN] * n,
             velocityGains=[self.VEL_GAIN] * n, physicsClientId=self.client)
+
+    def _scan(self, xy: np.ndarray, z_ref: float) -> np.ndarray:
+        """Ground heights under points ``xy`` by vertical rays (a height scanner).
+
+        Rays start above the highest ground the course can have; a ray that hits
+        the robot itself gives NaN.
+        """
+        top = max(z_ref, self.max_z) + 0.25 * self.scale
+        frm = [(float(x), float(y), top) for x, y in xy]
+        to = [(float(x), float(y), top - 2.0) for x, y in xy]
+        hits = p.rayTestBatch(frm, to, physicsClientId=self.client)
+        terrain = getattr(self, "terrain_id", None)
+        out = np.full(len(frm), np.nan)
+        for i, hit in enumerate(hits):
+            obj = hit[0]
+            if obj < 0 or obj == self.body or (terrain is not None and obj != terrain):
+                continue
+            out[i] = hit[3][2]
+        return out
+
+    def _pick_foothold(self, nominal: np.ndarray, z_ref: float) -> np.ndarray:
+        """The flattest scanned spot near ``nominal`` (penalizing the offset)."""
+        k = self.scale
+        offsets = [(dx * k, dy * k) for dx in (0.0, -0.04, 0.04, -0.08, 0.08, -0.12, 0.12)
+                   for dy in (0.0, -0.03, 0.03, -0.06, 0.06)]
+        ring = [(0.0, 0.0)] + [(r * k * math.cos(a), r * k * math.sin(a)) for r in (0.035, 0.07)
+                               for a in np.linspace(0.0, 2.0 * math.pi, 6, endpoint=False)]
+        pts = np.array([nominal + np.array(o) + np.array(r) for o in offsets for r in ring])
+        h = self._scan(pts, z_ref).reshape(len(offsets), len(ring))
+        best, best_score = nominal, math.inf
+        low = float(np.nanmin(h)) if np.any(~np.isnan(h)) else 0.0
+        for o, row in zip(offsets, h):
+            if np.any(np.isnan(row)):
+                continue
+            # Flat first, then low (the floor between debris is the safest), then near.
+            score = (float(np.ptp(row)) + self.FOOT_LOW_WEIGHT * (float(row[0]) - low)
+                     + 0.3 * math.hypot(*o))
+            if score < best_score:
+                best, best_score = nominal + np.array(o), score
+        return best
 
     def _toe_pos(self, leg: str) -> np.ndarray:
         st = p.getLinkState(self.body, self.toe[leg], physicsClientId=self.client)
@@ -308,62 +355,68 @@ class LeggedProxy(Proxy):
 
     # --------------------------------------------------------------- control
     def control(self, client: int, t: float) -> None:
-        """Advance the gait to time ``t`` and send joint position targets."""
+        """Advance the gait to time ``t`` and send joint position targets.
+
+        Targets are recomputed every :attr:`CONTROL_EVERY` physics steps (the
+        motors hold the last targets in between).
+        """
+        self._tick += 1
+        if self._tick % self.CONTROL_EVERY:
+            return
         dt = 1.0 / 240.0 if self.last_t is None else max(1e-4, t - self.last_t)
         self.last_t = t
         cap = self.capability
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=client)
-        pos = np.asarray(pos)
-        R_act = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        if R_act[2, 2] < 0.2:      # flipped: go limp-ish, nothing left to do
+        m = p.getMatrixFromQuaternion(orn)
+        R_act = ((m[0], m[1], m[2]), (m[3], m[4], m[5]), (m[6], m[7], m[8]))
+        if m[8] < 0.2:      # flipped: nothing left to do
             return
 
         cycle = cap["cycle_s"]
-        walking = t >= self.SETTLE_S and not self.done
-        # Stop once the body is over the goal centre.
-        u = np.array([math.cos(self.lane_yaw), math.sin(self.lane_yaw)])
-        along_goal = float(np.dot(self.goal_c[:2] - self.lane_origin, u))
-        along_des = float(np.dot(self.pos_des - self.lane_origin, u))
+        walking = t >= self.SETTLE_S
+        # Lane frame: from the start towards the goal centre; stop over the goal centre.
+        ux, uy = math.cos(self.lane_yaw), math.sin(self.lane_yaw)
+        lx0, ly0 = self.lane_origin
+        along_goal = (self.goal_c[0] - lx0) * ux + (self.goal_c[1] - ly0) * uy
+        along_des = (self.pos_des[0] - lx0) * ux + (self.pos_des[1] - ly0) * uy
         speed = cap["speed_mps"] if along_des < along_goal else 0.0
 
-        # Heading: back to the lane, rate limited.
-        lat = float(np.cross(u, pos[:2] - self.lane_origin))
-        yaw_cmd = self.lane_yaw - float(np.clip(1.0 * lat, -0.15, 0.15))
+        # Heading: steer back to the lane, rate limited.
+        lat = ux * (pos[1] - ly0) - uy * (pos[0] - lx0)
+        yaw_cmd = self.lane_yaw - min(0.15, max(-0.15, lat))
         dyaw = (yaw_cmd - self.yaw_des + math.pi) % (2 * math.pi) - math.pi
-        self.yaw_des += float(np.clip(dyaw, -0.15 * dt, 0.15 * dt)) if walking else 0.0
         if walking:
-            self.pos_des += speed * dt * np.array([math.cos(self.yaw_des), math.sin(self.yaw_des)])
-            fwd = np.array([math.cos(self.yaw_des), math.sin(self.yaw_des)])
-            lead = float(np.dot(self.pos_des - pos[:2], fwd))
+            self.yaw_des += min(0.15 * dt, max(-0.15 * dt, dyaw))
+            fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
+            self.pos_des[0] += speed * dt * fx
+            self.pos_des[1] += speed * dt * fy
+            lead = (self.pos_des[0] - pos[0]) * fx + (self.pos_des[1] - pos[1]) * fy
             if lead > self.LEAD_MAX_M:  # do not run away from a body that lags
-                self.pos_des -= (lead - self.LEAD_MAX_M) * fwd
+                self.pos_des[0] -= (lead - self.LEAD_MAX_M) * fx
+                self.pos_des[1] -= (lead - self.LEAD_MAX_M) * fy
 
-        # Gait phase and swing events.
+        # Crawl phase, lateral sway and swing events.
         phase = ((t - self.phase_t0) / cycle) % 1.0 if walking else 0.0
         sway_y = 0.0
-        trot = cap["trot"] > 0.5
-        schedule = _TROT if trot else _CRAWL
-        A = 0.0 if trot else cap["sway_m"] * self.scale
-        for a, b, legs in schedule:
+        amp = cap["sway_m"] * self.scale
+        for a, b, legs in _CRAWL:
             if a <= phase < b:
                 s = (phase - a) / (b - a)
                 if not legs:
                     c = -math.cos(math.pi * s)  # gentlest transition between sides
-                    sway_y = A * c if a == 0.0 else -A * c
+                    sway_y = amp * c if a == 0.0 else -amp * c
                 else:
-                    sway_y = A if legs[0][1] == "R" else -A
+                    sway_y = amp if legs[0][1] == "R" else -amp
                     for leg in legs:
                         key = (int((t - self.phase_t0) // cycle), leg)
                         if walking and key not in self.started:
                             self.started.add(key)
                             self._start_swing(leg, t, (b - a) * cycle, speed)
                 break
-        if not walking:
-            sway_y = -A if t >= self.SETTLE_S else 0.0
         sway_y *= min(1.0, max(0.0, (t - self.SETTLE_S) / 0.3))
         self._update_swings(t)
 
-        # Body height and pitch follow the feet.
+        # Body height and pitch follow the feet (swing feet count at their target).
         zs = {leg: (self.swing[leg]["goal"][2] if leg in self.swing else self.foot[leg][2])
               for leg in LEGS}
         front = 0.5 * (zs["FR"] + zs["FL"])
@@ -375,16 +428,9 @@ class LeggedProxy(Proxy):
         self.pitch_des += k * (pitch_t - self.pitch_des)
         self.z_des += k * (z_t - self.z_des)
 
-        side = np.array([-math.sin(self.yaw_des), math.cos(self.yaw_des)])
-        base = np.array([*(self.pos_des + sway_y * side), self.z_des])
-        # Attitude feedback: command the stance legs to tilt the trunk past level, so
-        # the low side pushes harder (a proportional roll/pitch servo through the legs).
-        roll_act = math.atan2(R_act[2, 1], R_act[2, 2])
-        pitch_act = -math.asin(max(-1.0, min(1.0, R_act[2, 0])))
-        k_att = self.ATT_GAIN
-        roll_cmd = -k_att * roll_act
-        pitch_cmd = self.pitch_des + k_att * (self.pitch_des - pitch_act)
-        targets = self._joint_targets(base, pitch_cmd, self.yaw_des, (pos, R_act), roll_cmd)
+        sx, sy = -math.sin(self.yaw_des), math.cos(self.yaw_des)
+        base = (self.pos_des[0] + sway_y * sx, self.pos_des[1] + sway_y * sy, self.z_des)
+        targets = self._joint_targets(base, self.pitch_des, self.yaw_des, (pos, R_act))
         self._send(targets)
 
     def _start_swing(self, leg: str, t: float, duration: float, speed: float) -> None:
@@ -395,14 +441,11 @@ class LeggedProxy(Proxy):
         t_mid = duration + 0.5 * (cycle - duration)   # touchdown + half the stance
         yaw = self.yaw_des
         fwd = np.array([math.cos(yaw), math.sin(yaw)])
-        base_future = self.pos_des + speed * t_mid * fwd
+        base_future = np.asarray(self.pos_des) + speed * t_mid * fwd
         off = self._nominal_foot_offset(leg)
         off[0] *= math.cos(self.pitch_des)
         goal = np.zeros(3)
         goal[:2] = base_future + (_rotz(yaw) @ off)[:2]
-        # Raibert-style correction: step towards where the body is drifting.
-        vel = np.asarray(p.getBaseVelocity(self.body, physicsClientId=self.client)[0][:2])
-        goal[:2] += self.FOOT_VEL_GAIN * (vel - speed * fwd)
         # Known geometry: keep the foothold off the riser edges.
         margin = cap["foot_margin_m"] * self.scale
         goal[0] = self.terrain.limit_rise(float(start[0]), float(goal[0]), margin)
@@ -412,10 +455,16 @@ class LeggedProxy(Proxy):
             goal[2] = self.terrain.height(float(goal[0])) + toe_r
             over = self.terrain.max_height(float(start[0]), float(goal[0])) + toe_r
             clearance = cap["swing_clearance_m"] * self.scale
-        else:  # unknown ground: expect the lift-off height, lift higher
-            goal[2] = start[2]
-            over = start[2]
-            clearance = 2.0 * cap["swing_clearance_m"] * self.scale
+        else:  # unknown ground (rubble): scan it, pick a flat foothold near nominal
+            goal[:2] = self._pick_foothold(goal[:2], start[2])
+            h = self._scan(np.array([goal[:2]]), start[2])[0]
+            goal[2] = (start[2] - toe_r if np.isnan(h) else h) + toe_r
+            path = [start[:2] + f * (goal[:2] - start[:2]) for f in np.linspace(0.0, 1.0, 7)]
+            side = np.array([-fwd[1], fwd[0]]) * 0.03 * self.scale
+            pts = np.array([q + o for q in path for o in (0.0 * side, side, -side)])
+            heights = self._scan(pts, start[2])
+            over = float(np.nanmax(heights)) + toe_r if np.any(~np.isnan(heights)) else start[2]
+            clearance = cap["swing_clearance_m"] * self.scale
         apex = max(over, goal[2], start[2]) + clearance
         apex = min(apex, start[2] + cap["step_height_m"] * self.scale)
         self.swing[leg] = {"t0": t, "T": duration, "start": start, "goal": goal,
@@ -437,10 +486,14 @@ class LeggedProxy(Proxy):
                 z = apex + (low - apex) * _smooth((s - 0.65) / 0.35)
                 if s >= 1.0:  # no contact yet: reach down a little further
                     z = low - 0.04 * self.scale * min(1.0, (s - 1.0) / 0.2)
-            xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.3) / 0.45)
+            if self.terrain.known:   # stairs: finish the forward motion over the tread
+                xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.3) / 0.45)
+                down = s > 0.7 and self._toe_contact(leg, 0.6)  # a riser face does not count
+            else:                    # rubble: move at the apex, then put the foot straight down
+                xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.25) / 0.4)
+                down = s > 0.6 and self._toe_contact(leg)
             self.foot[leg] = np.array([xy[0], xy[1], z])
-            # Touchdown: a contact from below (a riser face does not count).
-            if s > 0.7 and self._toe_contact(leg, 0.6) or s > 1.25:
+            if down or s > 1.25:
                 landed = self._toe_pos(leg)
                 self.foot[leg] = landed
                 del self.swing[leg]
