@@ -7,7 +7,7 @@ radio network. All outcomes come from :class:`ctaf.mission.rules.Rules`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -15,13 +15,12 @@ from ctaf.capability.model import CapabilityModel
 from ctaf.mission.actions import (FRONTIER, GUIDED, SEARCH, STAY_ACTION, Action,
                                   JointAction, respects_supervisor)
 from ctaf.mission.rules import Rules, belief_view, initial_state
-from ctaf.mission.state import MissionState
+from ctaf.mission.state import FAILED, MOBILE, MissionState
 from ctaf.world.scenario import Scenario
 
 
-@dataclass(frozen=True)
-class StepInfo:
-    """Diagnostics of one step."""
+class StepInfo(NamedTuple):
+    """Diagnostics of one step (immutable; a NamedTuple because it is built every step)."""
 
     duration_s: float
     failures: int
@@ -66,10 +65,16 @@ class MissionModel:
         """
         rules = self.rules
         longest = 0.0
-        failures_before = state.failures
-        found_before = state.unreported + state.reported + state.lost
+        failures_before = 0
+        found_before = state.reported + state.lost
+        for r in state.robots:
+            found_before += r.unreported
+            if r.status & FAILED:
+                failures_before += 1
+        start = rules.start_time
         for i, action in enumerate(joint):
-            if not rules.is_active(state, i):
+            robot = state.robots[i]
+            if not robot.status & MOBILE or state.time_s < start[i]:
                 continue
             kind = action.kind
             if kind == FRONTIER or kind == GUIDED:
@@ -92,12 +97,18 @@ class MissionModel:
                 longest = duration
         if longest == 0.0:
             longest = rules.stay_time
-        state = state._replace(time_s=state.time_s + longest)
+        state = MissionState(state.time_s + longest, state.robots, state.visited,
+                             state.coverage, state.remaining, state.reported, state.lost,
+                             state.collapsed, state.comms)
         state = rules.apply_battery(state)
         state, reward = rules.report(state)
-        info = StepInfo(longest, state.failures - failures_before,
-                        state.unreported + state.reported + state.lost - found_before)
-        return state, float(reward), info
+        failures = -failures_before
+        found = state.reported + state.lost - found_before
+        for r in state.robots:
+            found += r.unreported
+            if r.status & FAILED:
+                failures += 1
+        return state, float(reward), StepInfo(longest, failures, found)
 
     def idle_joint(self) -> JointAction:
         return tuple(STAY_ACTION for _ in range(self.n_robots))

@@ -90,6 +90,7 @@ class Rules:
         self.start_time = tuple(r.start_s for r in scenario.robots)
         self.battery_deadline = tuple(
             r.start_s + r.capability.param("endurance_s") for r in scenario.robots)
+        self.first_deadline = min(self.battery_deadline, default=math.inf)
         self.pass_detection = scenario.pass_detection
         self.search_detection = scenario.search_detection
         self.artifact_prior = tuple(
@@ -148,16 +149,20 @@ class Rules:
     def cross(self, state: MissionState, i: int, target: int, passage: int, supervised: bool,
               rng: np.random.Generator) -> MissionState:
         """Robot i crosses ``passage`` to ``target``: success or loss, then arrival."""
-        robot = state.robots[i]
+        robots = state.robots
+        robot = robots[i]
         p = self.p_cross[i][passage][1 if supervised else 0]
         if state.collapsed >> passage & 1 or rng.random() >= p:
-            lost = state.lost + robot.unreported
-            robots = _replace_robot(state.robots, i, RobotState(
-                robot.location, (robot.status & ~MOBILE) | FAILED, 0))
-            return state._replace(robots=robots, lost=lost)
-        moved = RobotState(target, robot.status, robot.unreported)
-        state = state._replace(robots=_replace_robot(state.robots, i, moved),
-                               visited=state.visited | (1 << target))
+            robots = robots[:i] + (RobotState(
+                robot.location, (robot.status & ~MOBILE) | FAILED, 0),) + robots[i + 1:]
+            return MissionState(state.time_s, robots, state.visited, state.coverage,
+                                state.remaining, state.reported,
+                                state.lost + robot.unreported, state.collapsed, state.comms)
+        robots = robots[:i] + (RobotState(target, robot.status, robot.unreported),) \
+            + robots[i + 1:]
+        state = MissionState(state.time_s, robots, state.visited | (1 << target),
+                             state.coverage, state.remaining, state.reported, state.lost,
+                             state.collapsed, state.comms)
         return self.raise_coverage(state, i, target, 1, rng)
 
     def search(self, state: MissionState, i: int, rng: np.random.Generator) -> MissionState:
@@ -181,11 +186,12 @@ class Rules:
             found = int(rng.binomial(remaining, q)) if remaining > 1 else int(rng.random() < q)
         robots = state.robots
         if found:
-            robots = _replace_robot(robots, i, RobotState(
-                robot.location, robot.status, robot.unreported + found))
+            robots = robots[:i] + (RobotState(
+                robot.location, robot.status, robot.unreported + found),) + robots[i + 1:]
         remaining_all = state.remaining[:sector] + (remaining - found,) + \
             state.remaining[sector + 1:]
-        return state._replace(coverage=coverage, remaining=remaining_all, robots=robots)
+        return MissionState(state.time_s, robots, state.visited, coverage, remaining_all,
+                            state.reported, state.lost, state.collapsed, state.comms)
 
     def draw_prior_artifacts(self, coverage: int, sector: int,
                              rng: np.random.Generator) -> int:
@@ -197,21 +203,37 @@ class Rules:
         value, is_count = self.artifact_prior[sector]
         if is_count:
             return int(value)
-        p = value
+        return int(rng.random() < self.prior_probability(coverage, sector))
+
+    def prior_probability(self, coverage: int, sector: int) -> float:
+        """P(artifact) of a probabilistic sector at ``coverage`` (the prior's Bayes update)."""
+        p = self.artifact_prior[sector][0]
         if coverage >= 1:
             q = self.pass_detection * (sum(self.perception) / len(self.perception))
             p = p * (1 - q) / (1 - p * q) if p * q < 1 else 0.0
-        return int(rng.random() < p)
+        return p
+
+    def expected_hidden(self, state: MissionState, sector: int) -> float:
+        """Expected artifacts still hidden in ``sector`` (UNKNOWN counts from the prior)."""
+        remaining = state.remaining[sector]
+        if remaining != UNKNOWN:
+            return float(remaining)
+        return self.prior_probability(state.coverage[sector], sector)
 
     # -- reporting, battery, termination -----------------------------------
     def report(self, state: MissionState) -> tuple[MissionState, int]:
         """Hand over artifacts of every robot in radio contact with the base."""
-        if not any(r.unreported for r in state.robots):
+        for r in state.robots:
+            if r.unreported:
+                break
+        else:
             return state, 0
         link_masks, base_mask = self.comms.tables(state.comms)
         relays = 0
+        now = state.time_s
+        start = self.start_time
         for i, r in enumerate(state.robots):
-            if r.status & MOBILE and state.time_s >= self.start_time[i]:
+            if r.status & MOBILE and now >= start[i]:
                 relays |= 1 << r.location
         reach = connected_sectors(link_masks, base_mask, relays)
         gained = 0
@@ -222,10 +244,14 @@ class Rules:
                 robots[i] = RobotState(r.location, r.status, 0)
         if not gained:
             return state, 0
-        return state._replace(robots=tuple(robots), reported=state.reported + gained), gained
+        return MissionState(state.time_s, tuple(robots), state.visited, state.coverage,
+                            state.remaining, state.reported + gained, state.lost,
+                            state.collapsed, state.comms), gained
 
     def apply_battery(self, state: MissionState) -> MissionState:
         """Land every flyer whose flight endurance has run out."""
+        if state.time_s < self.first_deadline:
+            return state
         robots = None
         for i, deadline in enumerate(self.battery_deadline):
             r = state.robots[i]

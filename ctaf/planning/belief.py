@@ -1,0 +1,66 @@
+"""The planner's world: the mission model restricted to the map known at the root.
+
+The mission rules (:class:`ctaf.mission.rules.Rules`) hold the *true* adjacency.
+A planner that simulated a robot entering a frontier sector with those rules would
+see the true passages beyond it, knowledge the team does not have: a leak.
+
+Our stated choice (docs/planner.md): the planner samples the *same* rules, on a
+shallow copy whose adjacency keeps only the passages known at the root, i.e. the
+passages incident to a visited sector. Frontier sectors (known, unvisited) are
+reachable and hold artifacts drawn lazily from their prior, but reveal nothing
+beyond them in simulation (pessimistic about unexplored structure). The receding
+horizon re-plans as soon as real exploration reveals more. No rule is rewritten:
+only the map tables the rules read are narrowed.
+"""
+
+from __future__ import annotations
+
+import copy
+
+from ctaf.mission.model import MissionModel
+
+
+def known_adjacency(model: MissionModel, visited: int):
+    """Adjacency tuples keeping only passages with at least one visited end."""
+    adjacency = model.rules.adjacency
+    return tuple(
+        tuple((j, e) for j, e in adjacency[u] if visited >> u & 1 or visited >> j & 1)
+        for u in range(len(adjacency)))
+
+
+def restricted_model(model: MissionModel, visited: int) -> MissionModel:
+    """A view of ``model`` whose rules only know passages incident to ``visited``.
+
+    Args:
+        model: the full mission model (truth adjacency).
+        visited: bitmask of sectors visited at the planning root.
+
+    Returns:
+        A shallow copy sharing every table with ``model`` except the adjacency.
+    """
+    adjacency = known_adjacency(model, visited)
+    rules = copy.copy(model.rules)
+    rules.map = copy.copy(model.rules.map)
+    rules.map.adjacency = adjacency
+    rules.map.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in adjacency)
+    rules.adjacency = adjacency
+    view = copy.copy(model)
+    view.rules = rules
+    return view
+
+
+class BeliefModels:
+    """Cache of restricted models, one per visited mask, for one base model."""
+
+    def __init__(self, model: MissionModel, restrict: bool = True):
+        self.model = model
+        self.restrict = restrict
+        self._cache: dict[int, MissionModel] = {}
+
+    def __call__(self, visited: int) -> MissionModel:
+        if not self.restrict:
+            return self.model
+        view = self._cache.get(visited)
+        if view is None:
+            view = self._cache[visited] = restricted_model(self.model, visited)
+        return view

@@ -1,0 +1,87 @@
+"""Configuration of the MCTS-DPW planner, kept apart from the planner it builds."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+ROLLOUTS = ("naive", "supervision", "random", "none")
+LEAF_VALUES = ("potential", "none")
+
+
+@dataclass(frozen=True)
+class DPWConfig:
+    """Double-progressive-widening MCTS parameters (MCTS.jl's DPWSolver, plus ours).
+
+    Attributes:
+        depth: tree depth in MDP steps (the planning horizon). ``None`` uses the
+            scenario's ``planning_horizon``.
+        exploration_constant: c in the UCB score q + c*sqrt(log N / n).
+        n_iterations: simulations per decision (upper bound).
+        max_time: wall-clock seconds per decision (upper bound); ``None`` = no limit.
+            The search stops at whichever of the two comes first (anytime).
+        k_action, alpha_action: a new joint action is added at a state node while
+            #children <= k_action * N(s)^alpha_action.
+        k_state, alpha_state: a new outcome is sampled at an action node while
+            #children <= k_state * n(s,a)^alpha_state; otherwise a stored (s', r) is
+            reused, weighted by how often it was seen.
+        keep_tree: reuse the subtree under the new root between decisions.
+        check_repeat_state: merge identical states through one dictionary.
+        check_repeat_action: never add the same joint action twice under a node.
+        rollout: leaf estimate policy, one of ``ROLLOUTS`` (``none`` = value 0).
+        rollout_depth: steps of the leaf rollout. ``None`` (default) rolls out to the
+            end of the horizon, i.e. ``depth - tree depth of the leaf``; an integer
+            caps it independently of the tree depth (never confused with it).
+        leaf_value: value of a non-terminal state where the horizon (or the
+            rollout) ends: ``potential`` (:mod:`ctaf.planning.value`) or ``none`` (0).
+        leaf_weight: scale of the leaf value (< 1: reward in hand beats prospects).
+        discount: per-step discount of the return.
+        prior_weight: extra weight of the heuristic (naive / supervision) per-robot
+            choices when joint actions are sampled for widening.
+        seed: seed of the planner's generator when ``plan`` is given none.
+    """
+
+    depth: int | None = None
+    exploration_constant: float = 1.0
+    n_iterations: int = 200
+    max_time: float | None = None
+    k_action: float = 4.0
+    alpha_action: float = 0.5
+    k_state: float = 2.0
+    alpha_state: float = 0.3
+    keep_tree: bool = False
+    check_repeat_state: bool = True
+    check_repeat_action: bool = True
+    rollout: str = "naive"
+    rollout_depth: int | None = None
+    leaf_value: str = "potential"
+    leaf_weight: float = 0.5
+    discount: float = 1.0
+    prior_weight: float = 3.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.depth is not None and self.depth < 1:
+            raise ValueError("depth must be >= 1")
+        if self.n_iterations < 1:
+            raise ValueError("n_iterations must be >= 1")
+        if self.max_time is not None and not self.max_time > 0:
+            raise ValueError("max_time must be > 0")
+        if self.rollout not in ROLLOUTS:
+            raise ValueError(f"rollout must be one of {ROLLOUTS}")
+        if self.leaf_value not in LEAF_VALUES:
+            raise ValueError(f"leaf_value must be one of {LEAF_VALUES}")
+        if self.rollout_depth is not None and self.rollout_depth < 0:
+            raise ValueError("rollout_depth must be >= 0")
+        for name in ("k_action", "k_state"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+
+    @property
+    def time_limit(self) -> float:
+        """``max_time`` as a float (infinity when unset)."""
+        return math.inf if self.max_time is None else float(self.max_time)
+
+    def with_options(self, **changes) -> "DPWConfig":
+        """A copy with some fields changed (``None`` values are ignored)."""
+        return replace(self, **{k: v for k, v in changes.items() if v is not None})

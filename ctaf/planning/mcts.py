@@ -1,0 +1,661 @@
+"""Monte Carlo Tree Search with double progressive widening (DPW) for the team.
+
+The tree lives in flat, node-indexed lists (state nodes and action nodes), as in
+MCTS.jl's DPW tree. Joint actions are never enumerated: action widening samples a
+feasible joint assignment one robot at a time (as in multiagent rollout), each
+robot's action drawn from a prior that favours the naive-autonomy and the
+full-supervision choices, under the supervisor's capacity. Outcomes come from the
+mission model's ``step`` (the one set of rules).
+
+Search, per iteration, from the root down to ``depth``:
+
+* action widening: a new joint action while #children <= k_a N(s)^alpha_a;
+* selection: UCB q + c sqrt(log N(s) / n(s,a));
+* state widening: a fresh (s', r) while #outcomes <= k_s n(s,a)^alpha_s, else a
+  stored one, weighted by how often it was seen; identical states share one node;
+* leaf estimate: a rollout (naive by default) to the end of the horizon, or for
+  ``rollout_depth`` steps when set;
+* backup q(s,a) += (q - q(s,a)) / n(s,a).
+
+The decision is argmax Q at the root (ties: more visits, then the smaller joint
+action). A terminal root answers all-stay with ``info["terminal"] = True``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from ctaf.mission.actions import (ACTION_NAMES, FRONTIER_ACTION, GUIDED, SEARCH_ACTION,
+                                  STAY_ACTION, Action, JointAction)
+from ctaf.mission.model import MissionModel
+from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
+from ctaf.planning.baselines import FullSupervision
+from ctaf.planning.belief import BeliefModels
+from ctaf.planning.config import DPWConfig
+from ctaf.planning.policy import Policy
+from ctaf.planning.value import potential
+
+_INF = math.inf
+
+
+def naive_joint(model: MissionModel, state: MissionState,
+                fixed: Mapping[int, Action] | None = None) -> JointAction:
+    """The naive-autonomy joint action: search an unsearched sector, else seek a frontier.
+
+    A frontier-seeking robot with nowhere to go stays (the model's ``step`` does
+    that), so this matches :class:`NaiveAutonomy` inside the MDP.
+    """
+    rules = model.rules
+    start = rules.start_time
+    now = state.time_s
+    coverage = state.coverage
+    joint = []
+    for i, r in enumerate(state.robots):
+        if fixed and i in fixed:
+            joint.append(fixed[i])
+        elif not r.status & MOBILE or now < start[i]:
+            joint.append(STAY_ACTION)
+        elif r.status & PERCEIVING and coverage[r.location] < 2:
+            joint.append(SEARCH_ACTION)
+        else:
+            joint.append(FRONTIER_ACTION)
+    return tuple(joint)
+
+
+def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
+                        cap: int = 1 << 30) -> int:
+    """How many joint actions the sampler can produce (supervisor capacity kept).
+
+    A small dynamic programme over robots on the number of guided robots, capped at
+    ``cap`` so that it stays cheap for large teams.
+    """
+    used = sum(1 for a in fixed.values() if a.kind == GUIDED)
+    ways = [0] * (capacity + 1)
+    if used > capacity:
+        return 0
+    ways[used] = 1
+    for opt in options:
+        if opt is None:
+            continue
+        guided = sum(1 for a in opt[0] if a.kind == GUIDED)
+        other = len(opt[0]) - guided
+        new = [0] * (capacity + 1)
+        for g, w in enumerate(ways):
+            if not w:
+                continue
+            new[g] = min(cap, new[g] + w * other)
+            if g < capacity:
+                new[g + 1] = min(cap, new[g + 1] + w * guided)
+        ways = new
+    return min(cap, sum(ways))
+
+
+class JointActionSampler:
+    """Feasible joint actions built one robot at a time from a heuristic prior.
+
+    Each robot's legal actions get weight 1, plus ``prior_weight`` for the naive
+    choice and for the full-supervision choice. Robots are visited in a random
+    order; once the supervisor's capacity is used, guided actions are excluded.
+    """
+
+    def __init__(self, prior_weight: float = 3.0):
+        self.prior_weight = prior_weight
+        self._supervision = FullSupervision()
+
+    def supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
+        """The full-supervision baseline's action for robot ``i`` (alone)."""
+        sup = self._supervision
+        sup.model = model
+        robot = state.robots[i]
+        if robot.status & PERCEIVING and state.coverage[robot.location] < 2:
+            return SEARCH_ACTION
+        target = sup.choose_target(state, i, set())
+        return STAY_ACTION if target is None else Action(GUIDED, target[0])
+
+    def options(self, model: MissionModel, state: MissionState,
+                fixed: Mapping[int, Action]) -> list[tuple[list[Action], list[float]] | None]:
+        """Per robot: (actions, cumulative weights), or None for a fixed robot."""
+        rules = model.rules
+        naive = naive_joint(model, state)
+        out: list = []
+        for i in range(model.n_robots):
+            if i in fixed:
+                out.append(None)
+                continue
+            actions = rules.robot_actions(state, i)
+            if len(actions) == 1:
+                out.append((actions, [1.0]))
+                continue
+            sup = self.supervision_choice(model, state, i)
+            weights = []
+            total = 0.0
+            for a in actions:
+                w = 1.0
+                if a == naive[i]:
+                    w += self.prior_weight
+                if a == sup:
+                    w += self.prior_weight
+                total += w
+                weights.append(total)
+            out.append((actions, weights))
+        return out
+
+    def heuristic(self, model: MissionModel, state: MissionState,
+                  fixed: Mapping[int, Action], kind: str) -> JointAction:
+        """The naive or the (capacity-trimmed) supervision joint action."""
+        if kind == "naive":
+            return naive_joint(model, state, fixed)
+        rules = model.rules
+        guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
+        joint = []
+        for i in range(model.n_robots):
+            if i in fixed:
+                joint.append(fixed[i])
+                continue
+            if not rules.is_active(state, i):
+                joint.append(STAY_ACTION)
+                continue
+            a = self.supervision_choice(model, state, i)
+            if a.kind == GUIDED:
+                if guided >= model.capacity:
+                    a = STAY_ACTION
+                else:
+                    guided += 1
+            joint.append(a)
+        return tuple(joint)
+
+    def sample(self, options, fixed: Mapping[int, Action], capacity: int,
+               rng: np.random.Generator) -> JointAction:
+        """One joint action drawn robot by robot, respecting the supervisor capacity."""
+        n = len(options)
+        joint: list[Action] = [STAY_ACTION] * n
+        guided = 0
+        for i, a in fixed.items():
+            joint[i] = a
+            if a.kind == GUIDED:
+                guided += 1
+        order = rng.permutation(n) if n > 1 else range(n)
+        for i in order:
+            opt = options[i]
+            if opt is None:
+                continue
+            actions, cum = opt
+            if len(actions) == 1:
+                joint[i] = actions[0]
+                continue
+            if guided >= capacity:
+                acts = []
+                cum2 = []
+                total = 0.0
+                prev = 0.0
+                for a, c in zip(actions, cum):
+                    if a.kind != GUIDED:
+                        total += c - prev
+                        acts.append(a)
+                        cum2.append(total)
+                    prev = c
+                actions, cum = acts, cum2
+            u = rng.random() * cum[-1]
+            k = 0
+            while cum[k] <= u:
+                k += 1
+            a = actions[k]
+            if a.kind == GUIDED:
+                guided += 1
+            joint[i] = a
+        return tuple(joint)
+
+
+class DPWPlanner:
+    """MCTS-DPW over the mission model.
+
+    Args:
+        model: the generative model (``step``, ``is_terminal``, ``robot_actions``).
+        config: the solver configuration; ``config.depth`` None uses the scenario's
+            planning horizon.
+    """
+
+    def __init__(self, model: MissionModel, config: DPWConfig | None = None):
+        self.config = config or DPWConfig()
+        self.model = model
+        depth = self.config.depth
+        if depth is None:
+            depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
+        self.depth = int(depth)
+        self.sampler = JointActionSampler(self.config.prior_weight)
+        self.last_info: dict = {}
+        self._new_tree()
+
+    # -- tree storage ------------------------------------------------------------
+    def _new_tree(self) -> None:
+        self.s_state: list[MissionState] = []
+        self.s_N: list[int] = []
+        self.s_children: list[list[int]] = []
+        self.s_tried: list[set | None] = []
+        self.s_options: list = []
+        self.s_space: list[int] = []           # feasible joint actions (capped count)
+        self.s_terminal: list[bool] = []
+        self.a_joint: list[JointAction] = []
+        self.a_N: list[int] = []
+        self.a_Q: list[float] = []
+        self.a_out: list[list[int]] = []       # outcome state nodes
+        self.a_out_r: list[list[float]] = []   # their rewards
+        self.a_out_n: list[list[int]] = []     # how often each was drawn
+        self.a_out_index: list[dict] = []      # state node -> position in a_out
+        self.lookup: dict[MissionState, int] = {}
+        self.root = -1
+        self.root_fixed: dict[int, Action] = {}
+
+    def _add_state(self, state: MissionState) -> int:
+        node = len(self.s_state)
+        self.s_state.append(state)
+        self.s_N.append(0)
+        self.s_children.append([])
+        self.s_tried.append(None)
+        self.s_options.append(None)
+        self.s_space.append(-1)
+        self.s_terminal.append(self.model.is_terminal(state))
+        if self.config.check_repeat_state:
+            self.lookup[state] = node
+        return node
+
+    def _add_action(self, snode: int, joint: JointAction) -> int:
+        node = len(self.a_joint)
+        self.a_joint.append(joint)
+        self.a_N.append(0)
+        self.a_Q.append(0.0)
+        self.a_out.append([])
+        self.a_out_r.append([])
+        self.a_out_n.append([])
+        self.a_out_index.append({})
+        self.s_children[snode].append(node)
+        return node
+
+    @property
+    def n_state_nodes(self) -> int:
+        return len(self.s_state)
+
+    @property
+    def n_action_nodes(self) -> int:
+        return len(self.a_joint)
+
+    # -- search ------------------------------------------------------------------
+    def plan(self, state: MissionState, rng: np.random.Generator | None = None,
+             fixed: Mapping[int, Action] | None = None) -> JointAction:
+        """Search from ``state`` and return the best joint action.
+
+        Args:
+            state: the root (the team's belief).
+            rng: the generator for every draw; ``None`` uses ``config.seed``.
+            fixed: robots whose action is already decided (mid-action robots): the
+                joint actions at the root keep them.
+
+        Returns:
+            The argmax-Q joint action; all-stay (with ``fixed`` kept) at a terminal root.
+        """
+        cfg = self.config
+        rng = rng if rng is not None else np.random.default_rng(cfg.seed)
+        fixed = dict(fixed or {})
+        t0 = time.perf_counter()
+        self._set_root(state, fixed)
+        root = self.root
+        if self.s_terminal[root]:
+            joint = tuple(fixed.get(i, STAY_ACTION) for i in range(self.model.n_robots))
+            self.last_info = {"terminal": True, "iterations": 0, "time_s": 0.0,
+                              "steps": 0, "best_q": 0.0, "tree_states": self.n_state_nodes}
+            return joint
+        self._steps = 0
+        deadline = t0 + cfg.time_limit
+        n = 0
+        limit = cfg.n_iterations
+        clock = time.perf_counter
+        simulate = self._simulate
+        depth = self.depth
+        while n < limit:
+            simulate(root, depth, rng)
+            n += 1
+            if clock() >= deadline:
+                break
+        best = self.best_action_node()
+        self.last_info = {"terminal": False, "iterations": n, "time_s": clock() - t0,
+                          "steps": self._steps, "best_q": self.a_Q[best],
+                          "tree_states": self.n_state_nodes}
+        return self.a_joint[best]
+
+    def _set_root(self, state: MissionState, fixed: dict[int, Action]) -> None:
+        if self.config.keep_tree and state in self.lookup:
+            self._reroot(self.lookup[state], fixed)
+        else:
+            self._new_tree()
+            self.root = self._add_state(state)
+        self.root_fixed = fixed
+
+    def best_action_node(self) -> int:
+        """The root child with the best Q (ties: more visits, then smaller joint)."""
+        children = [a for a in self.s_children[self.root] if self.a_N[a] > 0]
+        if not children:
+            children = self.s_children[self.root]
+        return max(children, key=lambda a: (self.a_Q[a], self.a_N[a],
+                                            tuple((-x.kind, -x.target) for x in self.a_joint[a])))
+
+    def _widen_actions(self, snode: int, rng: np.random.Generator) -> None:
+        model = self.model
+        state = self.s_state[snode]
+        fixed = self.root_fixed if snode == self.root else {}
+        children = self.s_children[snode]
+        tried = self.s_tried[snode]
+        if tried is None:
+            tried = self.s_tried[snode] = set()
+        k = len(children)
+        if k == 0:
+            joint = naive_joint(model, state, fixed)
+        elif k == 1:
+            joint = self.sampler.heuristic(model, state, fixed, "supervision")
+        else:
+            options = self.s_options[snode]
+            if options is None:
+                options = self.s_options[snode] = self.sampler.options(model, state, fixed)
+                self.s_space[snode] = count_joint_actions(options, fixed, model.capacity)
+            if self.config.check_repeat_action and len(tried) >= self.s_space[snode]:
+                return  # every feasible joint action is a child already
+            joint = None
+            for _ in range(10):
+                cand = self.sampler.sample(options, fixed, model.capacity, rng)
+                if not self.config.check_repeat_action or cand not in tried:
+                    joint = cand
+                    break
+            if joint is None:
+                self.s_space[snode] = len(tried)  # the prior's reachable set looks used up
+                return
+        if self.config.check_repeat_action and joint in tried:
+            return
+        tried.add(joint)
+        self._add_action(snode, joint)
+
+    def leaf(self, state: MissionState) -> float:
+        """The weighted leaf value of a state where the search stops."""
+        if self.config.leaf_value == "none":
+            return 0.0
+        return self.config.leaf_weight * potential(self.model, state)
+
+    def _simulate(self, snode: int, depth: int, rng: np.random.Generator) -> float:
+        if self.s_terminal[snode]:
+            return 0.0
+        if depth == 0:
+            return self.leaf(self.s_state[snode])
+        cfg = self.config
+        children = self.s_children[snode]
+        N = self.s_N[snode]
+        if len(children) <= cfg.k_action * N ** cfg.alpha_action:
+            self._widen_actions(snode, rng)
+        # UCB selection
+        a_N = self.a_N
+        a_Q = self.a_Q
+        c = cfg.exploration_constant
+        log_n = math.log(N) if N > 0 else 0.0
+        best = -1
+        best_score = -_INF
+        for a in children:
+            n = a_N[a]
+            if n == 0:
+                score = _INF
+            else:
+                score = a_Q[a] + c * math.sqrt(log_n / n)
+            if score > best_score:
+                best_score = score
+                best = a
+        a = best
+        # state widening
+        outs = self.a_out[a]
+        n_a = a_N[a]
+        new_node = False
+        if len(outs) <= cfg.k_state * n_a ** cfg.alpha_state:
+            state = self.s_state[snode]
+            sp, r, _ = self.model.step(state, self.a_joint[a], rng)
+            self._steps += 1
+            spnode = self.lookup.get(sp, -1) if cfg.check_repeat_state else -1
+            if spnode < 0:
+                spnode = self._add_state(sp)
+                new_node = True
+            index = self.a_out_index[a]
+            pos = index.get(spnode)
+            if pos is None:
+                index[spnode] = len(outs)
+                outs.append(spnode)
+                self.a_out_r[a].append(r)
+                self.a_out_n[a].append(1)
+            else:
+                self.a_out_n[a][pos] += 1
+        else:
+            counts = self.a_out_n[a]
+            u = rng.random() * sum(counts)
+            pos = 0
+            acc = counts[0]
+            while acc <= u:
+                pos += 1
+                acc += counts[pos]
+            spnode = outs[pos]
+            r = self.a_out_r[a][pos]
+            counts[pos] += 1
+        if new_node:
+            q = r + cfg.discount * self._estimate(spnode, depth - 1, rng)
+        else:
+            q = r + cfg.discount * self._simulate(spnode, depth - 1, rng)
+        a_N[a] = n_a + 1
+        self.s_N[snode] = N + 1
+        a_Q[a] += (q - a_Q[a]) / (n_a + 1)
+        return q
+
+    # -- leaf estimate ---------------------------------------------------------------
+    def _estimate(self, snode: int, remaining: int, rng: np.random.Generator) -> float:
+        cfg = self.config
+        if self.s_terminal[snode]:
+            return 0.0
+        state = self.s_state[snode]
+        if cfg.rollout == "none":
+            return self.leaf(state)
+        steps = remaining if cfg.rollout_depth is None else cfg.rollout_depth
+        total, disc, last = self.rollout(state, steps, rng)
+        return total + disc * self.leaf(last)
+
+    def rollout(self, state: MissionState, steps: int,
+                rng: np.random.Generator) -> tuple[float, float, MissionState]:
+        """Run the rollout policy for ``steps`` steps from ``state``.
+
+        Returns:
+            (discounted return, discount reached, last state); a terminal last state
+            has leaf value 0.
+        """
+        model = self.model
+        cfg = self.config
+        gamma = cfg.discount
+        total = 0.0
+        disc = 1.0
+        kind = cfg.rollout
+        for _ in range(steps):
+            if model.is_terminal(state):
+                break
+            if kind == "naive":
+                joint = naive_joint(model, state)
+            elif kind == "supervision":
+                joint = self.sampler.heuristic(model, state, {}, "supervision")
+            else:
+                options = self.sampler.options(model, state, {})
+                # uniform: flatten the prior's weights
+                options = [None if o is None else (o[0], list(range(1, len(o[0]) + 1)))
+                           for o in options]
+                joint = self.sampler.sample(options, {}, model.capacity, rng)
+            state, r, _ = model.step(state, joint, rng)
+            self._steps += 1
+            total += disc * r
+            disc *= gamma
+        return total, disc, state
+
+    # -- tree reuse ------------------------------------------------------------------
+    def _reroot(self, new_root: int, fixed: dict[int, Action]) -> None:
+        """Keep only the subtree under ``new_root`` (pruned, renumbered)."""
+        s_space = self.s_space
+        old = (self.s_state, self.s_N, self.s_children, self.s_tried, self.s_options,
+               self.s_terminal, self.a_joint, self.a_N, self.a_Q, self.a_out, self.a_out_r,
+               self.a_out_n)
+        (s_state, s_N, s_children, s_tried, s_options, s_terminal, a_joint, a_N, a_Q,
+         a_out, a_out_r, a_out_n) = old
+        smap = {new_root: 0}
+        order = [new_root]
+        amap: dict[int, int] = {}
+        aorder: list[int] = []
+        i = 0
+        while i < len(order):
+            s = order[i]
+            i += 1
+            for a in s_children[s]:
+                if s == new_root and fixed and any(a_joint[a][j] != act
+                                                   for j, act in fixed.items()):
+                    continue
+                amap[a] = len(aorder)
+                aorder.append(a)
+                for sp in a_out[a]:
+                    if sp not in smap:
+                        smap[sp] = len(order)
+                        order.append(sp)
+        self._new_tree()
+        for s in order:
+            node = len(self.s_state)
+            self.s_state.append(s_state[s])
+            self.s_N.append(s_N[s])
+            self.s_children.append([amap[a] for a in s_children[s] if a in amap])
+            self.s_tried.append(None if s_tried[s] is None else set(s_tried[s]))
+            self.s_options.append(s_options[s] if s != new_root else None)
+            self.s_space.append(s_space[s] if s != new_root else -1)
+            self.s_terminal.append(s_terminal[s])
+            if self.config.check_repeat_state:
+                self.lookup[s_state[s]] = node
+        for a in aorder:
+            self.a_joint.append(a_joint[a])
+            self.a_N.append(a_N[a])
+            self.a_Q.append(a_Q[a])
+            outs = [smap[sp] for sp in a_out[a]]
+            self.a_out.append(outs)
+            self.a_out_r.append(list(a_out_r[a]))
+            self.a_out_n.append(list(a_out_n[a]))
+            self.a_out_index.append({sp: k for k, sp in enumerate(outs)})
+        root_children = self.s_children[0]
+        if root_children:
+            self.s_N[0] = sum(self.a_N[a] for a in root_children)
+        self.s_tried[0] = {self.a_joint[a] for a in root_children}
+        self.root = 0
+
+    # -- inspection --------------------------------------------------------------------
+    def root_summary(self) -> dict:
+        """The root's visits and, per joint action, its visits, Q and outcome count."""
+        names = [r.id for r in self.model.scenario.robots] \
+            if hasattr(self.model, "scenario") else list(range(self.model.n_robots))
+        sectors = [s.id for s in self.model.scenario.sectors] \
+            if hasattr(self.model, "scenario") else None
+        root = self.root
+        children = []
+        for a in sorted(self.s_children[root], key=lambda a: (-self.a_N[a], a)):
+            joint = self.a_joint[a]
+            children.append({
+                "action": {str(names[i]): _action_label(x, sectors) for i, x in enumerate(joint)},
+                "visits": self.a_N[a], "q": self.a_Q[a], "outcomes": len(self.a_out[a])})
+        state = self.s_state[root]
+        return {"visits": self.s_N[root], "time_s": state.time_s,
+                "robots": [[r.location, r.status, r.unreported] for r in state.robots],
+                "info": dict(self.last_info), "children": children}
+
+    def dump_tree(self, path: str | Path) -> Path:
+        """Write :meth:`root_summary` as JSON to ``path``."""
+        path = Path(path)
+        path.write_text(json.dumps(self.root_summary(), indent=2))
+        return path
+
+
+def _action_label(action: Action, sectors) -> str:
+    if action.kind == GUIDED:
+        target = sectors[action.target] if sectors else action.target
+        return f"{ACTION_NAMES[GUIDED]}->{target}"
+    return ACTION_NAMES[action.kind]
+
+
+class MCTSPolicy(Policy):
+    """Receding-horizon MCTS-DPW in the SimPy world.
+
+    At each decision epoch it plans from the team's belief, over the horizon, on the
+    mission model restricted to the map known so far (:mod:`ctaf.planning.belief`).
+    Robots mid-action keep their action in every root joint action; robots holding
+    position are planned as staying for the first step. Events drop the kept tree.
+
+    Args:
+        config: solver configuration (``depth`` None = the scenario's horizon).
+        restrict_map: plan on the known map only (the documented default); False
+            plans on the true adjacency (a leak, for ablations only).
+    """
+
+    name = "mcts"
+
+    def __init__(self, config: DPWConfig | None = None, restrict_map: bool = True):
+        self.config = config or DPWConfig()
+        self.restrict_map = restrict_map
+        self.planner: DPWPlanner | None = None
+
+    def reset(self, model: MissionModel, rng: np.random.Generator) -> None:
+        self.model = model
+        self.views = BeliefModels(model, self.restrict_map)
+        self.planner = DPWPlanner(model, self.config)
+        self.rng = np.random.default_rng([int(self.config.seed),
+                                          int(rng.integers(2 ** 32))])
+        self.last_view = None
+        self.plans = 0
+
+    def _plan(self, state: MissionState, fixed: dict[int, Action]) -> JointAction:
+        view = self.views(state.visited)
+        planner = self.planner
+        if view is not self.last_view:
+            planner.model = view
+            planner._new_tree()  # a tree grown on another known map is stale
+            self.last_view = view
+        self.plans += 1
+        return planner.plan(state, self.rng, fixed)
+
+    def decide(self, state, idle, committed, rng):
+        idle_set = set(idle)
+        fixed = dict(committed)
+        for j in range(self.model.n_robots):
+            if j not in idle_set and j not in fixed:
+                fixed[j] = STAY_ACTION
+        joint = self._plan(state, fixed)
+        return {i: joint[i] for i in idle}
+
+    def notify(self, event, state):
+        if self.planner is not None:
+            self.planner._new_tree()
+
+    def finished(self, state):
+        """Nothing left: no robot has work, or the plan for a free team is all-stay."""
+        rules = self.model.rules
+        active = [i for i in range(self.model.n_robots) if rules.is_active(state, i)]
+        if not active:
+            return True
+        view = self.views(state.visited)
+        sup = self.planner.sampler
+        busy = False
+        for i in active:
+            robot = state.robots[i]
+            if robot.status & PERCEIVING and state.coverage[robot.location] < 2:
+                busy = True
+                break
+            if view.rules.frontier_target(state, i, np.random.default_rng(0)) is not None \
+                    or sup.supervision_choice(view, state, i) != STAY_ACTION:
+                busy = True
+                break
+        if not busy:
+            return True
+        joint = self._plan(state, {})
+        return all(joint[i] == STAY_ACTION for i in active)

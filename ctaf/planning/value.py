@@ -1,0 +1,82 @@
+"""Leaf values for the receding horizon: what the team could still gain after it.
+
+A horizon of a few steps is short beside a mission: a plan that loses a robot in
+its last steps pays nothing for it inside the horizon. The *potential* leaf value
+closes that gap with an optimistic, rule-based estimate of the reward still
+within reach of the surviving team:
+
+    V(s) = sum_k E[hidden_k] * max_i P_i(reach k) * search_detection * perception_i
+         + sum_i unreported_i * P_i(reach radio coverage)
+
+over known, not yet searched sectors k and operational robots i, where P_i(reach k)
+is the best product of *supervised* crossing probabilities over known open
+passages (a max-product Dijkstra that, like the rules, expands visited sectors
+only). It is scaled by ``leaf_weight`` < 1 so that reward in hand beats reward in
+prospect. Every probability comes from the mission rules' own tables.
+"""
+
+from __future__ import annotations
+
+import heapq
+
+from ctaf.mission.model import MissionModel
+from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, MissionState
+
+
+def reach_probabilities(model: MissionModel, state: MissionState, i: int) -> dict[int, float]:
+    """Best supervised success probability from robot ``i``'s sector to each known sector."""
+    rules = model.rules
+    start = state.robots[i].location
+    visited = state.visited
+    collapsed = state.collapsed
+    p_cross = rules.p_cross[i]
+    adjacency = rules.adjacency
+    best = {start: 1.0}
+    heap = [(-1.0, start)]
+    done = set()
+    while heap:
+        neg, u = heapq.heappop(heap)
+        if u in done:
+            continue
+        done.add(u)
+        if not visited >> u & 1:
+            continue
+        pu = -neg
+        for v, e in adjacency[u]:
+            if collapsed >> e & 1 or v in done:
+                continue
+            pv = pu * p_cross[e][1]
+            if pv > best.get(v, 0.0):
+                best[v] = pv
+                heapq.heappush(heap, (-pv, v))
+    return best
+
+
+def potential(model: MissionModel, state: MissionState) -> float:
+    """The potential leaf value V(s) (see the module docstring); 0 at a terminal state."""
+    rules = model.rules
+    if rules.is_terminal(state):
+        return 0.0
+    coverage = state.coverage
+    best_find: dict[int, float] = {}
+    carried = 0.0
+    base_mask = rules.comms.tables(state.comms)[1]
+    for i, r in enumerate(state.robots):
+        if not r.status & MOBILE or r.status & FAILED:
+            continue
+        reach = reach_probabilities(model, state, i)
+        if r.unreported:
+            home = max((p for k, p in reach.items() if base_mask >> k & 1), default=0.0)
+            carried += r.unreported * home
+        if not r.status & PERCEIVING:
+            continue
+        q = rules.search_detection * rules.perception[i]
+        for k, p in reach.items():
+            if coverage[k] < 2:
+                v = p * q
+                if v > best_find.get(k, 0.0):
+                    best_find[k] = v
+    total = carried
+    for k, v in best_find.items():
+        total += v * rules.expected_hidden(state, k)
+    return total
