@@ -180,6 +180,7 @@ class LeggedProxy(Proxy):
     FOOT_LOW_WEIGHT = 0.5    # foothold score per metre above the lowest scanned spot
     CONTROL_EVERY = 2        # physics steps per controller update (120 Hz at 240 Hz)
     POS_GAIN = 0.35
+    SWING_GAIN = 1.0         # stiffer servo for swing legs (they must track their path)
     VEL_GAIN = 1.0
 
     # ------------------------------------------------------------------ spawn
@@ -209,6 +210,8 @@ class LeggedProxy(Proxy):
         self.mu = float(rng.uniform(0.6, 1.0))
         mass_k = float(rng.uniform(0.9, 1.1))
 
+        self.randomized = {"jitter_x": float(jitter[0]), "jitter_y": float(jitter[1]),
+                           "yaw0": float(yaw0), "foot_friction": self.mu, "mass_scale": mass_k}
         xy0 = start[:2] + jitter
         ground0 = self.terrain.height(float(xy0[0]))
         z0 = ground0 + self.h_nom + 0.005
@@ -297,10 +300,14 @@ class LeggedProxy(Proxy):
         return out
 
     def _send(self, targets: list[float]) -> None:
+        """POSITION_CONTROL of all joints; swing legs get a stiffer servo."""
         n = len(self.joints)
+        kp = []
+        for leg in LEGS:
+            kp.extend([self.SWING_GAIN if leg in self.swing else self.POS_GAIN] * 3)
         p.setJointMotorControlArray(
             self.body, self.joints, p.POSITION_CONTROL, targetPositions=targets,
-            forces=[_EFFORT * self.scale ** 3] * n, positionGains=[self.POS_GAIN] * n,
+            forces=[_EFFORT * self.scale ** 3] * n, positionGains=kp,
             velocityGains=[self.VEL_GAIN] * n, physicsClientId=self.client)
 
     def _scan(self, xy: np.ndarray, z_ref: float) -> np.ndarray:
@@ -309,7 +316,8 @@ class LeggedProxy(Proxy):
         Rays start above the highest ground the course can have; a ray that hits
         the robot itself gives NaN.
         """
-        top = max(z_ref, self.max_z) + 0.25 * self.scale
+        # Start above anything a foot could step onto, but below any ceiling.
+        top = z_ref + min(0.35 * self.scale, max(0.0, self.max_z - z_ref) + 0.25 * self.scale)
         frm = [(float(x), float(y), top) for x, y in xy]
         to = [(float(x), float(y), top - 2.0) for x, y in xy]
         hits = p.rayTestBatch(frm, to, physicsClientId=self.client)
