@@ -57,7 +57,7 @@ def test_mutated_scenarios_load_or_fail_with_one_clear_error(mutations):
     for path, value in mutations:
         try:
             data = _mutate(data, path, value)
-        except (KeyError, IndexError, TypeError):
+        except (KeyError, IndexError, TypeError, AttributeError):
             continue
     try:
         parse_scenario(data, "fuzz.toml")
