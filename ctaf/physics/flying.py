@@ -39,7 +39,8 @@ class FlyingProxy(Proxy):
     default_capability = {"thrust_to_weight": 2.25, "span_m": 0.32, "mass_kg": 1.0,
                           "endurance_s": 900.0, "position_noise_m": 0.02}
     ground = False
-    control_every = 2  # controller at 120 Hz; forces applied every 240 Hz step
+    substeps = 3       # one stepSimulation call = 3 physics steps of 1/240 s
+    control_every = 1  # controller every call (80 Hz); wrench held over its substeps
 
     def spawn(self, client: int, course: Course, rng: np.random.Generator) -> int:
         cap = self.capability
@@ -69,34 +70,38 @@ class FlyingProxy(Proxy):
         self.body = p.createMultiBody(m, col, vis, [x + jitter[0], y + jitter[1], z + 0.03],
                                       physicsClientId=client)
         ixx = m * (2 * self.arm**2) / 6 + 1e-4
-        self.inertia = np.array([ixx, ixx, 2 * ixx])
-        p.changeDynamics(self.body, -1, localInertiaDiagonal=self.inertia.tolist(),
+        self.inertia = [float(ixx), float(ixx), float(2 * ixx)]
+        p.changeDynamics(self.body, -1, localInertiaDiagonal=self.inertia,
                          linearDamping=0.0, angularDamping=0.0, physicsClientId=client)
         rx = np.array([xy[0] for xy in rotor_xy])
         ry = np.array([xy[1] for xy in rotor_xy])
         spin = np.array([1.0, -1.0, 1.0, -1.0])
-        # [T, tau_x, tau_y, tau_z] = A f
-        self.mix = np.vstack([np.ones(4), ry, -rx, spin * KM_OVER_KF])
-        self.unmix = np.linalg.inv(self.mix)
+        # [T, tau_x, tau_y, tau_z] = A f; the controller inverts A.
+        self.mix = np.vstack([np.ones(4), ry, -rx, spin * KM_OVER_KF]).tolist()
+        self.unmix = np.linalg.inv(np.asarray(self.mix)).tolist()
         self.f_max = cap["thrust_to_weight"] * m * G / 4
-        self.f = np.full(4, 0.0)
-        self.f_cmd = np.full(4, 0.0)
-        self.tau_motor = 0.03
+        self.f = [0.0] * 4
+        self.motor_alpha = 1.0 - math.exp(-self.control_every * self.substeps / 240.0 / 0.03)
         # Disturbances and estimate noise, all from this trial's generator.
         noise = cap["position_noise_m"]
-        self.bias = rng.normal(0.0, noise, size=3)
+        self.bias = rng.normal(0.0, noise, size=3).tolist()
         self.noise = noise
         self.gust_sigma = float(rng.uniform(0.02, 0.10)) * m * G
         self.gust_tau = 0.6
-        self.gust = rng.normal(0.0, self.gust_sigma, size=3) * np.array([1, 1, 0.3])
+        g0 = rng.normal(0.0, self.gust_sigma, size=3).tolist()
+        self.gust = [g0[0], g0[1], 0.3 * g0[2]]
         self.wall_sigma = 0.25 * m * G
         self.drag = 0.3 * m
-        self.waypoints = self._plan(course, (x + jitter[0], y + jitter[1]))
+        self.waypoints = [tuple(float(v) for v in w)
+                          for w in self._plan(course, (x + jitter[0], y + jitter[1]))]
         self.wp = 0
         self.airborne = False
-        self.ierr = np.zeros(3)
+        self.ierr = [0.0, 0.0, 0.0]
+        self._normals: list[list[float]] = []
+        self._force = [0.0, 0.0, 0.0]
+        self._torque = [0.0, 0.0, 0.0]
         self.randomized = {"mass_scale": m / cap["mass_kg"], "gust_sigma_n": self.gust_sigma,
-                           "bias_x": float(self.bias[0]), "bias_y": float(self.bias[1]),
+                           "bias_x": self.bias[0], "bias_y": self.bias[1],
                            "jitter_x": float(jitter[0]), "jitter_y": float(jitter[1])}
         self._step = 0
         self.start_z = z
@@ -117,91 +122,119 @@ class FlyingProxy(Proxy):
         return [np.array([start_xy[0], start_xy[1], cruise]),
                 np.array([goal[0], goal[1], cruise])]
 
-    def _wall_gap(self, pos: np.ndarray) -> float:
+    def _wall_gap(self, x: float, y: float, z: float) -> float:
         """Gap between the rotor tips and the nearest known wall (inf if none near)."""
         geo, half = self.course.geometry, self.capability["span_m"] / 2
-        if self.course.hazard == "shaft" and pos[2] > geo["bottom_z"] - 0.2:
+        if self.course.hazard == "shaft" and z > geo["bottom_z"] - 0.2:
             cx, cy = geo["center_xy"]
-            off = max(abs(pos[0] - cx), abs(pos[1] - cy))
-            return geo["width_m"] / 2 - half - off
+            return geo["width_m"] / 2 - half - max(abs(x - cx), abs(y - cy))
         if self.course.hazard == "passage":
             x0, x1 = geo["span_x"]
-            if x0 - 0.3 < pos[0] < x1 + 0.3:
-                return geo["width_m"] / 2 - half - abs(pos[1])
+            if x0 - 0.3 < x < x1 + 0.3:
+                return geo["width_m"] / 2 - half - abs(y)
         return math.inf
 
     def control(self, client: int, t: float) -> None:
-        dt = 1.0 / 240.0
+        """Update the controller every ``control_every`` steps; apply the wrench every step."""
+        if self._step % self.control_every == 0:
+            self._update(client, self.control_every * self.substeps / 240.0)
         self._step += 1
-        if (self._step - 1) % self.control_every == 0:
-            self._update(client, dt * self.control_every)
-        self.f += (self.f_cmd - self.f) * min(1.0, dt / self.tau_motor)
-        wrench = self.mix @ self.f
-        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=client) \
-            if self._step % self.control_every else (self._pos, self._orn)
-        R = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        force = R[:, 2] * wrench[0] + self._disturbance
-        p.applyExternalForce(self.body, -1, force.tolist(), pos, p.WORLD_FRAME,
+        p.applyExternalForce(self.body, -1, self._force, (0.0, 0.0, 0.0), p.LINK_FRAME,
                              physicsClientId=client)
-        p.applyExternalTorque(self.body, -1, (R @ wrench[1:]).tolist(), p.WORLD_FRAME,
+        p.applyExternalTorque(self.body, -1, self._torque, p.WORLD_FRAME,
                               physicsClientId=client)
 
+    def _noise(self) -> list[float]:
+        if not self._normals:  # draw in blocks: same sequence whatever the block size
+            self._normals = self.rng.normal(size=(128, 14)).tolist()[::-1]
+        return self._normals.pop()
+
     def _update(self, client: int, dtc: float) -> None:
-        rng = self.rng
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=client)
         vel, omega = p.getBaseVelocity(self.body, physicsClientId=client)
-        self._pos, self._orn = pos, orn
-        pos, vel = np.asarray(pos), np.asarray(vel)
-        R = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        # Disturbances: OU gust force, drag, wall turbulence.
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = p.getMatrixFromQuaternion(orn)
+        n = self._noise()
+        m, sqrt = self.mass, math.sqrt
+        # Disturbances: OU gust force, linear drag, turbulence near walls.
         a = dtc / self.gust_tau
-        self.gust += -a * self.gust + self.gust_sigma * math.sqrt(2 * a) * rng.normal(size=3) \
-            * np.array([1, 1, 0.3])
-        gap = self._wall_gap(pos)
-        turb = np.zeros(3)
-        if gap < 0.4:
-            turb[:2] = rng.normal(size=2) * self.wall_sigma * math.exp(-max(gap, 0.0) / 0.08)
-        self._disturbance = self.gust + turb - self.drag * vel
+        k = self.gust_sigma * sqrt(2 * a)
+        gust = self.gust
+        gust[0] += -a * gust[0] + k * n[0]
+        gust[1] += -a * gust[1] + k * n[1]
+        gust[2] += -a * gust[2] + 0.3 * k * n[2]
+        gap = self._wall_gap(*pos)
+        turb = self.wall_sigma * math.exp(-max(gap, 0.0) / 0.08) if gap < 0.4 else 0.0
+        dist = (gust[0] + turb * n[3] - self.drag * vel[0],
+                gust[1] + turb * n[4] - self.drag * vel[1],
+                gust[2] - self.drag * vel[2])
         # Noisy estimate: random-walk bias plus white noise.
-        self.bias += rng.normal(0.0, 0.2 * self.noise * math.sqrt(dtc), size=3)
-        est = pos + self.bias + rng.normal(0.0, self.noise, size=3)
-        v_est = vel + rng.normal(0.0, 0.05, size=3)
+        b, sb, sn = self.bias, 0.2 * self.noise * sqrt(dtc), self.noise
+        for i in range(3):
+            b[i] += sb * n[5 + i]
+        est = [pos[i] + b[i] + sn * n[8 + i] for i in range(3)]
+        v_est = [vel[i] + 0.05 * n[11 + i] for i in range(3)]
         if not self.airborne and pos[2] > self.start_z + 0.15:
             self.airborne = True
         target = self.waypoints[self.wp]
-        err = target - est
-        if np.linalg.norm(err) < 0.15 and self.wp < len(self.waypoints) - 1:
+        err = [target[i] - est[i] for i in range(3)]
+        if self.wp < len(self.waypoints) - 1 and \
+                err[0] ** 2 + err[1] ** 2 + err[2] ** 2 < 0.15 ** 2:
             self.wp += 1
             target = self.waypoints[self.wp]
-            err = target - est
-        # Position -> velocity (limited) -> acceleration.
-        self.ierr = np.clip(self.ierr + err * dtc, -0.5, 0.5)
-        v_des = np.empty(3)
-        v_des[:2] = 1.6 * err[:2]
-        nh = np.linalg.norm(v_des[:2])
+            err = [target[i] - est[i] for i in range(3)]
+        # Position -> velocity (limited) -> acceleration (PI on position).
+        ie = self.ierr
+        for i in range(3):
+            ie[i] = min(0.5, max(-0.5, ie[i] + err[i] * dtc))
+        vx, vy = 1.6 * err[0], 1.6 * err[1]
+        nh = math.hypot(vx, vy)
         if nh > 1.0:
-            v_des[:2] *= 1.0 / nh
-        v_des[2] = float(np.clip(1.5 * err[2], -0.8, 1.5))
-        acc = 4.5 * (v_des - v_est) + 3.0 * self.ierr
-        acc[:2] = np.clip(acc[:2], -4.0, 4.0)
-        f_des = self.mass * (acc + np.array([0.0, 0.0, G]))
-        f_des[2] = max(f_des[2], 0.2 * self.mass * G)
-        z_des = f_des / np.linalg.norm(f_des)
-        x_c = np.array([1.0, 0.0, 0.0])
-        y_des = np.cross(z_des, x_c)
-        y_des /= np.linalg.norm(y_des)
-        x_des = np.cross(y_des, z_des)
-        Rd = np.column_stack([x_des, y_des, z_des])
-        e_m = 0.5 * (Rd.T @ R - R.T @ Rd)
-        e_r = np.array([e_m[2, 1], e_m[0, 2], e_m[1, 0]])
-        w_body = R.T @ np.asarray(omega)
+            vx, vy = vx / nh, vy / nh
+        vz = min(1.5, max(-0.8, 1.5 * err[2]))
+        ax = min(4.0, max(-4.0, 4.5 * (vx - v_est[0]) + 3.0 * ie[0]))
+        ay = min(4.0, max(-4.0, 4.5 * (vy - v_est[1]) + 3.0 * ie[1]))
+        az = 4.5 * (vz - v_est[2]) + 3.0 * ie[2]
+        fx, fy, fz = m * ax, m * ay, max(m * (az + G), 0.2 * m * G)
+        fn = sqrt(fx * fx + fy * fy + fz * fz)
+        zx, zy, zz = fx / fn, fy / fn, fz / fn
+        # y_des = z_des x (1,0,0), x_des = y_des x z_des (yaw held at 0).
+        yx, yy, yz = 0.0, zz, -zy
+        yn = sqrt(yy * yy + yz * yz)
+        yy, yz = yy / yn, yz / yn
+        xx, xy_, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
+        # M = Rd^T R, with R columns c0=(r0,r3,r6), c1=(r1,r4,r7), c2=(r2,r5,r8).
+        m01 = xx * r1 + xy_ * r4 + xz * r7
+        m02 = xx * r2 + xy_ * r5 + xz * r8
+        m10 = yx * r0 + yy * r3 + yz * r6
+        m12 = yx * r2 + yy * r5 + yz * r8
+        m20 = zx * r0 + zy * r3 + zz * r6
+        m21 = zx * r1 + zy * r4 + zz * r7
+        e0, e1, e2 = 0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)
+        w0 = r0 * omega[0] + r3 * omega[1] + r6 * omega[2]
+        w1 = r1 * omega[0] + r4 * omega[1] + r7 * omega[2]
+        w2 = r2 * omega[0] + r5 * omega[1] + r8 * omega[2]
         wn = 22.0
-        tau = self.inertia * (-(wn**2) * e_r - 2 * 0.8 * wn * w_body)
-        thrust = float(f_des @ R[:, 2])
-        f_cmd = self.unmix @ np.array([thrust, *tau])
-        self.f_cmd = np.clip(f_cmd, 0.0, self.f_max)
-
-    _disturbance = np.zeros(3)
+        kp, kd = wn * wn, 2 * 0.8 * wn
+        ix, iy, iz = self.inertia
+        wrench = (fx * r2 + fy * r5 + fz * r8, ix * (-kp * e0 - kd * w0),
+                  iy * (-kp * e1 - kd * w1), iz * (-kp * e2 - kd * w2))
+        # Rotor commands, saturated, through the motor lag.
+        f, alpha, fmax, U = self.f, self.motor_alpha, self.f_max, self.unmix
+        for i in range(4):
+            cmd = U[i][0] * wrench[0] + U[i][1] * wrench[1] + U[i][2] * wrench[2] \
+                + U[i][3] * wrench[3]
+            f[i] += (min(fmax, max(0.0, cmd)) - f[i]) * alpha
+        A = self.mix
+        thrust = f[0] + f[1] + f[2] + f[3]
+        tb = [A[j][0] * f[0] + A[j][1] * f[1] + A[j][2] * f[2] + A[j][3] * f[3]
+              for j in (1, 2, 3)]
+        # Thrust (and disturbance) in the body frame; torque in the world frame.
+        self._force = [r0 * dist[0] + r3 * dist[1] + r6 * dist[2],
+                       r1 * dist[0] + r4 * dist[1] + r7 * dist[2],
+                       r2 * dist[0] + r5 * dist[1] + r8 * dist[2] + thrust]
+        self._torque = [r0 * tb[0] + r1 * tb[1] + r2 * tb[2],
+                        r3 * tb[0] + r4 * tb[1] + r5 * tb[2],
+                        r6 * tb[0] + r7 * tb[1] + r8 * tb[2]]
 
     def failure(self, client: int, t: float) -> str | None:
         """``collision`` if the airborne body touches terrain."""

@@ -13,11 +13,14 @@ and duplicates (same entry key, seed and trial) are counted once.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import hashlib
 import json
+import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -158,7 +161,8 @@ def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
     else:
         torn = False
     with log.open("a") as fh, tqdm(total=len(todo), disable=not progress, unit="trial",
-                                   desc="calibrate", dynamic_ncols=True) as bar:
+                                   desc="calibrate", dynamic_ncols=True) as bar, \
+            _term_as_interrupt():
         if torn:
             fh.write("\n")
         if workers <= 1 or len(todo) <= 1:
@@ -179,6 +183,23 @@ def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
                 on_result(rec)
     st.wall_s = time.perf_counter() - t0
     return st
+
+
+@contextlib.contextmanager
+def _term_as_interrupt():
+    """Turn SIGTERM into KeyboardInterrupt so joblib shuts its workers down."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def summarize(entries: list[Entry], log_path: str | Path) -> list[dict[str, Any]]:

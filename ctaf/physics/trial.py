@@ -2,7 +2,9 @@
 
 Every trial opens its own ``pybullet.DIRECT`` connection (a fresh connection gives
 bit-identical results; restoreState does not), builds the hazard as one concave
-mass-0 triangle mesh, and steps at 240 Hz until the proxy reaches the goal box or
+mass-0 triangle mesh, and steps at 240 Hz (a proxy may set ``substeps`` so that
+one stepSimulation call advances several 1/240 s steps under constant actuator
+commands; the physics step is unchanged) until the proxy reaches the goal box or
 fails. Outcomes:
 
 - ``success``: the base is inside the goal box;
@@ -20,6 +22,7 @@ terrain seed, terrain friction, then whatever the proxy draws in ``spawn``.
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +34,7 @@ from ctaf.physics.registry import make_proxy
 from ctaf.terrain import Terrain, generate
 
 DT = 1.0 / 240.0
-CHECK_EVERY = 12           # classify every 0.05 s of sim time
+CHECK_EVERY = 12           # classify every 0.05 s of sim time (a multiple of substeps)
 STUCK_WINDOW_S = 3.0
 STUCK_PROGRESS_M = 0.05
 FALL_DROP_M = 0.25
@@ -78,7 +81,7 @@ def build_world(client: int, terrain: Terrain, friction: float, visual: bool = F
 
 def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, trial: int,
               capability: dict[str, float] | None = None, record: str | Path | None = None,
-              bare: bool = False) -> dict[str, Any]:
+              bare: bool = False, profile: bool = False) -> dict[str, Any]:
     """Run one trial and return its outcome record.
 
     Args:
@@ -90,6 +93,8 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
         capability: overrides of the proxy's capability parameters.
         record: a path (``.gif``, or a directory for PNG frames) to render to.
         bare: skip the controller and classification (benchmark baseline).
+        profile: also return ``loop_s`` (stepping loop wall time) and ``step_s``
+            (of which inside stepSimulation).
 
     Returns:
         ``{"outcome", "sim_time_s", "steps", "terrain_seed", "final_xyz", "randomized"}``.
@@ -106,20 +111,32 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
     try:
         terrain_id = build_world(client, terrain, friction, visual=record is not None)
         body = robot.spawn(client, course, rng)
+        sub = int(getattr(robot, "substeps", 1))
+        if sub > 1:  # one stepSimulation call advances `sub` internal 1/240 s steps
+            p.setPhysicsEngineParameter(fixedTimeStep=DT * sub, numSubSteps=sub,
+                                        physicsClientId=client)
         robot.terrain_id = terrain_id
         check = getattr(robot, "failure", None)
         goal_c = (np.asarray(course.goal_min) + np.asarray(course.goal_max)) / 2
         n_max = int(math.ceil(time_limit(course, robot.capability) / DT))
         best, best_t, max_z = math.inf, 0.0, -math.inf
         outcome, step = "timeout", 0
-        frame_every = int(round(1 / (12 * DT)))
-        for step in range(1, n_max + 1):
+        frame_dt, next_frame = 1.0 / 12.0, 0.0
+        clock = time.perf_counter
+        step_s, loop0 = 0.0, clock()
+        for step in range(sub, n_max + sub, sub):
             t = step * DT
             if not bare:
                 robot.control(client, t)
-            p.stepSimulation(physicsClientId=client)
-            if record is not None and step % frame_every == 1:
+            if profile:
+                t0 = clock()
+                p.stepSimulation(physicsClientId=client)
+                step_s += clock() - t0
+            else:
+                p.stepSimulation(physicsClientId=client)
+            if record is not None and t >= next_frame:
                 frames.append(_frame(client, body, hazard))
+                next_frame += frame_dt
             if bare or step % CHECK_EVERY:
                 continue
             pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
@@ -148,12 +165,14 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
             elif t - best_t > STUCK_WINDOW_S:
                 outcome = "stuck"
                 break
+        loop_s = clock() - loop0
         pos, _ = p.getBasePositionAndOrientation(body, physicsClientId=client)
     finally:
         p.disconnect(client)
     if record is not None and frames:
         save_frames(frames, Path(record))
-    return {"outcome": outcome, "sim_time_s": round(step * DT, 6), "steps": step,
+    extra = {"loop_s": loop_s, "step_s": step_s} if profile else {}
+    return {**extra, "outcome": outcome, "sim_time_s": round(step * DT, 6), "steps": step,
             "terrain_seed": terrain_seed, "final_xyz": [round(float(v), 4) for v in pos],
             "randomized": {"terrain_friction": round(friction, 6),
                            **{k: round(float(v), 6) for k, v in

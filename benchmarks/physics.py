@@ -1,0 +1,113 @@
+"""Physics benchmark: proxy step rates, trial throughput, calibration time.
+
+Measures, on this machine:
+
+1. steps/s of each proxy on each hazard (middle level), against the rate of the
+   bare ``stepSimulation`` calls of the *same* trials (time inside stepSimulation
+   only, same states), and against a bare scene (terrain + body, no controller);
+2. trials/s of a fixed mixed batch with 1 and with 2 workers;
+3. the time of the full default calibration, estimated from the measured
+   per-trial wall time of each (proxy, hazard) times the planned trial counts,
+   divided by the worker count (stated as an estimate).
+
+Usage: ``python benchmarks/physics.py [--trials N] [--json out.json] [--proxies ...]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ctaf.physics.registry import PROXIES, ProxyUnavailable, proxy_class  # noqa: E402
+from ctaf.physics.runner import plan, run_entries  # noqa: E402
+from ctaf.physics.trial import run_trial  # noqa: E402
+from ctaf.terrain.levels import HAZARDS, levels  # noqa: E402
+
+
+def step_rates(proxy: str, hazard: str, trials: int) -> dict:
+    """Proxy loop rate vs its own stepSimulation time vs a bare scene."""
+    lv = levels(hazard, 5)[2]
+    loop = steps = inside = 0.0
+    wall = 0.0
+    for i in range(trials):
+        t0 = time.perf_counter()
+        r = run_trial(proxy, hazard, lv, 12345, i, profile=True)
+        wall += time.perf_counter() - t0
+        loop += r["loop_s"]
+        inside += r["step_s"]
+        steps += r["steps"]
+    b = run_trial(proxy, hazard, lv, 12345, 0, profile=True, bare=True)
+    return {"proxy": proxy, "hazard": hazard, "params": lv,
+            "proxy_steps_per_s": steps / loop, "stepsim_steps_per_s": steps / inside,
+            "ratio": inside / loop, "bare_scene_steps_per_s": b["steps"] / b["loop_s"],
+            "wall_per_trial_s": wall / trials}
+
+
+def throughput(proxies: list[str], workers: int, n: int) -> float:
+    """Trials/s of a fixed batch (n trials per proxy on the reference stairs and a shaft)."""
+    entries = plan(proxies, ["stairs", "shaft"], 1, n, 777)
+    with tempfile.TemporaryDirectory() as tmp:
+        # Warm the worker pool so start-up is not counted.
+        run_entries(entries[:1], Path(tmp) / "warm.jsonl", workers, progress=False)
+        t0 = time.perf_counter()
+        st = run_entries(entries, Path(tmp) / "log.jsonl", workers, progress=False)
+        return st.ran / (time.perf_counter() - t0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=3, help="trials per proxy x hazard")
+    ap.add_argument("--proxies", default=",".join(PROXIES))
+    ap.add_argument("--throughput-trials", type=int, default=4)
+    ap.add_argument("--calibration-trials", type=int, default=40)
+    ap.add_argument("--calibration-levels", type=int, default=5)
+    ap.add_argument("--json", help="write the figures to this JSON file")
+    args = ap.parse_args(argv)
+    proxies = []
+    for name in args.proxies.split(","):
+        try:
+            proxy_class(name)
+            proxies.append(name)
+        except ProxyUnavailable as exc:
+            print(f"skipping {name}: {exc}")
+    print(f"cpus: {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}")
+    rows = []
+    print(f"{'proxy':8s} {'hazard':8s} {'proxy steps/s':>13s} {'stepSim steps/s':>15s} "
+          f"{'ratio':>6s} {'bare scene':>10s} {'s/trial':>8s}")
+    for proxy in proxies:
+        for hazard in HAZARDS:
+            r = step_rates(proxy, hazard, args.trials)
+            rows.append(r)
+            print(f"{proxy:8s} {hazard:8s} {r['proxy_steps_per_s']:13.0f} "
+                  f"{r['stepsim_steps_per_s']:15.0f} {r['ratio']:6.2f} "
+                  f"{r['bare_scene_steps_per_s']:10.0f} {r['wall_per_trial_s']:8.3f}")
+    tput = {w: throughput(proxies, w, args.throughput_trials) for w in (1, 2)}
+    print(f"trials/s: 1 worker {tput[1]:.2f}, 2 workers {tput[2]:.2f} "
+          f"(speed-up {tput[2] / tput[1]:.2f}x)")
+    entries = plan(proxies, list(HAZARDS), args.calibration_levels, args.calibration_trials, 0)
+    per = {(r["proxy"], r["hazard"]): r["wall_per_trial_s"] for r in rows}
+    cpu_s = sum(per[(e.proxy, e.hazard)] * e.trials for e in entries)
+    speedup = tput[2] / tput[1]
+    est = cpu_s / speedup
+    n_trials = sum(e.trials for e in entries)
+    print(f"full calibration ({len(proxies)} proxies x {len(HAZARDS)} hazards, "
+          f"{len(entries)} entries, {n_trials} trials): estimated {est / 60:.1f} min on 2 workers "
+          f"({cpu_s / 60:.1f} min of 1-worker trial time / measured speed-up {speedup:.2f}; "
+          f"estimate from the measured per-trial times above)")
+    if args.json:
+        Path(args.json).write_text(json.dumps({
+            "step_rates": rows, "trials_per_s": tput, "calibration_estimate_s": est,
+            "calibration_trials": n_trials, "proxies": proxies,
+            "load_average": os.getloadavg()[0]}, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
