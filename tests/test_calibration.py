@@ -176,12 +176,12 @@ from ctaf.physics import runner  # noqa: E402
 
 
 def _small_entries(trials=3):
-    cap = runner.default_capability("wheeled")
+    cap = runner.default_capability("flying")  # the cheapest proxy (~0.05 s a trial)
     out = []
-    for w in (0.4, 1.5):
+    for w in (0.5, 1.5):
         params = {"width_m": w, "height_m": 1.2}
-        key = runner.entry_key("wheeled", "passage", params, cap)
-        out.append(runner.Entry("wheeled", "passage", params, cap, runner.entry_seed(5, key),
+        key = runner.entry_key("flying", "passage", params, cap)
+        out.append(runner.Entry("flying", "passage", params, cap, runner.entry_seed(5, key),
                                 trials))
     return out
 
@@ -231,7 +231,7 @@ def test_verify_detects_tampering(tmp_path, capsys):
     bad = copy.deepcopy(doc)
     e = next(e for e in bad["entries"] if e["successes"] > 0)
     e["successes"] -= 1
-    e["failures"]["stuck"] = e["failures"].get("stuck", 0) + 1
+    e["failures"]["collision"] = e["failures"].get("collision", 0) + 1
     path = cal.save(bad, tmp_path / "bad.json")
     assert cli.main(["calibration", "verify", str(path), "--workers", "1"]) == 1
     assert "MISMATCH" in capsys.readouterr().out
@@ -257,8 +257,8 @@ def test_killed_cli_run_resumes(tmp_path):
     import time
 
     out, log = tmp_path / "c.json", tmp_path / "c.trials.jsonl"
-    cmd = [sys.executable, "-m", "ctaf.cli", "calibrate", "--proxies", "wheeled",
-           "--hazards", "passage", "--levels", "2", "--trials", "4", "--workers", "1",
+    cmd = [sys.executable, "-m", "ctaf.cli", "calibrate", "--proxies", "flying",
+           "--hazards", "passage", "--levels", "2", "--trials", "20", "--workers", "1",
            "--out", str(out), "--log", str(log)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
@@ -268,10 +268,26 @@ def test_killed_cli_run_resumes(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     before = log.read_text().count("\n")
-    assert 3 <= before < 8 and not out.exists()
+    assert 3 <= before < 40 and not out.exists()
     done = subprocess.run(cmd, capture_output=True, text=True, check=True)
     assert f"resumed from {log}" in done.stdout
     recs = runner.read_log(log)
-    assert len(recs) == 8
+    assert len(recs) == 40
+    lines = [ln for ln in log.read_text().splitlines() if ln.strip()]
+    assert len(lines) - (lines[-1] == "") <= 41  # at most one torn line from the kill
     doc = cal.load(out)
-    assert sum(e["trials"] for e in doc["entries"]) == 8
+    assert sum(e["trials"] for e in doc["entries"]) == 40
+
+
+def test_records_of_changed_proxy_code_are_not_reused(tmp_path):
+    import dataclasses
+
+    entries = _small_entries(2)
+    log = tmp_path / "t.jsonl"
+    assert runner.run_entries(entries, log, workers=1).ran == 4
+    assert runner.run_entries(entries, log, workers=1).ran == 0
+    edited = [dataclasses.replace(e, source="edited") for e in entries]
+    assert runner.run_entries(edited, log, workers=1).ran == 4
+    assert entries[0].source == runner.proxy_source("flying") != ""
+    doc = {"provenance": {"proxy_sources": {"flying": "0" * 16}}}
+    assert runner.source_changes(doc) and "flying" in runner.source_changes(doc)[0]

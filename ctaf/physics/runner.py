@@ -8,7 +8,10 @@ depends only on (root seed, entry, i), never on the worker count or order.
 Trial log (JSONL, ``log_format`` 1): one line per finished trial, appended and
 flushed by the parent process as results arrive. On start the log is read back;
 trials already in it are skipped, a torn last line from a killed run is ignored,
-and duplicates (same entry key, seed and trial) are counted once.
+and duplicates (same entry key, seed and trial) are counted once. Each record
+carries the sha256 of its proxy's module source; records of other code are not
+reused, so editing a proxy reruns its trials (other changes, e.g. to trial.py
+or the terrain, need the log deleted by hand).
 """
 
 from __future__ import annotations
@@ -46,10 +49,24 @@ class Entry:
     capability: dict[str, float]
     seed: int
     trials: int
+    source: str = ""
 
     @property
     def key(self) -> str:
         return entry_key(self.proxy, self.hazard, self.params, self.capability)
+
+    @property
+    def done_key(self) -> str:
+        """Log identity: the entry key plus the proxy's source hash."""
+        return self.key + "#" + self.source
+
+
+def proxy_source(name: str) -> str:
+    """Short sha256 of the proxy's module source: log records of other code are not reused."""
+    import inspect
+
+    path = inspect.getsourcefile(proxy_class(name))
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] if path else ""
 
 
 def entry_key(proxy: str, hazard: str, params: dict, capability: dict) -> str:
@@ -74,7 +91,7 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
     """
     out = []
     for proxy in proxies:
-        proxy_class(proxy)
+        source = proxy_source(proxy)
         capability = default_capability(proxy)
         for hazard in hazards:
             if hazard not in LEVEL_SPECS:
@@ -82,7 +99,7 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
             for params in levels(hazard, k):
                 key = entry_key(proxy, hazard, params, capability)
                 out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
-                                 trials))
+                                 trials, source))
     return out
 
 
@@ -94,12 +111,15 @@ def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
                     capability=entry.capability)
     return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
             "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
-            "seed": entry.seed, "trial": trial, **res,
+            "seed": entry.seed, "trial": trial, "source": entry.source, **res,
             "wall_s": round(time.perf_counter() - t0, 4)}
 
 
 def read_log(path: str | Path) -> dict[tuple[str, int, int], dict[str, Any]]:
-    """Trials in a log, keyed by (entry key, entry seed, trial); torn lines skipped."""
+    """Trials in a log, keyed by (entry key#proxy source, entry seed, trial).
+
+    Torn or foreign lines are skipped; of duplicates the first counts.
+    """
     done: dict[tuple[str, int, int], dict[str, Any]] = {}
     p = Path(path)
     if not p.exists():
@@ -111,7 +131,8 @@ def read_log(path: str | Path) -> dict[tuple[str, int, int], dict[str, Any]]:
                 continue
             try:
                 rec = json.loads(line)
-                k = (rec["key"], int(rec["seed"]), int(rec["trial"]))
+                k = (rec["key"] + "#" + rec.get("source", ""), int(rec["seed"]),
+                     int(rec["trial"]))
                 rec["outcome"]
             except (json.JSONDecodeError, KeyError, TypeError, ValueError):
                 continue  # torn or foreign line
@@ -147,7 +168,8 @@ def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
     log = Path(log_path)
     log.parent.mkdir(parents=True, exist_ok=True)
     done = read_log(log)
-    todo = [(e, i) for e in entries for i in range(e.trials) if (e.key, e.seed, i) not in done]
+    todo = [(e, i) for e in entries for i in range(e.trials)
+            if (e.done_key, e.seed, i) not in done]
     st = RunStats(planned=sum(e.trials for e in entries))
     st.skipped = st.planned - len(todo)
     if progress is None:
@@ -209,7 +231,7 @@ def summarize(entries: list[Entry], log_path: str | Path) -> list[dict[str, Any]
     for e in entries:
         outcomes = []
         for i in range(e.trials):
-            rec = done.get((e.key, e.seed, i))
+            rec = done.get((e.done_key, e.seed, i))
             if rec is None:
                 raise RuntimeError(f"trial {i} of {e.proxy}/{e.hazard} {e.params} missing "
                                    f"from {log_path}")
@@ -246,8 +268,10 @@ def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed:
     summary = summarize(entries, log_path)
     missing = [p for p in PROXIES if p not in proxies]
     notes = [f"proxy {p} not calibrated in this file" for p in missing]
+    sources = {p: proxy_source(p) for p in proxies}
     doc = cal.make_table(summary, provenance(seed, command, levels=k, trials_per_entry=trials,
-                                             trial_log=str(log_path), workers=workers), notes)
+                                             trial_log=str(log_path), workers=workers,
+                                             proxy_sources=sources), notes)
     cal.save(doc, out)
     if record_dir is not None:
         record(entries, record_dir)
@@ -281,6 +305,21 @@ def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
     return paths
 
 
+def source_changes(doc: dict[str, Any]) -> list[str]:
+    """Proxies whose module source differs from the one the table was made with."""
+    recorded = doc.get("provenance", {}).get("proxy_sources") or {}
+    out = []
+    for name, digest in sorted(recorded.items()):
+        try:
+            now = proxy_source(name)
+        except ProxyUnavailable:
+            now = "missing"
+        if now != digest:
+            out.append(f"{name} proxy source changed since calibration ({digest} -> {now}); "
+                       f"counts may differ")
+    return out
+
+
 def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
            rng: np.random.Generator | None = None,
            progress: bool | None = None) -> list[dict[str, Any]]:
@@ -307,7 +346,7 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
     for i in items:
         e = doc["entries"][i]
         chosen.append(Entry(e["proxy"], e["hazard"], dict(e["params"]), dict(e["capability"]),
-                            int(e["seed"]), int(e["trials"])))
+                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"])))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "verify.jsonl"
         run_entries(chosen, log, workers, progress)
