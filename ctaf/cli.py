@@ -122,8 +122,10 @@ def _calibration_verify(args) -> int:
     import numpy as np
     from ctaf.capability.calibration import load
     from ctaf.physics.registry import ProxyUnavailable
-    from ctaf.physics.runner import verify
+    from ctaf.physics.runner import source_changes, verify
     doc = load(args.file)
+    for change in source_changes(doc):
+        print(f"note: {change}")
     try:
         rows = verify(doc, args.sample, args.workers, np.random.default_rng(args.seed))
     except ProxyUnavailable as exc:

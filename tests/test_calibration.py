@@ -182,7 +182,7 @@ def _small_entries(trials=3):
         params = {"width_m": w, "height_m": 1.2}
         key = runner.entry_key("flying", "passage", params, cap)
         out.append(runner.Entry("flying", "passage", params, cap, runner.entry_seed(5, key),
-                                trials))
+                                trials, runner.proxy_source("flying")))
     return out
 
 
