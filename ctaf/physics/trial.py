@@ -71,12 +71,30 @@ def build_world(client: int, terrain: Terrain, friction: float, visual: bool = F
                                  physicsClientId=client)
     vis = -1
     if visual:
-        vis = p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=idx,
+        vv, vi, vn = _visual_mesh(terrain)
+        vis = p.createVisualShape(p.GEOM_MESH, vertices=vv, indices=vi, normals=vn,
                                   rgbaColor=(0.62, 0.58, 0.52, 1.0), physicsClientId=client)
     body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=col,
                              baseVisualShapeIndex=vis, physicsClientId=client)
     p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=client)
     return body
+
+
+def _visual_mesh(terrain: Terrain) -> tuple[list, list, list]:
+    """Unshared vertices with face normals (flat shading) for rendering only.
+
+    For a shaft the walls on the -y side are cut away so the camera sees inside.
+    """
+    tri = terrain.vertices[terrain.faces]
+    course = terrain.course
+    if course.hazard == "shaft":
+        hw, bottom = course.geometry["width_m"] / 2, course.geometry["bottom_z"]
+        c = tri.mean(axis=1)
+        tri = tri[~((c[:, 1] < -hw + 1e-6) & (c[:, 2] > bottom - 0.01))]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    verts = tri.reshape(-1, 3)
+    return verts.tolist(), list(range(len(verts))), np.repeat(n, 3, axis=0).tolist()
 
 
 def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, trial: int,
