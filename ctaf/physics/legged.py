@@ -178,6 +178,8 @@ class LeggedProxy(Proxy):
     LEAD_MAX_M = 0.08        # desired body position may lead the real one by this much
     FILTER_S = 0.25          # time constant of the height/pitch filters
     FOOT_LOW_WEIGHT = 0.5    # foothold score per metre above the lowest scanned spot
+    TILT_HOLD = 0.12         # rad of roll (or pitch error) that holds the gait clock
+    HOLD_MAX_S = 1.0         # ... for at most this long at a time
     CONTROL_EVERY = 2        # physics steps per controller update (120 Hz at 240 Hz)
     POS_GAIN = 0.35
     SWING_GAIN = 1.0         # stiffer servo for swing legs (they must track their path)
@@ -256,7 +258,9 @@ class LeggedProxy(Proxy):
         for j, q in zip(self.joints, targets):
             p.resetJointState(self.body, j, q, physicsClientId=client)
         self._send(targets)
-        self.phase_t0 = self.SETTLE_S
+        self.gait_t = 0.0
+        self.held = 0.0
+        self.hold_run = 0.0
         self.prev_phase = 0.0
         return self.body
 
@@ -382,6 +386,17 @@ class LeggedProxy(Proxy):
 
         cycle = cap["cycle_s"]
         walking = t >= self.SETTLE_S
+        # Balance reflex: while the trunk is tilted, hold the gait clock (no new
+        # swing, no advance) until the four feet have settled it again.
+        roll = math.atan2(m[7], m[8])
+        pitch = -math.asin(max(-1.0, min(1.0, m[6])))
+        tilted = abs(roll) > self.TILT_HOLD or abs(pitch - self.pitch_des) > self.TILT_HOLD
+        self.hold_run = self.hold_run + dt if walking and tilted else 0.0
+        if walking and tilted and self.hold_run < self.HOLD_MAX_S:
+            walking = False
+            self.held += dt
+        if walking:
+            self.gait_t += dt
         # Lane frame: from the start towards the goal centre; stop over the goal centre.
         ux, uy = math.cos(self.lane_yaw), math.sin(self.lane_yaw)
         lx0, ly0 = self.lane_origin
@@ -404,7 +419,7 @@ class LeggedProxy(Proxy):
                 self.pos_des[1] -= (lead - self.LEAD_MAX_M) * fy
 
         # Crawl phase, lateral sway and swing events.
-        phase = ((t - self.phase_t0) / cycle) % 1.0 if walking else 0.0
+        phase = (self.gait_t / cycle) % 1.0
         sway_y = 0.0
         amp = cap["sway_m"] * self.scale
         for a, b, legs in _CRAWL:
@@ -416,7 +431,7 @@ class LeggedProxy(Proxy):
                 else:
                     sway_y = amp if legs[0][1] == "R" else -amp
                     for leg in legs:
-                        key = (int((t - self.phase_t0) // cycle), leg)
+                        key = (int(self.gait_t // cycle), leg)
                         if walking and key not in self.started:
                             self.started.add(key)
                             self._start_swing(leg, t, (b - a) * cycle, speed)
