@@ -98,3 +98,15 @@ def test_rubble_hurts_wheeled_more_than_legged():
 def test_levels_cover_reference_stairs():
     assert any(lv["rise_m"] == 0.15 and lv["run_m"] == 0.30 and lv["steps"] == 6
                for lv in levels("stairs", 5))
+
+
+@pytest.mark.slow
+def test_recording_writes_gif_and_does_not_change_the_trial(tmp_path):
+    from PIL import Image
+
+    params = {"width_m": 1.5, "height_m": 1.2}
+    plain = run_trial("flying", "passage", params, 4, 0)
+    recorded = run_trial("flying", "passage", params, 4, 0, record=tmp_path / "f.gif")
+    assert recorded == plain
+    im = Image.open(tmp_path / "f.gif")
+    assert im.n_frames > 5 and im.size == (240, 180)

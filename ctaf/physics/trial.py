@@ -212,14 +212,24 @@ def _frame(client: int, body: int, hazard: str, size: tuple[int, int] = (240, 18
     return np.asarray(rgba, dtype=np.uint8).reshape(size[1], size[0], 4)[:, :, :3]
 
 
-def save_frames(frames: list[np.ndarray], path: Path) -> Path:
-    """Write ``frames`` as an animated GIF (``*.gif``) or as PNGs in a directory."""
+def save_frames(frames: list[np.ndarray], path: Path, max_frames: int = 90) -> Path:
+    """Write ``frames`` as an animated GIF (``*.gif``) or as PNGs in a directory.
+
+    Long trials are subsampled to ``max_frames`` evenly spaced frames; the GIF's
+    frame duration keeps it playing at sim-time speed.
+    """
     from PIL import Image
 
+    duration = 1000.0 / 12.0
+    if len(frames) > max_frames:
+        keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
+        duration *= (len(frames) - 1) / (max_frames - 1)
+        frames = [frames[i] for i in keep]
     images = [Image.fromarray(f) for f in frames]
     if path.suffix.lower() == ".gif":
         path.parent.mkdir(parents=True, exist_ok=True)
-        images[0].save(path, save_all=True, append_images=images[1:], duration=83, loop=0)
+        images[0].save(path, save_all=True, append_images=images[1:],
+                       duration=int(round(duration)), loop=0)
     else:
         path.mkdir(parents=True, exist_ok=True)
         for i, im in enumerate(images):
