@@ -180,7 +180,8 @@ class JointActionSampler:
             joint[i] = a
             if a.kind == GUIDED:
                 guided += 1
-        order = rng.permutation(n) if n > 1 else range(n)
+        draws = rng.random(2 * n).tolist()
+        order = sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)
         for i in order:
             opt = options[i]
             if opt is None:
@@ -201,7 +202,7 @@ class JointActionSampler:
                         cum2.append(total)
                     prev = c
                 actions, cum = acts, cum2
-            u = rng.random() * cum[-1]
+            u = draws[n + i] * cum[-1]
             k = 0
             while cum[k] <= u:
                 k += 1
@@ -240,6 +241,7 @@ class DPWPlanner:
         self.s_tried: list[set | None] = []
         self.s_options: list = []
         self.s_space: list[int] = []           # feasible joint actions (capped count)
+        self.s_stage: list[int] = []           # 0: naive next, 1: supervision next, 2: sample
         self.s_terminal: list[bool] = []
         self.a_joint: list[JointAction] = []
         self.a_N: list[int] = []
@@ -260,6 +262,7 @@ class DPWPlanner:
         self.s_tried.append(None)
         self.s_options.append(None)
         self.s_space.append(-1)
+        self.s_stage.append(0)
         self.s_terminal.append(self.model.is_terminal(state))
         if self.config.check_repeat_state:
             self.lookup[state] = node
@@ -345,36 +348,42 @@ class DPWPlanner:
                                             tuple((-x.kind, -x.target) for x in self.a_joint[a])))
 
     def _widen_actions(self, snode: int, rng: np.random.Generator) -> None:
+        """Add one new joint action: the naive one, then the supervision one, then samples."""
+        space = self.s_space[snode]
+        tried = self.s_tried[snode]
+        if space >= 0 and len(tried) >= space:
+            return  # every joint action the prior can produce is a child already
         model = self.model
         state = self.s_state[snode]
         fixed = self.root_fixed if snode == self.root else {}
-        children = self.s_children[snode]
-        tried = self.s_tried[snode]
+        repeat = self.config.check_repeat_action
         if tried is None:
             tried = self.s_tried[snode] = set()
-        k = len(children)
-        if k == 0:
-            joint = naive_joint(model, state, fixed)
-        elif k == 1:
-            joint = self.sampler.heuristic(model, state, fixed, "supervision")
-        else:
+        joint = None
+        stage = self.s_stage[snode]
+        while stage < 2 and joint is None:
+            kind = "naive" if stage == 0 else "supervision"
+            cand = self.sampler.heuristic(model, state, fixed, kind)
+            stage += 1
+            if not repeat or cand not in tried:
+                joint = cand
+        self.s_stage[snode] = stage
+        if joint is None:
             options = self.s_options[snode]
             if options is None:
                 options = self.s_options[snode] = self.sampler.options(model, state, fixed)
-                self.s_space[snode] = count_joint_actions(options, fixed, model.capacity)
-            if self.config.check_repeat_action and len(tried) >= self.s_space[snode]:
-                return  # every feasible joint action is a child already
-            joint = None
+                space = self.s_space[snode] = count_joint_actions(options, fixed,
+                                                                  model.capacity)
+                if repeat and len(tried) >= space:
+                    return
             for _ in range(10):
                 cand = self.sampler.sample(options, fixed, model.capacity, rng)
-                if not self.config.check_repeat_action or cand not in tried:
+                if not repeat or cand not in tried:
                     joint = cand
                     break
             if joint is None:
                 self.s_space[snode] = len(tried)  # the prior's reachable set looks used up
                 return
-        if self.config.check_repeat_action and joint in tried:
-            return
         tried.add(joint)
         self._add_action(snode, joint)
 
@@ -385,71 +394,103 @@ class DPWPlanner:
         return self.config.leaf_weight * potential(self.model, state)
 
     def _simulate(self, snode: int, depth: int, rng: np.random.Generator) -> float:
-        if self.s_terminal[snode]:
-            return 0.0
-        if depth == 0:
-            return self.leaf(self.s_state[snode])
+        """One simulation from ``snode`` down ``depth`` steps; returns its return.
+
+        Iterative: descend (widen, select, sample an outcome) until a new state, a
+        terminal state or the horizon; estimate the leaf; back the return up.
+        """
         cfg = self.config
-        children = self.s_children[snode]
-        N = self.s_N[snode]
-        if len(children) <= cfg.k_action * N ** cfg.alpha_action:
-            self._widen_actions(snode, rng)
-        # UCB selection
-        a_N = self.a_N
-        a_Q = self.a_Q
+        k_a, al_a = cfg.k_action, cfg.alpha_action
+        k_s, al_s = cfg.k_state, cfg.alpha_state
         c = cfg.exploration_constant
-        log_n = math.log(N) if N > 0 else 0.0
-        best = -1
-        best_score = -_INF
-        for a in children:
-            n = a_N[a]
-            if n == 0:
-                score = _INF
+        gamma = cfg.discount
+        repeat_state = cfg.check_repeat_state
+        s_terminal, s_children, s_N, s_state = (self.s_terminal, self.s_children, self.s_N,
+                                                self.s_state)
+        s_space, s_tried = self.s_space, self.s_tried
+        a_N, a_Q, a_out, a_out_r, a_out_n = (self.a_N, self.a_Q, self.a_out, self.a_out_r,
+                                             self.a_out_n)
+        a_out_index, a_joint = self.a_out_index, self.a_joint
+        lookup = self.lookup
+        step = self.model.step
+        log = math.log
+        sqrt = math.sqrt
+        path_s: list[int] = []
+        path_a: list[int] = []
+        path_r: list[float] = []
+        leaf = 0.0
+        while True:
+            if s_terminal[snode]:
+                break
+            if depth == 0:
+                leaf = self.leaf(s_state[snode])
+                break
+            children = s_children[snode]
+            N = s_N[snode]
+            if len(children) <= k_a * N ** al_a:
+                space = s_space[snode]
+                if space < 0 or len(s_tried[snode]) < space:
+                    self._widen_actions(snode, rng)
+            # UCB selection
+            log_n = log(N) if N > 0 else 0.0
+            best = -1
+            best_score = -_INF
+            for a in children:
+                n = a_N[a]
+                if n == 0:
+                    best = a
+                    break
+                score = a_Q[a] + c * sqrt(log_n / n)
+                if score > best_score:
+                    best_score = score
+                    best = a
+            a = best
+            # state widening
+            outs = a_out[a]
+            if len(outs) <= k_s * a_N[a] ** al_s:
+                sp, r, _ = step(s_state[snode], a_joint[a], rng)
+                self._steps += 1
+                spnode = lookup.get(sp, -1) if repeat_state else -1
+                new_node = spnode < 0
+                if new_node:
+                    spnode = self._add_state(sp)
+                index = a_out_index[a]
+                pos = index.get(spnode)
+                if pos is None:
+                    index[spnode] = len(outs)
+                    outs.append(spnode)
+                    a_out_r[a].append(r)
+                    a_out_n[a].append(1)
+                else:
+                    a_out_n[a][pos] += 1
             else:
-                score = a_Q[a] + c * math.sqrt(log_n / n)
-            if score > best_score:
-                best_score = score
-                best = a
-        a = best
-        # state widening
-        outs = self.a_out[a]
-        n_a = a_N[a]
-        new_node = False
-        if len(outs) <= cfg.k_state * n_a ** cfg.alpha_state:
-            state = self.s_state[snode]
-            sp, r, _ = self.model.step(state, self.a_joint[a], rng)
-            self._steps += 1
-            spnode = self.lookup.get(sp, -1) if cfg.check_repeat_state else -1
-            if spnode < 0:
-                spnode = self._add_state(sp)
-                new_node = True
-            index = self.a_out_index[a]
-            pos = index.get(spnode)
-            if pos is None:
-                index[spnode] = len(outs)
-                outs.append(spnode)
-                self.a_out_r[a].append(r)
-                self.a_out_n[a].append(1)
-            else:
-                self.a_out_n[a][pos] += 1
-        else:
-            counts = self.a_out_n[a]
-            u = rng.random() * sum(counts)
-            pos = 0
-            acc = counts[0]
-            while acc <= u:
-                pos += 1
-                acc += counts[pos]
-            spnode = outs[pos]
-            r = self.a_out_r[a][pos]
-            counts[pos] += 1
-        if new_node:
-            q = r + cfg.discount * self._estimate(spnode, depth - 1, rng)
-        else:
-            q = r + cfg.discount * self._simulate(spnode, depth - 1, rng)
-        a_N[a] = n_a + 1
-        self.s_N[snode] = N + 1
-        a_Q[a] += (q - a_Q[a]) / (n_a + 1)
+                new_node = False
+                counts = a_out_n[a]
+                u = rng.random() * sum(counts)
+                pos = 0
+                acc = counts[0]
+                while acc <= u:
+                    pos += 1
+                    acc += counts[pos]
+                spnode = outs[pos]
+                r = a_out_r[a][pos]
+                counts[pos] += 1
+            path_s.append(snode)
+            path_a.append(a)
+            path_r.append(r)
+            snode = spnode
+            depth -= 1
+            if new_node:
+                leaf = self._estimate(spnode, depth, rng)
+                break
+        q = leaf
+        for k in range(len(path_s) - 1, -1, -1):
+            q = path_r[k] + gamma * q
+            a = path_a[k]
+            n = a_N[a] + 1
+            a_N[a] = n
+            a_Q[a] += (q - a_Q[a]) / n
+            s_N[path_s[k]] += 1
         return q
 
     # -- leaf estimate ---------------------------------------------------------------
@@ -500,7 +541,7 @@ class DPWPlanner:
     # -- tree reuse ------------------------------------------------------------------
     def _reroot(self, new_root: int, fixed: dict[int, Action]) -> None:
         """Keep only the subtree under ``new_root`` (pruned, renumbered)."""
-        s_space = self.s_space
+        s_space, s_stage = self.s_space, self.s_stage
         old = (self.s_state, self.s_N, self.s_children, self.s_tried, self.s_options,
                self.s_terminal, self.a_joint, self.a_N, self.a_Q, self.a_out, self.a_out_r,
                self.a_out_n)
@@ -533,6 +574,7 @@ class DPWPlanner:
             self.s_tried.append(None if s_tried[s] is None else set(s_tried[s]))
             self.s_options.append(s_options[s] if s != new_root else None)
             self.s_space.append(s_space[s] if s != new_root else -1)
+            self.s_stage.append(s_stage[s] if s != new_root else 0)
             self.s_terminal.append(s_terminal[s])
             if self.config.check_repeat_state:
                 self.lookup[s_state[s]] = node

@@ -5,12 +5,15 @@ its last steps pays nothing for it inside the horizon. The *potential* leaf valu
 closes that gap with an optimistic, rule-based estimate of the reward still
 within reach of the surviving team:
 
-    V(s) = sum_k E[hidden_k] * max_i P_i(reach k) * search_detection * perception_i
+    V(s) = sum_k E[hidden_k] * (1 - prod_i (1 - P_i(reach k) * d_i))
          + sum_i unreported_i * P_i(reach radio coverage)
 
 over known, not yet searched sectors k and operational robots i, where P_i(reach k)
 is the best product of *supervised* crossing probabilities over known open
-passages (a max-product Dijkstra that, like the rules, expands visited sectors
+passages and d_i = search_detection * perception_i: the chance that at least one
+surviving robot, each trying on its own, finds what sector k still hides. The
+product over robots gives a spare robot its insurance value (losing it lowers V
+even while another robot could still reach the same sectors). P_i comes from (a max-product Dijkstra that, like the rules, expands visited sectors
 only). It is scaled by ``leaf_weight`` < 1 so that reward in hand beats reward in
 prospect. Every probability comes from the mission rules' own tables.
 """
@@ -58,7 +61,7 @@ def potential(model: MissionModel, state: MissionState) -> float:
     if rules.is_terminal(state):
         return 0.0
     coverage = state.coverage
-    best_find: dict[int, float] = {}
+    miss: dict[int, float] = {}
     carried = 0.0
     base_mask = rules.comms.tables(state.comms)[1]
     for i, r in enumerate(state.robots):
@@ -73,10 +76,8 @@ def potential(model: MissionModel, state: MissionState) -> float:
         q = rules.search_detection * rules.perception[i]
         for k, p in reach.items():
             if coverage[k] < 2:
-                v = p * q
-                if v > best_find.get(k, 0.0):
-                    best_find[k] = v
+                miss[k] = miss.get(k, 1.0) * (1.0 - p * q)
     total = carried
-    for k, v in best_find.items():
-        total += v * rules.expected_hidden(state, k)
+    for k, m in miss.items():
+        total += (1.0 - m) * rules.expected_hidden(state, k)
     return total

@@ -1,0 +1,305 @@
+"""MCTS-DPW planner: optimality on small missions, widening, determinism, constraints."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from ctaf.capability.defaults import load_model
+from ctaf.mission.actions import GUIDED, SEARCH_ACTION, STAY_ACTION, Action
+from ctaf.mission.model import MissionModel
+from ctaf.mission.state import RobotState
+from ctaf.planning.belief import known_adjacency, restricted_model
+from ctaf.planning.config import DPWConfig
+from ctaf.planning.mcts import (DPWPlanner, JointActionSampler, MCTSPolicy,
+                                count_joint_actions)
+from ctaf.planning.registry import make_policy
+from ctaf.sim.world import run_episode
+from ctaf.world.scenario import load_scenario, parse_scenario
+
+warnings.filterwarnings("ignore", message=".*calibration.*")
+
+
+def _model(scenario) -> MissionModel:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return MissionModel(scenario, load_model())
+
+
+def _sector(sid, x, artifacts=None, prob=None, z=0.0):
+    d = {"id": sid, "position_m": [x, 0.0, z + 1.0], "terrain": "urban",
+         "extent_m": [[x - 5.0, -5.0, z], [x + 5.0, 5.0, z + 3.0]], "search_time_s": 60.0}
+    if artifacts is not None:
+        d["artifacts"] = artifacts
+    else:
+        d["artifact_probability"] = prob
+    return d
+
+
+def _toy(sectors, passages, robots, horizon=3, capacity=1, time_limit=3600.0):
+    data = {"format": "ctaf-scenario/1", "name": "toy", "description": "test",
+            "mission": {"time_limit_s": time_limit, "planning_horizon": horizon,
+                        "search_time_s": 60.0, "stay_time_s": 30.0},
+            "base": {"sector": sectors[0]["id"], "position_m": [0.0, 0.0, 1.0]},
+            "comms": {"model": "geometric", "range_m": 500.0, "line_of_sight": False},
+            "supervisor": {"capacity": capacity},
+            "detection": {"pass_probability": 0.0, "search_probability": 1.0},
+            "sectors": sectors, "passages": passages,
+            "robots": [{"id": f"{t}{k}", "type": t} for k, t in enumerate(robots)]}
+    return parse_scenario(data, "toy")
+
+
+@pytest.fixture(scope="module")
+def urban():
+    return _model(load_scenario("urban"))
+
+
+@pytest.fixture(scope="module")
+def big():
+    """Urban with a 7-robot team (capacity 1)."""
+    from ctaf.world.team import parse_team
+    from ctaf.world.scenario import parse_robot  # noqa: F401  (validates the import path)
+    sc = load_scenario("urban")
+    import tomllib
+    from ctaf.world.scenario import resolve
+    data = tomllib.loads(resolve("urban").read_text())
+    data["robots"] = parse_team("legged:4,wheeled:2,flying:1")
+    return _model(parse_scenario(data, sc.source))
+
+
+# -- optimality on small missions ------------------------------------------------------
+def test_goes_to_the_sector_with_the_artifact():
+    # base m0 -- m1 (1 artifact) and m0 -- m2 (none): guided to m1 is optimal.
+    sc = _toy([_sector("m0", 0, 0), _sector("m1", 10, 1), _sector("m2", -10, 0)],
+              [{"between": ["m0", "m1"], "length_m": 10.0},
+               {"between": ["m0", "m2"], "length_m": 10.0}], ["legged"])
+    model = _model(sc)
+    state = model.belief(model.initial_state())
+    state = state._replace(coverage=(2, 0, 0))
+    planner = DPWPlanner(model, DPWConfig(depth=3, n_iterations=300, leaf_value="none"))
+    joint = planner.plan(state, np.random.default_rng(1))
+    assert joint == (Action(GUIDED, 1),)
+    # Q averages over the exploration below the root: positive, at most the optimum 1
+    assert 0.5 < planner.last_info["best_q"] <= 1.0
+
+
+def test_guides_over_the_hazard_instead_of_crossing_alone():
+    # The only way to the artifact is a staircase: supervised crossing is safer.
+    stairs = {"type": "stairs", "rise_m": 0.18, "run_m": 0.28, "steps": 22}
+    sc = _toy([_sector("m0", 0, 0), _sector("m1", 10, 1)],
+              [{"between": ["m0", "m1"], "length_m": 10.0, "hazard": stairs}], ["legged"])
+    model = _model(sc)
+    r = model.rules
+    assert r.p_cross[0][0][1] > r.p_cross[0][0][0]
+    state = model.belief(model.initial_state())._replace(coverage=(2, 0))
+    planner = DPWPlanner(model, DPWConfig(depth=2, n_iterations=400, leaf_value="none"))
+    assert planner.plan(state, np.random.default_rng(0)) == (Action(GUIDED, 1),)
+    # its value is at most the supervised success probability (search finds it for sure)
+    assert 0.5 < planner.last_info["best_q"] <= r.p_cross[0][0][1] + 1e-9
+
+
+def test_searches_when_the_artifact_is_here():
+    sc = _toy([_sector("m0", 0, 1), _sector("m1", 10, 0)],
+              [{"between": ["m0", "m1"], "length_m": 10.0}], ["wheeled"])
+    model = _model(sc)
+    state = model.belief(model.initial_state())
+    planner = DPWPlanner(model, DPWConfig(depth=2, n_iterations=200))
+    assert planner.plan(state, np.random.default_rng(0)) == (SEARCH_ACTION,)
+
+
+# -- widening ---------------------------------------------------------------------------
+@pytest.mark.parametrize("n", [30, 120, 400])
+def test_action_children_follow_k_n_alpha(big, n):
+    cfg = DPWConfig(depth=2, n_iterations=n, k_action=2.0, alpha_action=0.5)
+    state = big.belief(big.initial_state())._replace(
+        coverage=(2, 0, 0, 0, 0, 0, 0), visited=0b11,
+        robots=tuple(RobotState(1, 3, 0) for _ in range(7)))
+    planner = DPWPlanner(big, cfg)
+    planner.plan(state, np.random.default_rng(0))
+    expected = 0
+    for visits in range(n):
+        if expected <= cfg.k_action * visits ** cfg.alpha_action:
+            expected += 1
+    got = len(planner.s_children[planner.root])
+    assert got == expected
+    assert got == math.floor(cfg.k_action * (n - 1) ** 0.5) + 1
+
+
+def test_state_children_follow_k_n_alpha(urban):
+    cfg = DPWConfig(depth=1, n_iterations=300, k_state=1.5, alpha_state=0.4, k_action=0.5,
+                    alpha_action=0.01)
+    state = urban.belief(urban.initial_state())._replace(coverage=(2, 0, 0, 0, 0, 0, 0))
+    planner = DPWPlanner(urban, cfg)
+    planner.plan(state, np.random.default_rng(0))
+    for a in planner.s_children[planner.root]:
+        n = planner.a_N[a]
+        assert len(planner.a_out[a]) <= math.floor(cfg.k_state * max(n - 1, 0) ** 0.4) + 1
+        assert sum(planner.a_out_n[a]) == n
+
+
+# -- determinism, terminal root, reuse ----------------------------------------------------
+def test_same_seed_same_decision(urban):
+    state = urban.belief(urban.initial_state())
+    cfg = DPWConfig(n_iterations=150)
+    a = DPWPlanner(urban, cfg)
+    b = DPWPlanner(urban, cfg)
+    ja = a.plan(state, np.random.default_rng(7))
+    jb = b.plan(state, np.random.default_rng(7))
+    assert ja == jb
+    assert a.root_summary()["children"] == b.root_summary()["children"]
+    # config.seed is used when no generator is given
+    assert DPWPlanner(urban, cfg).plan(state) == DPWPlanner(urban, cfg).plan(state)
+
+
+def test_terminal_root_answers_all_stay(urban):
+    state = urban.belief(urban.initial_state())._replace(time_s=1e9)
+    planner = DPWPlanner(urban, DPWConfig(n_iterations=10))
+    fixed = {1: SEARCH_ACTION}
+    joint = planner.plan(state, np.random.default_rng(0), fixed)
+    assert joint == (STAY_ACTION, SEARCH_ACTION)
+    assert planner.last_info["terminal"] is True
+    assert planner.root_summary()["children"] == []
+
+
+def test_tree_reuse_keeps_the_right_subtree(urban):
+    cfg = DPWConfig(n_iterations=400, keep_tree=True)
+    planner = DPWPlanner(urban, cfg)
+    state = urban.belief(urban.initial_state())
+    joint = planner.plan(state, np.random.default_rng(3))
+    best = planner.best_action_node()
+    assert planner.a_joint[best] == joint
+    # the most visited outcome of the chosen action becomes the next root
+    outs = planner.a_out[best]
+    child = outs[int(np.argmax(planner.a_out_n[best]))]
+    nxt = planner.s_state[child]
+    before = {planner.a_joint[a]: (planner.a_N[a], planner.a_Q[a])
+              for a in planner.s_children[child]}
+    visits = planner.s_N[child]
+    planner._set_root(nxt, {})
+    assert planner.s_state[planner.root] == nxt
+    after = {planner.a_joint[a]: (planner.a_N[a], planner.a_Q[a])
+             for a in planner.s_children[planner.root]}
+    assert after == before and planner.s_N[planner.root] == visits
+    assert state not in planner.lookup  # the old root and its siblings were pruned
+    planner.plan(nxt, np.random.default_rng(4))
+    assert planner.s_N[planner.root] == visits + cfg.n_iterations
+
+
+def test_anytime_time_budget(urban):
+    state = urban.belief(urban.initial_state())
+    planner = DPWPlanner(urban, DPWConfig(n_iterations=10 ** 9, max_time=0.05))
+    planner.plan(state, np.random.default_rng(0))
+    assert planner.last_info["time_s"] < 1.0
+    assert planner.last_info["iterations"] >= 1
+
+
+def test_dump_tree(urban, tmp_path):
+    import json
+    planner = DPWPlanner(urban, DPWConfig(n_iterations=50))
+    planner.plan(urban.belief(urban.initial_state()), np.random.default_rng(0))
+    data = json.loads(planner.dump_tree(tmp_path / "tree.json").read_text())
+    assert data["visits"] == 50
+    assert sum(c["visits"] for c in data["children"]) == 50
+    assert set(data["children"][0]["action"]) == {"legged1", "wheeled1"}
+    assert all({"visits", "q"} <= set(c) for c in data["children"])
+
+
+# -- supervisor constraint, 7 robots ---------------------------------------------------------
+@pytest.mark.parametrize("capacity", [1, 2])
+def test_supervisor_constraint_never_broken(big, capacity):
+    model = big
+    model.capacity = capacity
+    try:
+        rng = np.random.default_rng(0)
+        sampler = JointActionSampler()
+        for trial in range(40):
+            locs = rng.integers(0, 5, size=7)
+            visited = int(rng.integers(1, 128)) | 1
+            for loc in locs:
+                visited |= 1 << int(loc)
+            state = model.belief(model.initial_state())._replace(
+                visited=visited, robots=tuple(RobotState(int(l), 3, 0) for l in locs))
+            fixed = {0: Action(GUIDED, model.rules.guided_targets(state, 0)[0])} \
+                if trial % 2 else {}
+            options = sampler.options(model, state, fixed)
+            for _ in range(50):
+                joint = sampler.sample(options, fixed, capacity, rng)
+                assert model.is_legal(state, joint)
+                assert all(joint[i] == a for i, a in fixed.items())
+            planner = DPWPlanner(model, DPWConfig(n_iterations=40, depth=3))
+            planner.plan(state, rng, fixed)
+            for a in range(planner.n_action_nodes):
+                assert sum(x.kind == GUIDED for x in planner.a_joint[a]) <= capacity
+            for a in planner.s_children[planner.root]:
+                assert model.is_legal(state, planner.a_joint[a])
+    finally:
+        model.capacity = 1
+
+
+def test_count_joint_actions_matches_enumeration(urban):
+    import itertools
+    state = urban.belief(urban.initial_state())._replace(
+        visited=0b11, robots=(RobotState(1, 3, 0), RobotState(1, 3, 0)))
+    options = JointActionSampler().options(urban, state, {})
+    legal = [j for j in itertools.product(*[o[0] for o in options])
+             if sum(a.kind == GUIDED for a in j) <= 1]
+    assert count_joint_actions(options, {}, 1) == len(legal)
+
+
+def test_seven_robot_policy_runs_in_the_world(big):
+    policy = make_policy("mcts", iterations=30)
+    result = run_episode(big, policy, np.random.default_rng(0))
+    assert result.decisions > 0 and 0 <= result.reward <= result.artifacts_total
+
+
+# -- the belief: no leak beyond the frontier ---------------------------------------------------
+def test_planner_map_stops_at_the_frontier(urban):
+    visited = 0b11  # m0, m1
+    view = restricted_model(urban, visited)
+    adj = known_adjacency(urban, visited)
+    # m4 (frontier) only connects back to m1; m4-m5 is not known yet
+    assert [j for j, _ in adj[4]] == [1]
+    assert adj[5] == () and adj[6] == ()
+    assert view.rules.map.known_mask(0b10011) == 0b11111  # m4 visited in simulation
+    assert urban.rules.map.known_mask(0b10011) == 0b111111  # the truth reveals m5
+    assert urban.rules.adjacency[4] != view.rules.adjacency[4]
+
+
+def test_policy_keeps_committed_robots_and_answers_idle_only(urban):
+    policy = make_policy("mcts", iterations=60)
+    policy.reset(urban, np.random.default_rng(0))
+    state = urban.belief(urban.initial_state())
+    out = policy.decide(state, [0], {1: Action(GUIDED, 1)}, np.random.default_rng(0))
+    assert set(out) == {0}
+    assert out[0].kind != GUIDED  # the supervisor is busy with robot 1
+
+
+def test_registry():
+    assert make_policy("naive").name == "naive"
+    p = make_policy("mcts", iterations=12, depth=3, max_time=0.5, seed=4)
+    assert isinstance(p, MCTSPolicy)
+    assert (p.config.n_iterations, p.config.depth, p.config.max_time, p.config.seed) == \
+        (12, 3, 0.5, 4)
+    with pytest.raises(ValueError):
+        make_policy("nope")
+    with pytest.raises(ValueError):
+        make_policy("mcts", bogus=1)
+
+
+# -- decision quality ------------------------------------------------------------------
+@pytest.mark.slow
+def test_mcts_beats_naive_on_urban(urban):
+    """Paired by episode seed; the 95% CI of the mean difference must lie above 0."""
+    from ctaf.seeding import episode_rng
+    n = 120
+    diffs = []
+    for k in range(n):
+        a = run_episode(urban, make_policy("mcts", iterations=100), episode_rng(11, k))
+        b = run_episode(urban, make_policy("naive"), episode_rng(11, k))
+        diffs.append(a.reward - b.reward)
+    d = np.asarray(diffs, float)
+    half = 1.96 * d.std(ddof=1) / math.sqrt(n)
+    assert d.mean() - half > 0, (d.mean(), half)
