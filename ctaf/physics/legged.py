@@ -18,9 +18,8 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
-import pybullet as p
-import pybullet_data
 
+from ctaf.physics.pb import p, pybullet_data
 from ctaf.physics.proxy import Course, Proxy
 
 LEGS = ("FR", "FL", "RR", "RL")
@@ -33,7 +32,7 @@ _EFFORT = 44.4                # N·m, URDF effort limit of every joint
 _KNEE_LIMITS = (-2.775, -0.646)
 _ROLL_LIMIT = 1.22
 _TRUNK_MASS = 9.041
-# Crawl schedule: (start phase, end phase, leg or None for a four-foot sway pause).
+# Crawl schedule: (start phase, end phase, swinging legs; none for a four-foot sway pause).
 _CRAWL = ((0.00, 0.20, ()), (0.20, 0.35, ("RR",)), (0.35, 0.50, ("FR",)),
           (0.50, 0.70, ()), (0.70, 0.85, ("RL",)), (0.85, 1.00, ("FL",)))
 
@@ -47,11 +46,6 @@ def _smooth(s: float) -> float:
 def _rotz(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _roty(pitch: float) -> np.ndarray:
-    c, s = math.cos(pitch), math.sin(pitch)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def leg_ik(foot: np.ndarray, side: float, lateral: float, link: float) -> tuple[float, float, float]:
@@ -158,6 +152,7 @@ class LeggedProxy(Proxy):
         cycle_s: duration of one crawl cycle (four swings, two sway pauses).
         foot_margin_m: least distance of a planned foothold from a riser edge.
         sway_m: lateral centre-of-mass sway amplitude.
+        stance_extra_m: lateral stance widening beyond the hip-pitch joints.
     """
 
     name: ClassVar[str] = "legged"
@@ -178,6 +173,7 @@ class LeggedProxy(Proxy):
     LEAD_MAX_M = 0.08        # desired body position may lead the real one by this much
     FILTER_S = 0.25          # time constant of the height/pitch filters
     FOOT_LOW_WEIGHT = 0.5    # foothold score per metre above the lowest scanned spot
+    CALF_WEIGHT = 5.0        # foothold score per metre of ground above the calf line
     TILT_HOLD = 0.12         # rad of roll (or pitch error) that holds the gait clock
     HOLD_MAX_S = 1.0         # ... for at most this long at a time
     CONTROL_EVERY = 2        # physics steps per controller update (120 Hz at 240 Hz)
@@ -234,7 +230,7 @@ class LeggedProxy(Proxy):
             p.changeDynamics(self.body, link, lateralFriction=self.mu, physicsClientId=client)
         p.changeDynamics(self.body, -1, mass=cap["body_mass_kg"] * self.scale ** 3 * mass_k,
                          physicsClientId=client)
-        for j in self.joints:  # free the default velocity motors, add a little damping
+        for j in self.joints:  # a little joint damping (the URDF has none)
             p.changeDynamics(self.body, j, jointDamping=0.05, physicsClientId=client)
 
         # Gait state.
@@ -261,7 +257,6 @@ class LeggedProxy(Proxy):
         self.gait_t = 0.0
         self.held = 0.0
         self.hold_run = 0.0
-        self.prev_phase = 0.0
         return self.body
 
     # --------------------------------------------------------------- helpers
@@ -335,22 +330,34 @@ class LeggedProxy(Proxy):
         return out
 
     def _pick_foothold(self, nominal: np.ndarray, z_ref: float) -> np.ndarray:
-        """The flattest scanned spot near ``nominal`` (penalizing the offset)."""
+        """The best scanned spot near ``nominal``.
+
+        Scores: flatness over a 7 cm ring, height above the lowest spot, distance
+        from nominal, and room for the calf, which slants up and back from the
+        foot to the knee (ground behind the foot must stay under that line).
+        """
         k = self.scale
         offsets = [(dx * k, dy * k) for dx in (0.0, -0.04, 0.04, -0.08, 0.08, -0.12, 0.12)
                    for dy in (0.0, -0.03, 0.03, -0.06, 0.06)]
         ring = [(0.0, 0.0)] + [(r * k * math.cos(a), r * k * math.sin(a)) for r in (0.035, 0.07)
                                for a in np.linspace(0.0, 2.0 * math.pi, 6, endpoint=False)]
-        pts = np.array([nominal + np.array(o) + np.array(r) for o in offsets for r in ring])
-        h = self._scan(pts, z_ref).reshape(len(offsets), len(ring))
+        back = (0.05 * k, 0.10 * k, 0.15 * k)
+        fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
+        probe = ring + [(-d * fx, -d * fy) for d in back]
+        pts = np.array([nominal + np.array(o) + np.array(r) for o in offsets for r in probe])
+        h = self._scan(pts, z_ref).reshape(len(offsets), len(probe))
         best, best_score = nominal, math.inf
         low = float(np.nanmin(h)) if np.any(~np.isnan(h)) else 0.0
+        n_ring = len(ring)
         for o, row in zip(offsets, h):
             if np.any(np.isnan(row)):
                 continue
+            foot = float(row[0])
+            calf = sum(max(0.0, float(hb) - (foot + 0.8 * d - 0.01 * k))
+                       for hb, d in zip(row[n_ring:], back))
             # Flat first, then low (the floor between debris is the safest), then near.
-            score = (float(np.ptp(row)) + self.FOOT_LOW_WEIGHT * (float(row[0]) - low)
-                     + 0.3 * math.hypot(*o))
+            score = (float(np.ptp(row[:n_ring])) + self.FOOT_LOW_WEIGHT * (foot - low)
+                     + 0.3 * math.hypot(*o) + self.CALF_WEIGHT * calf)
             if score < best_score:
                 best, best_score = nominal + np.array(o), score
         return best
