@@ -195,6 +195,12 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--out", help="folder for compare.csv, compare.md and rows.jsonl")
     cmp_.set_defaults(func=_compare)
 
+    sw = sub.add_parser("sweep", help="run a parameter sweep file (ctaf-sweep/1)")
+    sw.add_argument("spec", help="sweep TOML (see ctaf/experiments/sweep.py)")
+    sw.add_argument("--out", help="output folder (default out/<name>)")
+    sw.add_argument("--workers", type=_positive_int, default=1)
+    sw.set_defaults(func=_sweep)
+
     exp = sub.add_parser("experiment", help="the paper's experiments (table1, formations)")
     esub = exp.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     p = esub.add_parser("formations", help="team formation analysis (paper Table II)")
@@ -350,6 +356,18 @@ def _formations(args) -> int:
           f"seed {args.seed}")
     print(table)
     print(f"wrote {args.out}/formations.csv, formations.md, formations.png")
+    return 0
+
+
+def _sweep(args) -> int:
+    from ctaf.experiments.sweep import load_sweep, run_sweep
+    spec = load_sweep(args.spec)
+    out = args.out or f"out/{spec['name']}"
+    table, _ = run_sweep(spec, out, args.workers)
+    print(f"sweep {spec['name']}: {spec['scenario']}, {spec['episodes']} episodes per point "
+          f"and policy, seed {spec['seed']}")
+    print(table)
+    print(f"wrote {out}/summary.csv and summary.md (rows in {out}/points/)")
     return 0
 
 

@@ -1,0 +1,200 @@
+"""Parameter sweeps: a grid of scenario variants x policies, run as resumable batches.
+
+A sweep file (TOML, ``ctaf-sweep/1``) names a scenario, the policies, the episode
+count and seed, and a ``[grid]`` of parameters to vary::
+
+    format = "ctaf-sweep/1"
+    name = "comms_vs_autonomy"
+    scenario = "urban"
+    policies = ["supervision", "naive"]
+    episodes = 200
+    seed = 0
+    [grid]
+    team = ["legged:1,wheeled:1", "legged:2"]
+    "comms.range_m" = [20.0, 40.0, 60.0]
+    "robots.perception" = [0.6, 0.9]
+
+Grid keys: ``team`` (a --team spec), ``comms.range_m``, ``supervisor.capacity``,
+``mission.time_limit_s``, ``detection.search_probability``,
+``detection.pass_probability`` and ``robots.<capability>`` (set on every robot).
+Every grid point runs the same episode seeds (common random numbers), so points
+differ only by their parameters. Rows go to one append-only JSONL store per point
+under the output folder; a rerun resumes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from ctaf.capability.model import DEFAULT_CAPABILITIES
+from ctaf.errors import InputError
+from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
+from ctaf.experiments.runner import run_episodes
+from ctaf.world.scenario import Scenario, load_scenario
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+FORMAT = "ctaf-sweep/1"
+POLICIES = ("naive", "supervision", "random", "mcts")
+SCALAR_KEYS = {"comms.range_m": float, "supervisor.capacity": int,
+               "mission.time_limit_s": float, "detection.search_probability": float,
+               "detection.pass_probability": float}
+CAPABILITY_KEYS = sorted({k for caps in DEFAULT_CAPABILITIES.values() for k in caps})
+
+
+def load_sweep(path: str | Path) -> dict:
+    """Read and validate a sweep file; errors name the file and the field."""
+    src = str(path)
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError(src, "file", "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(src, "toml", f"not valid TOML ({exc})") from None
+    if data.get("format") != FORMAT:
+        raise InputError(src, "format", f"must be {FORMAT!r}, got {data.get('format')!r}")
+    for key in data:
+        if key not in ("format", "name", "scenario", "policies", "episodes", "seed", "grid",
+                       "workers"):
+            raise InputError(src, key, "unknown key")
+    if not isinstance(data.get("name"), str) or not data["name"]:
+        raise InputError(src, "name", "is required (a string)")
+    if not isinstance(data.get("scenario"), str):
+        raise InputError(src, "scenario", "is required (a built-in name or a path)")
+    policies = data.get("policies", ["supervision"])
+    if not isinstance(policies, list) or not policies or \
+            any(p not in POLICIES for p in policies):
+        raise InputError(src, "policies", f"must be a list drawn from {', '.join(POLICIES)}")
+    for key, kind in (("episodes", int), ("seed", int)):
+        if key in data and (not isinstance(data[key], int) or isinstance(data[key], bool)
+                            or data[key] < (1 if key == "episodes" else 0)):
+            raise InputError(src, key, "must be a non-negative integer (episodes >= 1)")
+    grid = data.get("grid", {})
+    if not isinstance(grid, dict):
+        raise InputError(src, "grid", "must be a table of lists")
+    for key, values in grid.items():
+        field = f"grid.{key}"
+        if not isinstance(values, list) or not values:
+            raise InputError(src, field, "must be a non-empty list of values")
+        if key == "team":
+            if not all(isinstance(v, str) for v in values):
+                raise InputError(src, field, "team values are --team specs (strings)")
+        elif key in SCALAR_KEYS or (key.startswith("robots.")
+                                    and key[7:] in CAPABILITY_KEYS):
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+                raise InputError(src, field, "values must be numbers")
+        else:
+            raise InputError(src, field, "unknown grid parameter (known: team, "
+                             + ", ".join(SCALAR_KEYS) + ", robots.<capability>)")
+    return {"name": data["name"], "scenario": data["scenario"], "policies": policies,
+            "episodes": int(data.get("episodes", 100)), "seed": int(data.get("seed", 0)),
+            "grid": grid, "source": src}
+
+
+def grid_points(grid: dict) -> list[dict]:
+    """Every combination of the grid's values, in file order."""
+    keys = list(grid)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(grid[k] for k in keys))]
+
+
+def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scenario:
+    """The scenario variant of one grid point."""
+    from ctaf.experiments.formations import team_scenario
+    if "team" in point:
+        scenario = team_scenario(scenario, point["team"])
+    for key, value in point.items():
+        if key == "comms.range_m":
+            scenario = replace(scenario, comms=replace(scenario.comms, range_m=float(value)))
+        elif key == "supervisor.capacity":
+            scenario = replace(scenario, supervisor_capacity=int(value))
+        elif key == "mission.time_limit_s":
+            scenario = replace(scenario, time_limit_s=float(value))
+        elif key == "detection.search_probability":
+            scenario = replace(scenario, search_detection=float(value))
+        elif key == "detection.pass_probability":
+            scenario = replace(scenario, pass_detection=float(value))
+        elif key.startswith("robots."):
+            name = key[7:]
+            robots = tuple(replace(r, capability=r.capability.with_params(**{name: value}))
+                           for r in scenario.robots)
+            scenario = replace(scenario, robots=robots)
+    return scenario
+
+
+def point_id(point: dict) -> str:
+    """A short stable id of a grid point (names its store file)."""
+    return hashlib.sha1(json.dumps(point, sort_keys=True).encode()).hexdigest()[:10]
+
+
+def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
+              progress: bool | None = None) -> tuple[str, list[dict]]:
+    """Run every (grid point, policy); write summary.csv / summary.md; return the table."""
+    base = load_scenario(spec["scenario"])
+    out = Path(out_dir)
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    summary_rows = []
+    points = grid_points(spec["grid"]) or [{}]
+    for point in points:
+        scenario = apply_point(base, point, spec["source"])
+        pid = point_id(point)
+        for policy in spec["policies"]:
+            rows = run_episodes(scenario, policy, spec["episodes"], spec["seed"], workers,
+                                store=out / "points" / f"{pid}.jsonl", progress=progress)
+            stats = summarize(rows)
+            summary_rows.append({"point": pid, **point, "policy": policy, **{
+                f"{m}_{k}": (v["mean"] if k == "mean" else v["ci95"][0 if k == "lo" else 1])
+                for m, v in stats.items() for k in ("mean", "lo", "hi")}, "_stats": stats})
+    keys = list(spec["grid"])
+    headers = keys + ["policy", "reward", "robot_failures", "mission_time_s",
+                      "explored_fraction"]
+    body = [[r.get(k, "") for k in keys] + [r["policy"]] +
+            [fmt_ci(r["_stats"][m]) for m in headers[len(keys) + 1:]] for r in summary_rows]
+    table = format_table(headers, body)
+    (out / "summary.md").write_text(format_table(headers, body, markdown=True) + "\n")
+    flat_keys = [k for k in summary_rows[0] if k != "_stats"]
+    write_csv(out / "summary.csv", flat_keys, [[r[k] for k in flat_keys] for r in summary_rows])
+    (out / "sweep.json").write_text(json.dumps({k: v for k, v in spec.items()}, indent=2))
+    if keys:
+        plot_sweep(summary_rows, keys, out / "summary.png", spec["name"])
+    for r in summary_rows:
+        r.pop("_stats")
+    return table, summary_rows
+
+
+def plot_sweep(rows: list[dict], keys: list[str], path: Path, title: str) -> None:
+    """Reward against the first grid parameter, one line per other setting and policy."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    x_key, others = keys[0], keys[1:]
+    lines: dict[tuple, list[dict]] = {}
+    for r in rows:
+        lines.setdefault(tuple(r[k] for k in others) + (r["policy"],), []).append(r)
+    fig, ax = plt.subplots(figsize=(8, 5))
+    numeric = all(isinstance(r[x_key], (int, float)) for r in rows)
+    for label, pts in lines.items():
+        xs = [p[x_key] for p in pts] if numeric else list(range(len(pts)))
+        mean = [p["_stats"]["reward"]["mean"] for p in pts]
+        lo = [p["_stats"]["reward"]["ci95"][0] for p in pts]
+        hi = [p["_stats"]["reward"]["ci95"][1] for p in pts]
+        name = ", ".join(f"{k}={v}" for k, v in zip(others, label[:-1])) + f" [{label[-1]}]"
+        ax.plot(xs, mean, marker="o", label=name.lstrip(", "))
+        ax.fill_between(xs, lo, hi, alpha=0.15)
+    if not numeric:
+        ax.set_xticks(range(len(next(iter(lines.values())))))
+        ax.set_xticklabels([p[x_key] for p in next(iter(lines.values()))], rotation=20)
+    ax.set_xlabel(x_key)
+    ax.set_ylabel("artifacts reported (mean, 95% CI)")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
