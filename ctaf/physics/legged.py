@@ -176,6 +176,7 @@ class LeggedProxy(Proxy):
     CALF_WEIGHT = 5.0        # foothold score per metre of ground above the calf line
     TILT_HOLD = 0.12         # rad of roll (or pitch error) that holds the gait clock
     HOLD_MAX_S = 1.0         # ... for at most this long at a time
+    ATT_GAIN = 0.0           # extra roll/pitch command per radian of tilt
     CONTROL_EVERY = 2        # physics steps per controller update (120 Hz at 240 Hz)
     POS_GAIN = 0.35
     SWING_GAIN = 1.0         # stiffer servo for swing legs (they must track their path)
@@ -267,7 +268,8 @@ class LeggedProxy(Proxy):
         return np.array([hx, hy + side * (self.lateral + wide), 0.0])
 
     def _joint_targets(self, base: np.ndarray, pitch: float, yaw: float,
-                       actual: tuple[np.ndarray, np.ndarray] | None) -> list[float]:
+                       actual: tuple[np.ndarray, np.ndarray] | None,
+                       roll: float = 0.0) -> list[float]:
         """IK of all legs for a desired trunk pose (swing legs use the actual pose).
 
         Stance feet are placed relative to the *desired* pose, so their joint
@@ -277,6 +279,11 @@ class LeggedProxy(Proxy):
         cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
         # Columns of R = Rz(yaw) Ry(pitch); local = R^T (foot - origin).
         R_des = ((cy * cp, sy * cp, -sp), (-sy, cy, 0.0), (cy * sp, sy * sp, cp))
+        if roll:
+            cr, sr = math.cos(roll), math.sin(roll)
+            r0, r1, r2 = R_des  # rows of (Rz Ry)^T; Rx^T mixes rows 1 and 2
+            R_des = (r0, tuple(cr * a + sr * b for a, b in zip(r1, r2)),
+                     tuple(-sr * a + cr * b for a, b in zip(r1, r2)))
         ox, oy, oz = float(base[0]), float(base[1]), float(base[2])
         out: list[float] = []
         for leg in LEGS:
@@ -460,7 +467,11 @@ class LeggedProxy(Proxy):
 
         sx, sy = -math.sin(self.yaw_des), math.cos(self.yaw_des)
         base = (self.pos_des[0] + sway_y * sx, self.pos_des[1] + sway_y * sy, self.z_des)
-        targets = self._joint_targets(base, self.pitch_des, self.yaw_des, (pos, R_act))
+        # Attitude feedback: command the stance legs to roll the trunk past level by
+        # ATT_GAIN times its tilt, so the low side pushes harder.
+        roll_cmd = -self.ATT_GAIN * roll
+        pitch_cmd = self.pitch_des + self.ATT_GAIN * (self.pitch_des - pitch)
+        targets = self._joint_targets(base, pitch_cmd, self.yaw_des, (pos, R_act), roll_cmd)
         self._send(targets)
 
     def _start_swing(self, leg: str, t: float, duration: float, speed: float) -> None:
