@@ -1,0 +1,199 @@
+"""Planner benchmark: ctaf MCTS-DPW against pomdp_py's POUCT on the same mission MDP.
+
+Measures, in one run:
+
+* iterations/s at depth 5 from representative root states (belief states met by
+  naive episodes), on urban and on an imported 7-robot SubT world;
+* pomdp_py POUCT iterations/s on the same MDP (adapter around the ctaf model,
+  same depth, naive rollout to the horizon, discount 1);
+* the tree overhead: time per iteration / (generative steps per iteration x the
+  time of one raw ``step`` on the same (state, action) pairs);
+* decision quality at equal time: mean urban reward over N episodes when each
+  planner is the policy in the same SimPy world with the same per-decision budget.
+
+Usage: python benchmarks/planner.py [--json PATH] [--episodes N] [--budget S] [--quick]
+Needs the bench extra: pip install -e .[bench]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+warnings.simplefilter("ignore")
+
+from ctaf.capability.defaults import load_model  # noqa: E402
+from ctaf.mission.model import MissionModel  # noqa: E402
+from ctaf.planning.belief import BeliefModels  # noqa: E402
+from ctaf.planning.config import DPWConfig  # noqa: E402
+from ctaf.planning.mcts import DPWPlanner, naive_joint  # noqa: E402
+from ctaf.world.scenario import load_scenario, parse_scenario  # noqa: E402
+
+SUBT = Path(__file__).resolve().parents[2] / "shared/data/subt/worlds/final_event/07/final_event_07.dot"
+
+
+def subt_model(team: str = "legged:4,wheeled:2,flying:1"):
+    """An imported 7-robot SubT world (final_event_07), or None with the reason."""
+    try:
+        from ctaf.world.subt import import_subt
+        data, _ = import_subt(SUBT, team=team)
+        return MissionModel(parse_scenario(data, str(SUBT)), load_model()), "final_event_07"
+    except Exception as exc:  # the importer is optional here
+        return None, f"SubT import unavailable: {exc}"
+
+
+def root_states(model: MissionModel, n: int, seed: int = 0) -> list:
+    """Belief states met along naive episodes (in the MDP), non-terminal."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        s = model.belief(model.initial_state(rng))
+        for _ in range(int(rng.integers(0, 6))):
+            if model.is_terminal(s):
+                break
+            s, _, _ = model.step(s, naive_joint(model, s), rng)
+        if not model.is_terminal(s):
+            out.append(model.belief(s))
+    return out
+
+
+def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | None = None):
+    """Iterations/s, steps/iteration, and the raw step time on the same pairs."""
+    views = BeliefModels(model)
+    cfg = (config or DPWConfig()).with_options(depth=depth, n_iterations=iterations)
+    total_t = total_it = total_steps = 0
+    pairs = []
+    for k, s in enumerate(states):
+        view = views(s.visited)
+        planner = DPWPlanner(view, cfg)
+        t0 = time.perf_counter()
+        planner.plan(s, np.random.default_rng(k))
+        total_t += time.perf_counter() - t0
+        total_it += planner.last_info["iterations"]
+        total_steps += planner.last_info["steps"]
+        # record the (state, action) pairs the same search feeds to step
+        rec = []
+        orig = view.step
+
+        def recording(state, joint, rng, _orig=orig, _rec=rec):
+            _rec.append((state, joint))
+            return _orig(state, joint, rng)
+        view.step = recording
+        DPWPlanner(view, cfg).plan(s, np.random.default_rng(k))
+        del view.step
+        pairs.extend((view, st, j) for st, j in rec)
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for view, st, j in pairs:
+        view.step(st, j, rng)
+    raw = (time.perf_counter() - t0) / max(1, len(pairs))
+    per_it = total_t / total_it
+    steps_per_it = total_steps / total_it
+    return {"iterations_per_s": total_it / total_t, "steps_per_iteration": steps_per_it,
+            "raw_step_us": raw * 1e6, "time_per_iteration_us": per_it * 1e6,
+            "tree_overhead": per_it / (steps_per_it * raw)}
+
+
+def pouct_rate(model, states, sims: int, depth: int):
+    from ctaf.planning.pomdp_adapter import time_pouct
+    views = BeliefModels(model)
+    t = n = steps = 0
+    for k, s in enumerate(states):
+        r = time_pouct(views(s.visited), s, depth, sims, np.random.default_rng(k))
+        t += r["time_s"]
+        n += r["sims"]
+        steps += r["steps"]
+    return {"iterations_per_s": n / t, "steps_per_iteration": steps / n}
+
+
+def _episode(policy_kind: str, budget: float, k: int, seed: int):
+    from ctaf.planning.mcts import MCTSPolicy
+    from ctaf.planning.pomdp_adapter import POUCTPolicy
+    from ctaf.seeding import episode_rng
+    from ctaf.sim.world import run_episode
+    model = MissionModel(load_scenario("urban"), load_model())
+    if policy_kind == "ctaf":
+        policy = MCTSPolicy(DPWConfig(n_iterations=10 ** 9, max_time=budget))
+    else:
+        policy = POUCTPolicy(max_time=budget)
+    return run_episode(model, policy, episode_rng(seed, k)).reward
+
+
+def equal_time(episodes: int, budget: float, workers: int, seed: int = 2024) -> dict:
+    from joblib import Parallel, delayed
+    out = {"budget_s": budget, "episodes": episodes}
+    for kind in ("ctaf", "pomdp_py"):
+        rewards = Parallel(n_jobs=workers)(delayed(_episode)(kind, budget, k, seed)
+                                           for k in range(episodes))
+        r = np.asarray(rewards, float)
+        out[kind] = float(r.mean())
+        out[f"{kind}_ci95"] = [float(r.mean() - 1.96 * r.std(ddof=1) / math.sqrt(len(r))),
+                               float(r.mean() + 1.96 * r.std(ddof=1) / math.sqrt(len(r)))]
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the figures to this JSON file")
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--budget", type=float, default=0.02, help="seconds per decision")
+    ap.add_argument("--iterations", type=int, default=300)
+    ap.add_argument("--states", type=int, default=20)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--quick", action="store_true", help="few states, 20 episodes")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.states, args.episodes = 5, 20
+    depth = 5
+    urban = MissionModel(load_scenario("urban"), load_model())
+    states = root_states(urban, args.states)
+    res: dict = {"depth": depth, "iterations_per_plan": args.iterations}
+    c = ctaf_rate(urban, states, args.iterations, depth)
+    p = pouct_rate(urban, states, args.iterations, depth)
+    res["ctaf_iterations_per_s"] = c["iterations_per_s"]
+    res["pomdp_py_iterations_per_s"] = p["iterations_per_s"]
+    res["speedup"] = c["iterations_per_s"] / p["iterations_per_s"]
+    res["tree_overhead"] = c["tree_overhead"]
+    res["urban"] = {"ctaf": c, "pomdp_py": p}
+    big, name = subt_model()
+    if big is not None:
+        bstates = root_states(big, max(3, args.states // 4))
+        cb = ctaf_rate(big, bstates, args.iterations, depth)
+        pb = pouct_rate(big, bstates, args.iterations, depth)
+        res["subt7"] = {"world": name, "robots": big.n_robots,
+                        "sectors": big.rules.n_sectors, "ctaf": cb, "pomdp_py": pb,
+                        "note": "pomdp_py is offered a fixed sample of 64 joint actions "
+                                "per node (it has no action widening)"}
+    else:
+        res["subt7"] = {"world": None, "note": name}
+    res["equal_time_reward"] = equal_time(args.episodes, args.budget, args.workers)
+    print(f"depth {depth}, {args.iterations} iterations per plan, {len(states)} urban roots")
+    print(f"  urban  ctaf     {c['iterations_per_s']:9.0f} it/s  "
+          f"({c['steps_per_iteration']:.2f} steps/it, raw step {c['raw_step_us']:.1f} us, "
+          f"tree overhead {c['tree_overhead']:.2f})")
+    print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
+          f"({p['steps_per_iteration']:.2f} steps/it)   speed-up {res['speedup']:.2f}x")
+    if big is not None:
+        print(f"  {name} ({big.n_robots} robots, {big.rules.n_sectors} sectors): ctaf "
+              f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f}), "
+              f"pomdp_py {pb['iterations_per_s']:.0f} it/s")
+    else:
+        print(f"  SubT: {name}")
+    e = res["equal_time_reward"]
+    print(f"  equal time ({e['budget_s']} s/decision, {e['episodes']} urban episodes): "
+          f"ctaf {e['ctaf']:.2f} {np.round(e['ctaf_ci95'], 2).tolist()}  "
+          f"pomdp_py {e['pomdp_py']:.2f} {np.round(e['pomdp_py_ci95'], 2).tolist()}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

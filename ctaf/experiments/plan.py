@@ -1,0 +1,206 @@
+"""``ctaf plan``: the nominal deployment plan and the contingency for each robot's loss.
+
+The plan is what the receding-horizon MCTS policy does in the SimPy world:
+
+* **nominal**: the first episode (seeds ``seed, seed+1, ...``) in which no robot
+  fails; per robot, its sequence of actions and sectors, marking the steps the
+  supervisor guides;
+* **contingency for robot r**: the same episode seed with robot r's mobility
+  forced to fail right after its first move (a timed ``mobility_failure`` event),
+  so the policy re-plans; per surviving robot, what it does after the loss (the
+  paper's example: the wheeled robot fails, the legged one takes the upper floor).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from ctaf.capability.defaults import load_model
+from ctaf.mission.model import MissionModel
+from ctaf.seeding import episode_rng
+from ctaf.world.scenario import Event, Scenario, load_scenario
+
+
+def _steps(scenario: Scenario, log: list[dict]) -> dict[str, list[dict]]:
+    """Per robot, its actions from an event log: time, action, sector, supervised, outcome."""
+    base = scenario.sectors[scenario.base_sector].id
+    where = {r.id: base for r in scenario.robots}
+    steps: dict[str, list[dict]] = {r.id: [] for r in scenario.robots}
+    for e in log:
+        rid, action = e["robot"], e["action"]
+        if rid not in steps:
+            continue
+        if "->" in action:
+            kind, target = action.split("->")
+            step = {"t": e["t"], "action": "guided-exploration" if kind == "guided"
+                    else "frontier-seeking", "from": where[rid], "sector": target,
+                    "supervised": kind == "guided", "outcome": e["outcome"]}
+            if e["outcome"] == "arrived":
+                where[rid] = target
+        elif action in ("search", "stay"):
+            step = {"t": e["t"], "action": "local-search" if action == "search" else "stay",
+                    "sector": where[rid], "supervised": False, "outcome": e["outcome"]}
+        elif action.startswith("event:mobility_failure"):
+            step = {"t": e["t"], "action": "LOST (forced failure)", "sector": where[rid],
+                    "supervised": False, "outcome": "failed"}
+        else:
+            continue
+        steps[rid].append(step)
+    # drop trailing holds: they are the team waiting for the end of the mission
+    for rid, seq in steps.items():
+        while seq and seq[-1]["action"] == "stay":
+            seq.pop()
+    return steps
+
+
+def _run(model: MissionModel, seed: int, policy_options: dict):
+    from ctaf.planning.registry import make_policy
+    from ctaf.sim.world import run_episode
+    policy = make_policy("mcts", **policy_options)
+    return run_episode(model, policy, episode_rng(seed, 0), record=True)
+
+
+def deployment_plan(scenario: str | Scenario = "urban", seed: int = 0,
+                    policy_options: dict | None = None, max_tries: int = 50) -> dict:
+    """Compute the nominal plan and one contingency per robot.
+
+    Args:
+        scenario: built-in name, path or Scenario.
+        seed: first episode seed tried for the nominal run.
+        policy_options: mcts options (iterations, depth, max_time, seed).
+        max_tries: seeds tried to find an episode without failures.
+
+    Returns:
+        ``{"scenario", "seed", "nominal": {"reward", "time_s", "steps": {robot: [...]}},
+        "contingencies": {robot: {"failed_at_s", "reward", "time_s", "steps"}}}``.
+    """
+    import warnings
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    options = dict(policy_options or {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        capability = load_model()
+    model = MissionModel(sc, capability)
+    chosen = None
+    for k in range(max_tries):
+        result = _run(model, seed + k, options)
+        if result.robot_failures == 0:
+            chosen = (seed + k, result)
+            break
+        if chosen is None or result.reward > chosen[1].reward:
+            chosen = (seed + k, result)  # best so far, if no failure-free run exists
+    nominal_seed, nominal = chosen
+    steps = _steps(sc, nominal.log)
+    plan = {"scenario": sc.name, "seed": nominal_seed,
+            "nominal": {"reward": nominal.reward, "failures": nominal.robot_failures,
+                        "time_s": nominal.mission_time_s, "steps": steps},
+            "contingencies": {}}
+    for index, robot in enumerate(sc.robots):
+        moves = [s for s in steps[robot.id]
+                 if s["action"] in ("guided-exploration", "frontier-seeking")
+                 and s["outcome"] == "arrived"]
+        t_fail = (moves[0]["t"] if moves else 0.0) + 1e-3
+        event = Event(time_s=t_fail, kind="mobility_failure", robot=index)
+        forced = dataclasses.replace(sc, events=tuple(sc.events) + (event,))
+        result = _run(MissionModel(forced, capability), nominal_seed, options)
+        plan["contingencies"][robot.id] = {
+            "failed_at_s": round(t_fail, 3), "reward": result.reward,
+            "failures": result.robot_failures, "time_s": result.mission_time_s,
+            "steps": _steps(forced, result.log)}
+    return plan
+
+
+def format_plan(plan: dict) -> str:
+    """The plan as text: one line per step, ``*`` marking supervised steps."""
+    lines = [f"Deployment plan on {plan['scenario']} (episode seed {plan['seed']}); "
+             "* = guided by the supervisor"]
+
+    def block(title, case):
+        lines.append("")
+        lines.append(f"{title}: reward {case['reward']}, failures {case['failures']}, "
+                     f"time {case['time_s']:.0f} s")
+        for rid, seq in case["steps"].items():
+            lines.append(f"  {rid}:")
+            for s in seq:
+                mark = "*" if s["supervised"] else " "
+                where = f"{s['from']} -> {s['sector']}" if "from" in s else f"at {s['sector']}"
+                lines.append(f"   {mark} t={s['t']:7.1f}  {s['action']:<20} {where:<12} "
+                             f"{s['outcome']}")
+    block("NOMINAL", plan["nominal"])
+    for rid, case in plan["contingencies"].items():
+        block(f"CONTINGENCY: {rid} fails at t={case['failed_at_s']:.0f} s", case)
+    return "\n".join(lines)
+
+
+def draw_plan(plan: dict, scenario: str | Scenario, path: str | Path) -> Path:
+    """Draw the nominal plan and each contingency: paths per robot on the map.
+
+    Supervised moves are solid, autonomous ones dashed; searched sectors are ringed.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    ids = {s.id: s for s in sc.sectors}
+    cases = [("nominal", plan["nominal"])] + [
+        (f"{rid} fails at {c['failed_at_s']:.0f} s", c)
+        for rid, c in plan["contingencies"].items()]
+    fig, axes = plt.subplots(1, len(cases), figsize=(5 * len(cases), 4.6), squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    zs = sorted({s.position[2] for s in sc.sectors})
+    for ax, (title, case) in zip(axes[0], cases):
+        for p in sc.passages:
+            a, b = sc.sectors[p.a].position, sc.sectors[p.b].position
+            hazard = p.hazard.type if p.hazard is not None else "none"
+            ax.plot([a[0], b[0]], [a[1], b[1]], color="#bbbbbb", lw=3, zorder=0)
+            if hazard not in ("none", None):
+                ax.text((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, hazard, fontsize=7,
+                        color="#a33", ha="center")
+        for s in sc.sectors:
+            filled = s.position[2] == zs[-1]
+            ax.scatter([s.position[0]], [s.position[1]], s=120, zorder=2,
+                       facecolor="white" if not filled else "#dddddd", edgecolor="k")
+            ax.annotate(s.id, s.position[:2], xytext=(4, 6), textcoords="offset points",
+                        fontsize=8)
+        for k, (rid, seq) in enumerate(case["steps"].items()):
+            color = colors[k % len(colors)]
+            off = (k - 0.5) * 1.2
+            for st in seq:
+                sec = ids[st["sector"]].position
+                if "from" in st:
+                    src = ids[st["from"]].position
+                    ax.annotate("", xy=(sec[0] + off, sec[1] + off),
+                                xytext=(src[0] + off, src[1] + off),
+                                arrowprops=dict(arrowstyle="->", color=color,
+                                                lw=2.2 if st["supervised"] else 1.2,
+                                                ls="-" if st["supervised"] else "--"))
+                    if st["outcome"] == "failed":
+                        ax.scatter([sec[0]], [sec[1]], marker="x", s=150, color=color)
+                elif st["action"] == "local-search":
+                    ax.scatter([sec[0] + off], [sec[1] + off], s=260, facecolor="none",
+                               edgecolor=color, lw=1.5)
+                elif st["action"].startswith("LOST"):
+                    ax.scatter([sec[0]], [sec[1]], marker="X", s=200, color=color)
+            ax.plot([], [], color=color, label=rid)
+        ax.set_title(f"{title}: reward {case['reward']}", fontsize=10)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.legend(fontsize=7, loc="lower left")
+    fig.suptitle("MCTS deployment plan (solid: supervised, dashed: autonomous, "
+                 "ring: search; grey sectors: upper floor)", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run_plan(scenario: str = "urban", seed: int = 0, out: str | Path | None = "plan.png",
+             policy_options: dict | None = None) -> tuple[dict, str]:
+    """Compute, print-format and (if ``out``) draw the plan; returns (plan, text)."""
+    plan = deployment_plan(scenario, seed, policy_options)
+    if out:
+        draw_plan(plan, scenario, out)
+    return plan, format_plan(plan)
