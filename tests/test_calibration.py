@@ -286,8 +286,14 @@ def test_records_of_changed_proxy_code_are_not_reused(tmp_path):
     log = tmp_path / "t.jsonl"
     assert runner.run_entries(entries, log, workers=1).ran == 4
     assert runner.run_entries(entries, log, workers=1).ran == 0
-    edited = [dataclasses.replace(e, source="edited") for e in entries]
-    assert runner.run_entries(edited, log, workers=1).ran == 4
+    # Records made by other proxy code (another source hash) are not reused ...
+    old = [json.loads(line) for line in log.read_text().splitlines()]
+    log.write_text("".join(json.dumps({**r, "source": "old"}) + "\n" for r in old))
+    assert runner.run_entries(entries, log, workers=1).ran == 4
     assert entries[0].source == runner.proxy_source("flying") != ""
+    # ... and a proxy edited during a run stops it.
+    edited = [dataclasses.replace(e, source="edited") for e in entries]
+    with pytest.raises(RuntimeError, match="source changed"):
+        runner.run_entries(edited, tmp_path / "other.jsonl", workers=1)
     doc = {"provenance": {"proxy_sources": {"flying": "0" * 16}}}
     assert runner.source_changes(doc) and "flying" in runner.source_changes(doc)[0]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import functools
 import hashlib
 import json
 import signal
@@ -61,8 +62,12 @@ class Entry:
         return self.key + "#" + self.source
 
 
+@functools.lru_cache(maxsize=None)
 def proxy_source(name: str) -> str:
-    """Short sha256 of the proxy's module source: log records of other code are not reused."""
+    """Short sha256 of the proxy's module source: log records of other code are not reused.
+
+    Cached per process, so a worker reports the source it imported, not a later edit.
+    """
     import inspect
 
     path = inspect.getsourcefile(proxy_class(name))
@@ -111,7 +116,7 @@ def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
                     capability=entry.capability)
     return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
             "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
-            "seed": entry.seed, "trial": trial, "source": entry.source, **res,
+            "seed": entry.seed, "trial": trial, "source": proxy_source(entry.proxy), **res,
             "wall_s": round(time.perf_counter() - t0, 4)}
 
 
@@ -195,9 +200,13 @@ def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
             results = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered",
                                batch_size=1, pre_dispatch="2*n_jobs")(
                 delayed(_run_one)(e, i) for e, i in todo)
+        planned = {e.proxy: e.source for e in entries}
         for rec in results:
             fh.write(json.dumps(rec, sort_keys=True) + "\n")
             fh.flush()
+            if rec["source"] != planned[rec["proxy"]]:
+                raise RuntimeError(f"{rec['proxy']} proxy source changed during the run "
+                                   f"({planned[rec['proxy']]} -> {rec['source']}); rerun")
             st.ran += 1
             st.trial_wall_s.append(rec["wall_s"])
             bar.update(1)
