@@ -198,7 +198,11 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     sw = sub.add_parser("sweep", help="run a parameter sweep file (ctaf-sweep/1)")
     sw.add_argument("spec", help="sweep TOML (see ctaf/experiments/sweep.py)")
     sw.add_argument("--out", help="output folder (default out/<name>)")
-    sw.add_argument("--workers", type=_positive_int, default=1)
+    sw.add_argument("--workers", type=_positive_int, default=1,
+                    help="parallel workers (with a cluster backend: jobs in flight)")
+    sw.add_argument("--backend", default="loky", choices=["loky", "dask", "ray"],
+                    help="joblib backend: local processes, or a Dask / Ray cluster")
+    sw.add_argument("--scheduler", help="cluster address (dask scheduler or ray head)")
     sw.set_defaults(func=_sweep)
 
     exp = sub.add_parser("experiment", help="the paper's experiments (table1, formations)")
@@ -361,9 +365,15 @@ def _formations(args) -> int:
 
 def _sweep(args) -> int:
     from ctaf.experiments.sweep import load_sweep, run_sweep
+    from ctaf.experiments.runner import use_cluster
     spec = load_sweep(args.spec)
     out = args.out or f"out/{spec['name']}"
-    table, _ = run_sweep(spec, out, args.workers)
+    cluster = use_cluster(args.backend, args.scheduler) if args.backend != "loky" else None
+    try:
+        table, _ = run_sweep(spec, out, args.workers, backend=args.backend)
+    finally:
+        if cluster is not None and hasattr(cluster, "close"):
+            cluster.close()
     print(f"sweep {spec['name']}: {spec['scenario']}, {spec['episodes']} episodes per point "
           f"and policy, seed {spec['seed']}")
     print(table)

@@ -58,3 +58,16 @@ def test_shorter_radio_range_reports_less_and_resumes(tmp_path):
     _, again = run_sweep(spec, tmp_path / "out", progress=False)
     assert again == rows
     assert [len(p.read_text().splitlines()) for p in stores] == sizes == [150, 150]
+
+
+def test_dask_backend_gives_the_same_rows(urban):
+    """A cluster backend (here an in-process Dask cluster) changes nothing in the results."""
+    pytest.importorskip("distributed")
+    from ctaf.experiments.runner import run_episodes, use_cluster
+    local = run_episodes(urban, "naive", 40, seed=9, workers=1)
+    client = use_cluster("dask")
+    try:
+        remote = run_episodes(urban, "naive", 40, seed=9, workers=2, backend="dask")
+    finally:
+        client.close()
+    assert remote == local

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
-from joblib import Parallel, delayed
+from joblib import Parallel, delayed, parallel_config
 
 from ctaf.capability.defaults import load_model
 from ctaf.mission.model import MissionModel
@@ -118,7 +118,7 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
                  policy_options: dict | None = None, calibration: str | None = None,
                  prior: bool = False, store: str | Path | None = None,
                  log_dir: str | None = None, progress: bool | None = None,
-                 chunk_size: int | None = None) -> list[dict]:
+                 chunk_size: int | None = None, backend: str = "loky") -> list[dict]:
     """Run episodes ``0..episodes-1`` of ``policy`` and return their rows in order.
 
     Args:
@@ -134,6 +134,8 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
         log_dir: write each episode's event log there as JSONL.
         progress: show a progress bar (default: when stderr is a terminal).
         chunk_size: episodes per task (default: a few tasks per worker).
+        backend: joblib backend: "loky" (local processes) or a cluster backend
+            registered with :func:`use_cluster` ("dask", "ray").
     """
     options = tuple(sorted((policy_options or {}).items()))
     specs = [EpisodeSpec(policy, seed, k, options, calibration, prior) for k in range(episodes)]
@@ -151,18 +153,48 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
             from tqdm import tqdm
             bar = tqdm(total=len(todo), desc=f"{scenario.name}/{policy}", unit="ep",
                        disable=not show)
-        if workers <= 1:
-            outputs = (_run_chunk(scenario, c, log_dir) for c in chunks)
-        else:
-            outputs = Parallel(n_jobs=workers, backend="loky", return_as="generator")(
-                delayed(_run_chunk)(scenario, c, log_dir) for c in chunks)
-        for rows in outputs:
-            if results_store:
-                results_store.append(rows)
-            for row in rows:
-                done[(row["policy"], row["seed"], row["index"])] = row
-            if bar is not None:
-                bar.update(len(rows))
+        with parallel_config(backend=backend, n_jobs=workers):
+            if workers <= 1 and backend == "loky":
+                outputs = (_run_chunk(scenario, c, log_dir) for c in chunks)
+            else:
+                outputs = Parallel(return_as="generator")(
+                    delayed(_run_chunk)(scenario, c, log_dir) for c in chunks)
+            for rows in outputs:
+                if results_store:
+                    results_store.append(rows)
+                for row in rows:
+                    done[(row["policy"], row["seed"], row["index"])] = row
+                if bar is not None:
+                    bar.update(len(rows))
         if bar is not None:
             bar.close()
     return [done[(s.policy, s.seed, s.index)] for s in specs]
+
+
+def use_cluster(backend: str, address: str | None = None):
+    """Connect a cluster backend for joblib and return a handle to keep alive.
+
+    Args:
+        backend: "dask" (needs ``dask[distributed]``; ``address`` of a scheduler, or
+            a local cluster when None) or "ray" (needs ``ray``; ``address`` of a Ray
+            head, or a local Ray when None).
+    """
+    from ctaf.errors import InputError
+    if backend == "dask":
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise InputError("argument", "--backend", "dask needs: pip install "
+                             "'dask[distributed]' (or pip install -e .[cluster])") from None
+        return Client(address) if address else Client(processes=False)
+    if backend == "ray":
+        try:
+            import ray
+            from ray.util.joblib import register_ray
+        except ImportError:
+            raise InputError("argument", "--backend", "ray needs: pip install ray") from None
+        register_ray()
+        ray.init(address=address, ignore_reinit_error=True)
+        return ray
+    raise InputError("argument", "--backend", f"unknown backend {backend!r} "
+                     "(loky, dask, ray)")

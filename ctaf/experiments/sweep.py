@@ -135,7 +135,7 @@ def point_id(point: dict) -> str:
 
 
 def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
-              progress: bool | None = None) -> tuple[str, list[dict]]:
+              progress: bool | None = None, backend: str = "loky") -> tuple[str, list[dict]]:
     """Run every (grid point, policy); write summary.csv / summary.md; return the table."""
     base = load_scenario(spec["scenario"])
     out = Path(out_dir)
@@ -147,7 +147,8 @@ def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
         pid = point_id(point)
         for policy in spec["policies"]:
             rows = run_episodes(scenario, policy, spec["episodes"], spec["seed"], workers,
-                                store=out / "points" / f"{pid}.jsonl", progress=progress)
+                                store=out / "points" / f"{pid}.jsonl", progress=progress,
+                                backend=backend)
             stats = summarize(rows)
             summary_rows.append({"point": pid, **point, "policy": policy, **{
                 f"{m}_{k}": (v["mean"] if k == "mean" else v["ci95"][0 if k == "lo" else 1])
