@@ -105,7 +105,10 @@ class Rules:
         return bool(state.robots[i].status & MOBILE) and state.time_s >= self.start_time[i]
 
     def can_act_later(self, state: MissionState) -> bool:
-        return any(r.status & MOBILE for r in state.robots)
+        for r in state.robots:
+            if r.status & MOBILE:
+                return True
+        return False
 
     # -- movement ----------------------------------------------------------
     def frontier_target(self, state: MissionState, i: int,
@@ -286,7 +289,12 @@ class Rules:
         if known & ~state.visited:
             return False
         coverage = state.coverage
-        return all(coverage[s] >= 2 for s in range(self.n_sectors) if known >> s & 1)
+        while known:
+            low = known & -known
+            if coverage[low.bit_length() - 1] < 2:
+                return False
+            known ^= low
+        return True
 
     def is_terminal(self, state: MissionState) -> bool:
         """Time limit, no mobile robot left, or map explored with nothing to report."""

@@ -376,7 +376,7 @@ class DPWPlanner:
                                                                   model.capacity)
                 if repeat and len(tried) >= space:
                     return
-            for _ in range(10):
+            for _ in range(4):
                 cand = self.sampler.sample(options, fixed, model.capacity, rng)
                 if not repeat or cand not in tried:
                     joint = cand

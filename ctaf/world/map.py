@@ -29,6 +29,8 @@ class MissionMap:
         self.adjacency: tuple[tuple[tuple[int, int], ...], ...] = tuple(
             tuple(sorted(a)) for a in adjacency)
         self.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in self.adjacency)
+        # known_mask memo; a copy with other adjacency must get a fresh dict
+        self._known_cache: dict[int, int] = {}
 
     def truth_graph(self) -> nx.Graph:
         """The ground-truth map as a networkx graph (for analysis and drawing)."""
@@ -45,7 +47,16 @@ class MissionMap:
         return [(j, e) for j, e in self.adjacency[sector] if not collapsed >> e & 1]
 
     def known_mask(self, visited: int) -> int:
-        """Bitmask of known sectors: visited ones and their neighbours."""
+        """Bitmask of known sectors: visited ones and their neighbours (memoized)."""
+        cache = self._known_cache
+        known = cache.get(visited)
+        if known is None:
+            if len(cache) > 100_000:
+                cache.clear()
+            known = cache[visited] = self._known_mask(visited)
+        return known
+
+    def _known_mask(self, visited: int) -> int:
         known = visited
         v = visited
         while v:
