@@ -177,7 +177,11 @@ class LeggedProxy(Proxy):
     TILT_HOLD = 0.12         # rad of roll (or pitch error) that holds the gait clock
     HOLD_MAX_S = 1.0         # ... for at most this long at a time
     ATT_GAIN = 0.0           # extra roll/pitch command per radian of tilt
-    CONTROL_EVERY = 2        # physics steps per controller update (120 Hz at 240 Hz)
+    CONTROL_DT = 1.0 / 120.0  # controller period; the motors hold targets in between
+    # One 1/240 s stepSimulation per runner call: numSubSteps=2 at a 2/240 s fixed step
+    # is not the same dynamics for these position servos (it made the robot fall on
+    # the reference stairs in 2 of 8 trials that pass at 1/240 s).
+    substeps: ClassVar[int] = 1
     POS_GAIN = 0.35
     SWING_GAIN = 1.0         # stiffer servo for swing legs (they must track their path)
     VEL_GAIN = 1.0
@@ -242,7 +246,6 @@ class LeggedProxy(Proxy):
         self.foot: dict[str, np.ndarray] = {}
         self.swing: dict[str, dict[str, Any]] = {}
         self.last_t = None
-        self._tick = -1
         self.started: set[tuple[int, str]] = set()
         R = _rotz(yaw0)
         for leg in LEGS:
@@ -383,13 +386,12 @@ class LeggedProxy(Proxy):
     def control(self, client: int, t: float) -> None:
         """Advance the gait to time ``t`` and send joint position targets.
 
-        Targets are recomputed every :attr:`CONTROL_EVERY` physics steps (the
-        motors hold the last targets in between).
+        Targets are recomputed every :attr:`CONTROL_DT` of sim time, whether the
+        runner calls every 1/240 s step or every ``substeps`` steps.
         """
-        self._tick += 1
-        if self._tick % self.CONTROL_EVERY:
+        if self.last_t is not None and t - self.last_t < self.CONTROL_DT - 1e-9:
             return
-        dt = 1.0 / 240.0 if self.last_t is None else max(1e-4, t - self.last_t)
+        dt = self.CONTROL_DT if self.last_t is None else max(1e-4, t - self.last_t)
         self.last_t = t
         cap = self.capability
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=client)
