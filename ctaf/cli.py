@@ -92,8 +92,9 @@ def _calibrate(args) -> int:
     proxies = _phys_list(args.proxies, PROXIES, "--proxies")
     hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
     log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
-    command = "ctaf " + " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith("ctaf") \
-        else None
+    command = (f"ctaf calibrate --proxies {','.join(proxies)} --hazards {','.join(hazards)} "
+               f"--levels {args.levels} --trials {args.trials} --workers {args.workers} "
+               f"--seed {args.seed} --out {args.out}")
     try:
         doc, st = calibrate(proxies, hazards, args.levels, args.trials, args.seed, args.out,
                             log, args.workers, record_dir=args.record, command=command)
