@@ -511,7 +511,7 @@ class LeggedProxy(Proxy):
         apex = max(over, goal[2], start[2]) + clearance
         apex = min(apex, start[2] + cap["step_height_m"] * self.scale)
         self.swing[leg] = {"t0": t, "T": duration, "start": start, "goal": goal,
-                           "apex": apex, "landed": False}
+                           "apex": apex}
 
     def _update_swings(self, t: float) -> None:
         """Move swing feet along their profile; end a swing at touchdown."""
