@@ -35,6 +35,9 @@ class DPWConfig:
         leaf_value: value of a non-terminal state where the horizon (or the
             rollout) ends: ``potential`` (:mod:`ctaf.planning.value`) or ``none`` (0).
         leaf_weight: scale of the leaf value (< 1: reward in hand beats prospects).
+        robot_value: added to the leaf value per robot still operational, a small
+            planning-only term that makes losing a robot for nothing strictly worse
+            (the mission reward reported is unchanged).
         discount: per-step discount of the return.
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
             choices when joint actions are sampled for widening.
@@ -56,6 +59,7 @@ class DPWConfig:
     rollout_depth: int | None = None
     leaf_value: str = "potential"
     leaf_weight: float = 0.5
+    robot_value: float = 0.0
     discount: float = 1.0
     prior_weight: float = 3.0
     seed: int = 0

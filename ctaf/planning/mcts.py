@@ -230,6 +230,10 @@ class DPWPlanner:
             depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
         self.depth = int(depth)
         self.sampler = JointActionSampler(self.config.prior_weight)
+        self._wa: list[float] = []
+        self._ws: list[float] = []
+        self._inv_sqrt: list[float] = []
+        self._grow_tables(1024)
         self.last_info: dict = {}
         self._new_tree()
 
@@ -389,9 +393,25 @@ class DPWPlanner:
 
     def leaf(self, state: MissionState) -> float:
         """The weighted leaf value of a state where the search stops."""
-        if self.config.leaf_value == "none":
-            return 0.0
-        return self.config.leaf_weight * potential(self.model, state)
+        cfg = self.config
+        value = 0.0  # potential() is 0 at a terminal state; the robot term is not
+        if cfg.robot_value:
+            for r in state.robots:
+                if r.status & MOBILE:
+                    value += cfg.robot_value
+        if cfg.leaf_value == "none":
+            return value
+        return value + cfg.leaf_weight * potential(self.model, state)
+
+    def _grow_tables(self, n: int) -> None:
+        """Widening thresholds k N^alpha and 1/sqrt(n), tabulated up to ``n``."""
+        cfg = self.config
+        size = max(2 * n, 1024)
+        start = len(self._wa)
+        for v in range(start, size):
+            self._wa.append(cfg.k_action * v ** cfg.alpha_action)
+            self._ws.append(cfg.k_state * v ** cfg.alpha_state)
+            self._inv_sqrt.append(1.0 / math.sqrt(v) if v else _INF)
 
     def _simulate(self, snode: int, depth: int, rng: np.random.Generator) -> float:
         """One simulation from ``snode`` down ``depth`` steps; returns its return.
@@ -400,11 +420,10 @@ class DPWPlanner:
         terminal state or the horizon; estimate the leaf; back the return up.
         """
         cfg = self.config
-        k_a, al_a = cfg.k_action, cfg.alpha_action
-        k_s, al_s = cfg.k_state, cfg.alpha_state
         c = cfg.exploration_constant
         gamma = cfg.discount
         repeat_state = cfg.check_repeat_state
+        robot_value = cfg.robot_value
         s_terminal, s_children, s_N, s_state = (self.s_terminal, self.s_children, self.s_N,
                                                 self.s_state)
         s_space, s_tried = self.s_space, self.s_tried
@@ -413,6 +432,7 @@ class DPWPlanner:
         a_out_index, a_joint = self.a_out_index, self.a_joint
         lookup = self.lookup
         step = self.model.step
+        wa, ws, inv_sqrt = self._wa, self._ws, self._inv_sqrt
         log = math.log
         sqrt = math.sqrt
         path_s: list[int] = []
@@ -421,18 +441,22 @@ class DPWPlanner:
         leaf = 0.0
         while True:
             if s_terminal[snode]:
+                if robot_value:
+                    leaf = self.leaf(s_state[snode])
                 break
             if depth == 0:
                 leaf = self.leaf(s_state[snode])
                 break
             children = s_children[snode]
             N = s_N[snode]
-            if len(children) <= k_a * N ** al_a:
+            if N >= len(wa):
+                self._grow_tables(N)
+            if len(children) <= wa[N]:
                 space = s_space[snode]
                 if space < 0 or len(s_tried[snode]) < space:
                     self._widen_actions(snode, rng)
-            # UCB selection
-            log_n = log(N) if N > 0 else 0.0
+            # UCB selection: q + c sqrt(log N / n)
+            c_log = c * sqrt(log(N)) if N > 1 else 0.0
             best = -1
             best_score = -_INF
             for a in children:
@@ -440,14 +464,14 @@ class DPWPlanner:
                 if n == 0:
                     best = a
                     break
-                score = a_Q[a] + c * sqrt(log_n / n)
+                score = a_Q[a] + c_log * inv_sqrt[n]
                 if score > best_score:
                     best_score = score
                     best = a
             a = best
             # state widening
             outs = a_out[a]
-            if len(outs) <= k_s * a_N[a] ** al_s:
+            if len(outs) <= ws[a_N[a]]:
                 sp, r, _ = step(s_state[snode], a_joint[a], rng)
                 self._steps += 1
                 spnode = lookup.get(sp, -1) if repeat_state else -1
@@ -496,9 +520,9 @@ class DPWPlanner:
     # -- leaf estimate ---------------------------------------------------------------
     def _estimate(self, snode: int, remaining: int, rng: np.random.Generator) -> float:
         cfg = self.config
-        if self.s_terminal[snode]:
-            return 0.0
         state = self.s_state[snode]
+        if self.s_terminal[snode]:
+            return self.leaf(state) if cfg.robot_value else 0.0
         if cfg.rollout == "none":
             return self.leaf(state)
         steps = remaining if cfg.rollout_depth is None else cfg.rollout_depth

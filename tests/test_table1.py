@@ -1,0 +1,43 @@
+"""Table I and the deployment plan: outputs exist and hold what they claim."""
+
+from __future__ import annotations
+
+import csv
+import warnings
+
+import pytest
+
+warnings.filterwarnings("ignore", message=".*calibration.*")
+
+
+def test_table1_writes_csv_md_png(tmp_path):
+    from ctaf.experiments.table1 import POLICIES, format_rows, run_table1
+    rows = run_table1(episodes=4, workers=1, seed=3, out_dir=tmp_path,
+                      mcts_options={"iterations": 20}, progress=False)
+    assert [r["policy"] for r in rows] == list(POLICIES)
+    for name in ("table1.csv", "table1.md", "table1.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    with open(tmp_path / "table1.csv") as fh:
+        got = list(csv.DictReader(fh))
+    assert [g["policy"] for g in got] == list(POLICIES)
+    for r in rows:
+        assert r["episodes"] == 4
+        assert r["reward_lo"] <= r["reward_mean"] <= r["reward_hi"]
+        assert 0 <= r["failures_mean"] <= 2
+    text = format_rows(rows)
+    assert "full supervision" in text and "3.58" in text
+
+
+def test_plan_has_nominal_and_one_contingency_per_robot(tmp_path):
+    from ctaf.experiments.plan import run_plan
+    plan, text = run_plan("urban", seed=0, out=tmp_path / "plan.png",
+                          policy_options={"iterations": 30})
+    assert set(plan["contingencies"]) == {"legged1", "wheeled1"}
+    assert (tmp_path / "plan.png").stat().st_size > 0
+    assert "NOMINAL" in text and "CONTINGENCY" in text
+    for rid, case in plan["contingencies"].items():
+        lost = [s for s in case["steps"][rid] if s["action"].startswith("LOST")]
+        assert lost, rid  # the forced failure shows in the failed robot's steps
+        assert case["failures"] >= 1
+    steps = plan["nominal"]["steps"]
+    assert any(s["supervised"] for seq in steps.values() for s in seq)
