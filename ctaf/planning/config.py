@@ -39,6 +39,10 @@ class DPWConfig:
             planning-only term that makes losing a robot for nothing strictly worse
             (the mission reward reported is unchanged).
         discount: per-step discount of the return.
+        min_success: action pruning: the tree never proposes a move whose crossing
+            succeeds with probability below this (guided: supervised probability;
+            frontier-seeking: unsupervised, over every passage the coverage policy
+            may take). 0 disables it. Rollouts are not pruned.
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
             choices when joint actions are sampled for widening.
         seed: seed of the planner's generator when ``plan`` is given none.
@@ -62,6 +66,7 @@ class DPWConfig:
     robot_value: float = 0.0
     discount: float = 1.0
     prior_weight: float = 3.0
+    min_success: float = 0.0
     seed: int = 0
 
     def __post_init__(self):

@@ -31,7 +31,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ctaf.mission.actions import (ACTION_NAMES, FRONTIER_ACTION, GUIDED, SEARCH_ACTION,
+from ctaf.mission.actions import (ACTION_NAMES, FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH_ACTION,
                                   STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
@@ -96,6 +96,34 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     return min(cap, sum(ways))
 
 
+_PROBE = np.random.default_rng(0)
+
+
+def risky(model: MissionModel, state: MissionState, i: int, action: Action,
+          min_success: float) -> bool:
+    """Whether ``action`` may send robot ``i`` over a passage it crosses with p < min_success.
+
+    Guided: the supervised crossing to its target. Frontier-seeking: the rules'
+    coverage policy first picks among unvisited open neighbours (checked with the
+    unsupervised probability), else it follows a known route whose first step the
+    rules' own ``frontier_target`` gives (probed with a throwaway generator).
+    """
+    if min_success <= 0.0 or action.kind not in (FRONTIER, GUIDED):
+        return False
+    rules = model.rules
+    loc = state.robots[i].location
+    p_cross = rules.p_cross[i]
+    if action.kind == GUIDED:
+        e = rules.passage_between[(loc, action.target)]
+        return p_cross[e][1] < min_success
+    fresh = [e for j, e in rules.adjacency[loc]
+             if not state.collapsed >> e & 1 and not state.visited >> j & 1]
+    if fresh:
+        return min(p_cross[e][0] for e in fresh) < min_success
+    move = rules.frontier_target(state, i, _PROBE)
+    return move is not None and p_cross[move[1]][0] < min_success
+
+
 class JointActionSampler:
     """Feasible joint actions built one robot at a time from a heuristic prior.
 
@@ -104,8 +132,9 @@ class JointActionSampler:
     order; once the supervisor's capacity is used, guided actions are excluded.
     """
 
-    def __init__(self, prior_weight: float = 3.0):
+    def __init__(self, prior_weight: float = 3.0, min_success: float = 0.0):
         self.prior_weight = prior_weight
+        self.min_success = min_success
         self._supervision = FullSupervision()
 
     def supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
@@ -129,6 +158,9 @@ class JointActionSampler:
                 out.append(None)
                 continue
             actions = rules.robot_actions(state, i)
+            if self.min_success > 0 and len(actions) > 1:
+                actions = [a for a in actions
+                           if not risky(model, state, i, a, self.min_success)]
             if len(actions) == 1:
                 out.append((actions, [1.0]))
                 continue
@@ -148,9 +180,17 @@ class JointActionSampler:
 
     def heuristic(self, model: MissionModel, state: MissionState,
                   fixed: Mapping[int, Action], kind: str) -> JointAction:
-        """The naive or the (capacity-trimmed) supervision joint action."""
+        """The naive or the (capacity-trimmed) supervision joint action.
+
+        With ``min_success`` set, a robot whose heuristic action is risky stays.
+        """
         if kind == "naive":
-            return naive_joint(model, state, fixed)
+            joint = naive_joint(model, state, fixed)
+            if self.min_success > 0:
+                joint = tuple(STAY_ACTION if i not in fixed and
+                              risky(model, state, i, a, self.min_success) else a
+                              for i, a in enumerate(joint))
+            return joint
         rules = model.rules
         guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
         joint = []
@@ -229,7 +269,7 @@ class DPWPlanner:
         if depth is None:
             depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
         self.depth = int(depth)
-        self.sampler = JointActionSampler(self.config.prior_weight)
+        self.sampler = JointActionSampler(self.config.prior_weight, self.config.min_success)
         self._wa: list[float] = []
         self._ws: list[float] = []
         self._inv_sqrt: list[float] = []
