@@ -147,6 +147,8 @@ class LeggedProxy(Proxy):
         swing_clearance_m: wanted clearance of the swing foot over the highest
             ground between lift-off and touchdown.
         body_height_m: nominal hip height above the mean stance-foot height.
+        rough_body_height_m: the same on scanned (rubble-like) ground, lower for
+            a lower centre of mass.
         body_mass_kg: trunk mass (before the ±10 % trial randomization).
         speed_mps: commanded forward speed of the body.
         cycle_s: duration of one crawl cycle (four swings, two sway pauses).
@@ -161,6 +163,7 @@ class LeggedProxy(Proxy):
         "step_height_m": 0.22,
         "swing_clearance_m": 0.07,
         "body_height_m": 0.38,
+        "rough_body_height_m": 0.34,
         "body_mass_kg": _TRUNK_MASS,
         "speed_mps": 0.15,
         "cycle_s": 2.0,
@@ -198,7 +201,8 @@ class LeggedProxy(Proxy):
         self.hip_xy = {k: np.array(v) * self.scale for k, v in _HIP_XY.items()}
         self.terrain = TerrainModel(course)
         self.max_z = float((course.geometry or {}).get("max_z", 0.5))
-        self.h_nom = cap["body_height_m"] * self.scale
+        rough = not self.terrain.known  # lower the trunk where the ground is scanned
+        self.h_nom = cap["rough_body_height_m" if rough else "body_height_m"] * self.scale
 
         start = np.asarray(course.start_xyz, dtype=float)
         goal_c = 0.5 * (np.asarray(course.goal_min, float) + np.asarray(course.goal_max, float))
