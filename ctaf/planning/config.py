@@ -43,6 +43,8 @@ class DPWConfig:
             succeeds with probability below this (guided: supervised probability;
             frontier-seeking: unsupervised, over every passage the coverage policy
             may take). 0 disables it. Rollouts are not pruned.
+        prune_dominated: never propose a local search that cannot raise coverage
+            (sector already searched, or perception lost): stay does the same, sooner.
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
             choices when joint actions are sampled for widening.
         seed: seed of the planner's generator when ``plan`` is given none.
@@ -67,6 +69,7 @@ class DPWConfig:
     discount: float = 1.0
     prior_weight: float = 3.0
     min_success: float = 0.0
+    prune_dominated: bool = True
     seed: int = 0
 
     def __post_init__(self):

@@ -31,8 +31,8 @@ from typing import Mapping
 
 import numpy as np
 
-from ctaf.mission.actions import (ACTION_NAMES, FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH_ACTION,
-                                  STAY_ACTION, Action, JointAction)
+from ctaf.mission.actions import (ACTION_NAMES, FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH,
+                                  SEARCH_ACTION, STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
@@ -97,6 +97,7 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
 
 
 _PROBE = np.random.default_rng(0)
+_TABLES: dict[tuple, tuple[list, list, list]] = {}  # widening thresholds per (k, alpha)
 
 
 def risky(model: MissionModel, state: MissionState, i: int, action: Action,
@@ -132,13 +133,27 @@ class JointActionSampler:
     order; once the supervisor's capacity is used, guided actions are excluded.
     """
 
-    def __init__(self, prior_weight: float = 3.0, min_success: float = 0.0):
+    def __init__(self, prior_weight: float = 3.0, min_success: float = 0.0,
+                 prune_dominated: bool = False):
         self.prior_weight = prior_weight
         self.min_success = min_success
+        self.prune_dominated = prune_dominated
         self._supervision = FullSupervision()
+        self._cache: dict = {}
 
     def supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
-        """The full-supervision baseline's action for robot ``i`` (alone)."""
+        """The full-supervision baseline's action for robot ``i`` (alone), memoized."""
+        key = (state, i)
+        cache = self._cache
+        if cache.get("model") is not model or len(cache) > 50_000:
+            cache.clear()
+            cache["model"] = model
+        hit = cache.get(key)
+        if hit is None:
+            hit = cache[key] = self._supervision_choice(model, state, i)
+        return hit
+
+    def _supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
         sup = self._supervision
         sup.model = model
         robot = state.robots[i]
@@ -161,6 +176,11 @@ class JointActionSampler:
             if self.min_success > 0 and len(actions) > 1:
                 actions = [a for a in actions
                            if not risky(model, state, i, a, self.min_success)]
+            if self.prune_dominated and len(actions) > 1:
+                robot = state.robots[i]
+                if not robot.status & PERCEIVING or state.coverage[robot.location] >= 2:
+                    # a search that cannot raise coverage only takes longer than stay
+                    actions = [a for a in actions if a.kind != SEARCH]
             if len(actions) == 1:
                 out.append((actions, [1.0]))
                 continue
@@ -269,11 +289,15 @@ class DPWPlanner:
         if depth is None:
             depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
         self.depth = int(depth)
-        self.sampler = JointActionSampler(self.config.prior_weight, self.config.min_success)
-        self._wa: list[float] = []
-        self._ws: list[float] = []
-        self._inv_sqrt: list[float] = []
-        self._grow_tables(1024)
+        self.sampler = JointActionSampler(self.config.prior_weight, self.config.min_success,
+                                          self.config.prune_dominated)
+        key = (self.config.k_action, self.config.alpha_action, self.config.k_state,
+               self.config.alpha_state)
+        tables = _TABLES.get(key)
+        if tables is None:
+            tables = _TABLES[key] = ([], [], [])
+        self._wa, self._ws, self._inv_sqrt = tables
+        self._grow_tables(256)
         self.last_info: dict = {}
         self._new_tree()
 
@@ -358,6 +382,12 @@ class DPWPlanner:
                               "steps": 0, "best_q": 0.0, "tree_states": self.n_state_nodes}
             return joint
         self._steps = 0
+        forced = self._forced_root()
+        if forced is not None:
+            self.last_info = {"terminal": False, "iterations": 0, "time_s": 0.0, "steps": 0,
+                              "best_q": 0.0, "tree_states": self.n_state_nodes,
+                              "forced": True}
+            return forced
         deadline = t0 + cfg.time_limit
         n = 0
         limit = cfg.n_iterations
@@ -374,6 +404,21 @@ class DPWPlanner:
                           "steps": self._steps, "best_q": self.a_Q[best],
                           "tree_states": self.n_state_nodes}
         return self.a_joint[best]
+
+    def _forced_root(self) -> JointAction | None:
+        """The only feasible joint action at the root, if there is just one."""
+        root = self.root
+        if self.s_options[root] is None:
+            fixed = self.root_fixed
+            self.s_options[root] = self.sampler.options(self.model, self.s_state[root], fixed)
+            self.s_space[root] = count_joint_actions(self.s_options[root], fixed,
+                                                     self.model.capacity)
+        if self.s_space[root] != 1:
+            return None
+        joint = [STAY_ACTION] * self.model.n_robots
+        for i, opt in enumerate(self.s_options[root]):
+            joint[i] = self.root_fixed[i] if opt is None else opt[0][0]
+        return tuple(joint)
 
     def _set_root(self, state: MissionState, fixed: dict[int, Action]) -> None:
         if self.config.keep_tree and state in self.lookup:
@@ -395,7 +440,7 @@ class DPWPlanner:
         """Add one new joint action: the naive one, then the supervision one, then samples."""
         space = self.s_space[snode]
         tried = self.s_tried[snode]
-        if space >= 0 and len(tried) >= space:
+        if space >= 0 and tried is not None and len(tried) >= space:
             return  # every joint action the prior can produce is a child already
         model = self.model
         state = self.s_state[snode]
@@ -446,7 +491,9 @@ class DPWPlanner:
     def _grow_tables(self, n: int) -> None:
         """Widening thresholds k N^alpha and 1/sqrt(n), tabulated up to ``n``."""
         cfg = self.config
-        size = max(2 * n, 1024)
+        size = max(2 * n, 256)
+        if len(self._wa) >= size:
+            return
         start = len(self._wa)
         for v in range(start, size):
             self._wa.append(cfg.k_action * v ** cfg.alpha_action)
@@ -493,7 +540,8 @@ class DPWPlanner:
                 self._grow_tables(N)
             if len(children) <= wa[N]:
                 space = s_space[snode]
-                if space < 0 or len(s_tried[snode]) < space:
+                tried = s_tried[snode]
+                if space < 0 or tried is None or len(tried) < space:
                     self._widen_actions(snode, rng)
             # UCB selection: q + c sqrt(log N / n)
             c_log = c * sqrt(log(N)) if N > 1 else 0.0
@@ -706,9 +754,11 @@ class MCTSPolicy(Policy):
 
     name = "mcts"
 
-    def __init__(self, config: DPWConfig | None = None, restrict_map: bool = True):
+    def __init__(self, config: DPWConfig | None = None, restrict_map: bool = True,
+                 search_first: bool = False):
         self.config = config or DPWConfig()
         self.restrict_map = restrict_map
+        self.search_first = search_first
         self.planner: DPWPlanner | None = None
 
     def reset(self, model: MissionModel, rng: np.random.Generator) -> None:
@@ -731,6 +781,15 @@ class MCTSPolicy(Policy):
         return planner.plan(state, self.rng, fixed)
 
     def decide(self, state, idle, committed, rng):
+        if self.search_first:
+            # macro-action, as in both baselines: search where coverage can still rise
+            out = {}
+            for i in idle:
+                r = state.robots[i]
+                if r.status & PERCEIVING and r.status & MOBILE and state.coverage[r.location] < 2:
+                    out[i] = SEARCH_ACTION
+            if len(out) == len(idle):
+                return out
         idle_set = set(idle)
         fixed = dict(committed)
         for j in range(self.model.n_robots):

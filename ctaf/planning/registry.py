@@ -8,8 +8,9 @@ from ctaf.planning.policy import Policy
 
 POLICY_NAMES = ("naive", "supervision", "random", "mcts")
 
-# The per-decision budget used for Table I (measured: see docs/planner.md).
-DEFAULT_MCTS = DPWConfig()
+# The configuration of the "mcts" policy (Table I); see docs/planner.md for why.
+DEFAULT_MCTS = DPWConfig(n_iterations=100, min_success=0.5, prune_dominated=True)
+SEARCH_FIRST = True
 
 
 def make_policy(name: str, **options) -> Policy:
@@ -36,12 +37,14 @@ def make_policy(name: str, **options) -> Policy:
         changes = {}
         for key, value in fields.items():
             key = alias.get(key, key)
-            if key == "restrict_map":
+            if key in ("restrict_map", "search_first"):
                 continue
             if key not in DPWConfig.__dataclass_fields__:
                 raise ValueError(f"unknown mcts option {key!r}")
             changes[key] = value
         config = DEFAULT_MCTS.with_options(**changes)
         restrict = options.get("restrict_map")
-        return MCTSPolicy(config, restrict_map=True if restrict is None else bool(restrict))
+        first = options.get("search_first")
+        return MCTSPolicy(config, restrict_map=True if restrict is None else bool(restrict),
+                          search_first=SEARCH_FIRST if first is None else bool(first))
     raise ValueError(f"unknown policy {name!r} (choose from {', '.join(POLICY_NAMES)})")
