@@ -43,10 +43,16 @@ class DPWConfig:
             succeeds with probability below this (guided: supervised probability;
             frontier-seeking: unsupervised, over every passage the coverage policy
             may take). 0 disables it. Rollouts are not pruned.
+        min_autonomous_success: the same pruning for frontier-seeking (autonomous)
+            moves, with its own, usually higher, threshold on the unsupervised
+            probability: autonomy is trusted only where it is nearly safe, and hazards
+            are crossed under supervision. 0 = use ``min_success``.
         prune_dominated: never propose a local search that cannot raise coverage
             (sector already searched, or perception lost): stay does the same, sooner.
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
             choices when joint actions are sampled for widening.
+        final_action: ``q`` (MCTS.jl: argmax Q; ties: more visits, then the smaller
+            joint action) or ``visits`` (the most visited child, ties: higher Q).
         seed: seed of the planner's generator when ``plan`` is given none.
     """
 
@@ -69,7 +75,9 @@ class DPWConfig:
     discount: float = 1.0
     prior_weight: float = 3.0
     min_success: float = 0.0
+    min_autonomous_success: float = 0.0
     prune_dominated: bool = True
+    final_action: str = "q"
     seed: int = 0
 
     def __post_init__(self):
@@ -81,6 +89,8 @@ class DPWConfig:
             raise ValueError("max_time must be > 0")
         if self.rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {ROLLOUTS}")
+        if self.final_action not in ("q", "visits"):
+            raise ValueError("final_action must be 'q' or 'visits'")
         if self.leaf_value not in LEAF_VALUES:
             raise ValueError(f"leaf_value must be one of {LEAF_VALUES}")
         if self.rollout_depth is not None and self.rollout_depth < 0:

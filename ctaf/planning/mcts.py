@@ -101,15 +101,20 @@ _TABLES: dict[tuple, tuple[list, list, list]] = {}  # widening thresholds per (k
 
 
 def risky(model: MissionModel, state: MissionState, i: int, action: Action,
-          min_success: float) -> bool:
+          min_success: float, min_autonomous: float | None = None) -> bool:
     """Whether ``action`` may send robot ``i`` over a passage it crosses with p < min_success.
 
     Guided: the supervised crossing to its target. Frontier-seeking: the rules'
     coverage policy first picks among unvisited open neighbours (checked with the
     unsupervised probability), else it follows a known route whose first step the
     rules' own ``frontier_target`` gives (probed with a throwaway generator).
+    Frontier-seeking is held to ``max(min_success, min_autonomous)``.
     """
-    if min_success <= 0.0 or action.kind not in (FRONTIER, GUIDED):
+    if action.kind not in (FRONTIER, GUIDED):
+        return False
+    if action.kind == FRONTIER and min_autonomous is not None:
+        min_success = max(min_success, min_autonomous)
+    if min_success <= 0.0:
         return False
     rules = model.rules
     loc = state.robots[i].location
@@ -134,9 +139,10 @@ class JointActionSampler:
     """
 
     def __init__(self, prior_weight: float = 3.0, min_success: float = 0.0,
-                 prune_dominated: bool = False):
+                 prune_dominated: bool = False, min_autonomous: float = 0.0):
         self.prior_weight = prior_weight
         self.min_success = min_success
+        self.min_autonomous = min_autonomous
         self.prune_dominated = prune_dominated
         self._supervision = FullSupervision()
         self._cache: dict = {}
@@ -173,9 +179,9 @@ class JointActionSampler:
                 out.append(None)
                 continue
             actions = rules.robot_actions(state, i)
-            if self.min_success > 0 and len(actions) > 1:
-                actions = [a for a in actions
-                           if not risky(model, state, i, a, self.min_success)]
+            if (self.min_success > 0 or self.min_autonomous > 0) and len(actions) > 1:
+                actions = [a for a in actions if not risky(
+                    model, state, i, a, self.min_success, self.min_autonomous)]
             if self.prune_dominated and len(actions) > 1:
                 robot = state.robots[i]
                 if not robot.status & PERCEIVING or state.coverage[robot.location] >= 2:
@@ -206,10 +212,10 @@ class JointActionSampler:
         """
         if kind == "naive":
             joint = naive_joint(model, state, fixed)
-            if self.min_success > 0:
-                joint = tuple(STAY_ACTION if i not in fixed and
-                              risky(model, state, i, a, self.min_success) else a
-                              for i, a in enumerate(joint))
+            if self.min_success > 0 or self.min_autonomous > 0:
+                joint = tuple(STAY_ACTION if i not in fixed and risky(
+                    model, state, i, a, self.min_success, self.min_autonomous) else a
+                    for i, a in enumerate(joint))
             return joint
         rules = model.rules
         guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
@@ -290,7 +296,8 @@ class DPWPlanner:
             depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
         self.depth = int(depth)
         self.sampler = JointActionSampler(self.config.prior_weight, self.config.min_success,
-                                          self.config.prune_dominated)
+                                          self.config.prune_dominated,
+                                          self.config.min_autonomous_success)
         key = (self.config.k_action, self.config.alpha_action, self.config.k_state,
                self.config.alpha_state)
         tables = _TABLES.get(key)
@@ -433,6 +440,9 @@ class DPWPlanner:
         children = [a for a in self.s_children[self.root] if self.a_N[a] > 0]
         if not children:
             children = self.s_children[self.root]
+        if self.config.final_action == "visits":
+            return max(children, key=lambda a: (self.a_N[a], self.a_Q[a], tuple(
+                (-x.kind, -x.target) for x in self.a_joint[a])))
         return max(children, key=lambda a: (self.a_Q[a], self.a_N[a],
                                             tuple((-x.kind, -x.target) for x in self.a_joint[a])))
 
