@@ -206,8 +206,21 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("--scheduler", help="cluster address (dask scheduler or ray head)")
     sw.set_defaults(func=_sweep)
 
+    pl = sub.add_parser("plan", help="nominal deployment plan and contingencies")
+    pl.add_argument("scenario", nargs="?", default="urban")
+    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("-o", "--out", default="plan.png")
+    pl.set_defaults(func=_plan)
+
     exp = sub.add_parser("experiment", help="the paper's experiments (table1, formations)")
     esub = exp.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
+    p = esub.add_parser("table1", help="the paper's Table I on urban (4 policies)")
+    p.add_argument("--episodes", type=_positive_int, default=1000)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="out/table1")
+    p.add_argument("--iterations", type=_positive_int, help="mcts iterations per decision")
+    p.set_defaults(func=_table1)
     p = esub.add_parser("formations", help="team formation analysis (paper Table II)")
     p.add_argument("scenario", nargs="?", default="urban")
     p.add_argument("--policy", default="supervision",
@@ -379,6 +392,25 @@ def _sweep(args) -> int:
           f"and policy, seed {spec['seed']}")
     print(table)
     print(f"wrote {out}/summary.csv and summary.md (rows in {out}/points/)")
+    return 0
+
+
+def _table1(args) -> int:
+    from ctaf.experiments.table1 import format_rows, run_table1
+    options = {"iterations": args.iterations} if args.iterations else None
+    rows = run_table1(args.episodes, args.workers, args.seed, args.out, mcts_options=options)
+    print(f"Table I (urban): {args.episodes} episodes per policy, seed {args.seed}")
+    print(format_rows(rows))
+    print(f"wrote {args.out}/table1.csv, table1.md, table1.png")
+    return 0
+
+
+def _plan(args) -> int:
+    from ctaf.experiments.plan import run_plan
+    _load(args.scenario)  # validate first: one line on bad input
+    _, text = run_plan(args.scenario, args.seed, args.out)
+    print(text)
+    print(f"wrote {args.out}")
     return 0
 
 
