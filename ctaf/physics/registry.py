@@ -22,7 +22,7 @@ def proxy_class(name: str) -> type[Proxy]:
     if name == "legged":
         try:
             from ctaf.physics.legged import LeggedProxy
-        except ImportError as exc:
+        except Exception as exc:  # missing, or broken while being written
             raise ProxyUnavailable(
                 f"legged proxy not available (ctaf/physics/legged.py: {exc})") from exc
         return LeggedProxy
