@@ -118,8 +118,11 @@ def _episode(policy_kind: str, budget: float, k: int, seed: int):
     from ctaf.planning.pomdp_adapter import POUCTPolicy
     from ctaf.seeding import episode_rng
     from ctaf.sim.world import run_episode
+    from ctaf.planning.registry import make_policy
     model = MissionModel(load_scenario("urban"), load_model())
-    if policy_kind == "ctaf":
+    if policy_kind == "ctaf":  # the shipped mcts policy, time-limited
+        policy = make_policy("mcts", iterations=10 ** 9, max_time=budget)
+    elif policy_kind == "ctaf_plain":  # plain DPW: no pruning, no macro action
         policy = MCTSPolicy(DPWConfig(n_iterations=10 ** 9, max_time=budget))
     else:
         policy = POUCTPolicy(max_time=budget)
@@ -129,7 +132,7 @@ def _episode(policy_kind: str, budget: float, k: int, seed: int):
 def equal_time(episodes: int, budget: float, workers: int, seed: int = 2024) -> dict:
     from joblib import Parallel, delayed
     out = {"budget_s": budget, "episodes": episodes}
-    for kind in ("ctaf", "pomdp_py"):
+    for kind in ("ctaf", "ctaf_plain", "pomdp_py"):
         rewards = Parallel(n_jobs=workers)(delayed(_episode)(kind, budget, k, seed)
                                            for k in range(episodes))
         r = np.asarray(rewards, float)
@@ -189,6 +192,7 @@ def main(argv=None) -> int:
     e = res["equal_time_reward"]
     print(f"  equal time ({e['budget_s']} s/decision, {e['episodes']} urban episodes): "
           f"ctaf {e['ctaf']:.2f} {np.round(e['ctaf_ci95'], 2).tolist()}  "
+          f"ctaf plain DPW {e['ctaf_plain']:.2f} {np.round(e['ctaf_plain_ci95'], 2).tolist()}  "
           f"pomdp_py {e['pomdp_py']:.2f} {np.round(e['pomdp_py_ci95'], 2).tolist()}")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))
