@@ -274,7 +274,11 @@ def _scenario_check(args) -> int:
     vo = [s.sectors[i].id for i in comms.in_comms_sectors()]
     print(f"scenario   {s.name} ({s.source})")
     print(f"sectors    {len(s.sectors)}  ({dict(Counter(x.terrain for x in s.sectors))})")
-    print(f"passages   {len(s.passages)}  hazards: {dict(hazards) or 'none'}")
+    import networkx as nx
+    from ctaf.world.map import MissionMap
+    parts = nx.number_connected_components(MissionMap(s).truth_graph())
+    print(f"passages   {len(s.passages)}  hazards: {dict(hazards) or 'none'}; "
+          f"{parts} connected component{'s' if parts > 1 else ''}")
     print(f"robots     {len(s.robots)}  ({dict(team)})")
     print(f"artifacts  {s.total_artifacts_expected:g} expected")
     print(f"base       {s.sectors[s.base_sector].id}; comms model {s.comms.model}")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH_ACTION, STAY_ACTION,
+from ctaf.mission.actions import (GUIDED, SEARCH_ACTION, STAY_ACTION,
                                   Action, respects_supervisor)
 from ctaf.mission.state import FAILED, MOBILE, UNKNOWN
 from ctaf.planning.baselines import BASELINES
@@ -36,7 +36,6 @@ def test_mdp_invariants_over_random_episodes(urban_model, policy):
     for _ in range(150):
         s = urban_model.initial_state(rng)
         total = sum(s.remaining)
-        coverage_before = s.coverage
         steps = 0
         while not urban_model.is_terminal(s) and steps < 200:
             joint = joint_action(pol, urban_model, urban_model.belief(s), rng)
@@ -141,3 +140,20 @@ def test_frontier_seeking_ignores_hazards_supervision_avoids_them(urban_model):
     for _ in range(50):
         t = sup.choose_target(urban_model.belief(s), 1, set())
         assert t is not None and t[0] != sc.sector_index("m4")
+
+
+def test_truth_and_belief_graphs(urban_model):
+    """networkx views: the truth holds every passage; the belief only what visits revealed."""
+    sc = urban_model.scenario
+    mmap = urban_model.rules.map
+    truth = mmap.truth_graph()
+    assert truth.number_of_nodes() == 7 and truth.number_of_edges() == 6
+    assert truth.edges[sc.sector_index("m1"), sc.sector_index("m4")]["hazard"] == "stairs"
+    m0, m1 = sc.sector_index("m0"), sc.sector_index("m1")
+    start = mmap.belief_graph(visited=1 << m0)
+    assert set(start.nodes) == {m0, m1} and start.number_of_edges() == 1
+    later = mmap.belief_graph(visited=(1 << m0) | (1 << m1))
+    assert set(later.nodes) == {m0, m1} | {sc.sector_index(x) for x in ("m2", "m3", "m4")}
+    cut = mmap.belief_graph(visited=(1 << m0) | (1 << m1),
+                            collapsed=1 << urban_model.rules.passage_between[(m1, sc.sector_index("m4"))])
+    assert not cut.has_edge(m1, sc.sector_index("m4"))

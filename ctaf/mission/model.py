@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ctaf.capability.model import CapabilityModel
-from ctaf.mission.actions import (FRONTIER, GUIDED, SEARCH, STAY_ACTION, Action,
+from ctaf.mission.actions import (FRONTIER, GUIDED, SEARCH, Action,
                                   JointAction, respects_supervisor)
 from ctaf.mission.rules import Rules, belief_view, initial_state
 from ctaf.mission.state import FAILED, MOBILE, MissionState
@@ -109,6 +109,3 @@ class MissionModel:
             if r.status & FAILED:
                 failures += 1
         return state, float(reward), StepInfo(longest, failures, found)
-
-    def idle_joint(self) -> JointAction:
-        return tuple(STAY_ACTION for _ in range(self.n_robots))

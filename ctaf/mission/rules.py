@@ -39,7 +39,7 @@ import math
 import numpy as np
 
 from ctaf.capability.model import CapabilityModel
-from ctaf.mission.actions import FRONTIER, GUIDED, SEARCH, Action
+from ctaf.mission.actions import GUIDED, Action
 from ctaf.mission.state import (DOCKED, FAILED, MOBILE, PERCEIVING, UNKNOWN,
                                 MissionState, RobotState)
 from ctaf.world.comms import CommsModel, connected_sectors
@@ -97,7 +97,6 @@ class Rules:
             (float(s.artifacts), True) if s.artifacts is not None
             else (float(s.artifact_probability), False) for s in scenario.sectors)
         self.hidden_counts = tuple(not is_count for _, is_count in self.artifact_prior)
-        self.vo_mask = self.comms.tables(0)[1]
 
     # -- robot predicates ----------------------------------------------------
     def is_active(self, state: MissionState, i: int) -> bool:
@@ -142,12 +141,6 @@ class Rules:
             if not state.collapsed >> e & 1 and not state.visited >> j & 1:
                 return True
         return self.frontier_target(state, i, _NO_DRAW) is not None
-
-    def move_duration(self, i: int, passage: int) -> float:
-        return self.travel_time[i][passage]
-
-    def search_duration(self, i: int, sector: int) -> float:
-        return self.search_time[i][sector]
 
     def cross(self, state: MissionState, i: int, target: int, passage: int, supervised: bool,
               rng: np.random.Generator) -> MissionState:
@@ -379,6 +372,3 @@ def collapse(state: MissionState, passage: int) -> MissionState:
     """A passage collapses: the edge is removed for good."""
     return state._replace(collapsed=state.collapsed | (1 << passage))
 
-
-def nan_safe_mean(values):  # pragma: no cover - tiny helper for metrics
-    return float(np.mean(values)) if len(values) else math.nan

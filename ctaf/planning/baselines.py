@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 from collections import deque
-from typing import Mapping, Sequence
 
-import numpy as np
 
 from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH_ACTION, STAY_ACTION,
                                   Action)
@@ -58,7 +56,6 @@ class FullSupervision(Policy):
     explore_value = 0.5
 
     def decide(self, state, idle, committed, rng):
-        rules = self.model.rules
         actions: dict[int, Action] = {}
         claimed = {a.target for a in committed.values() if a.kind == GUIDED}
         claimed |= {state.robots[j].location for j, a in committed.items()

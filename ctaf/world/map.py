@@ -106,17 +106,3 @@ class MissionMap:
                     return node, parent[node][1]
                 queue.append(v)
         return None
-
-    def hop_distances(self, start: int, visited: int, collapsed: int) -> dict[int, int]:
-        """Hop counts over the known open graph from ``start`` (BFS)."""
-        dist = {start: 0}
-        queue = deque([start])
-        while queue:
-            u = queue.popleft()
-            if not visited >> u & 1:
-                continue
-            for v, e in self.adjacency[u]:
-                if v not in dist and not collapsed >> e & 1:
-                    dist[v] = dist[u] + 1
-                    queue.append(v)
-        return dist
