@@ -126,6 +126,7 @@ def rubble(height_m: float = 0.15, density: float = 0.3, seed: int = 0,
     mean_area = float(np.mean(size_range)) ** 2
     count = max(1, int(round(density * length_m * width_m / mean_area)))
     parts = [_floor(-1.5, x0 + length_m + 2.5, 2.5)]
+    pieces: list[list[float]] = []
     for _ in range(count):
         size = rng.uniform(*size_range)
         h = rng.uniform(0.5, 1.0) * height_m
@@ -144,6 +145,10 @@ def rubble(height_m: float = 0.15, density: float = 0.3, seed: int = 0,
               rng.uniform(-width_m / 2 + size / 2, width_m / 2 - size / 2))
         piece.apply_translation((xy[0], xy[1], -zmin - sink - 0.02))
         parts.append(piece)
+        # Known footprint: centre, circumscribed horizontal radius, top height.
+        half = float(np.max(np.linalg.norm(piece.vertices[:, :2] - np.asarray(xy), axis=1)))
+        pieces.append([round(float(xy[0]), 6), round(float(xy[1]), 6), round(half, 6),
+                       round(float(piece.bounds[1, 2]), 6)])
     x1 = x0 + length_m
     course = Course(
         hazard="rubble",
@@ -152,7 +157,8 @@ def rubble(height_m: float = 0.15, density: float = 0.3, seed: int = 0,
         goal_min=(x1 + 0.4, -1.0, -0.1),
         goal_max=(x1 + 1.6, 1.0, 1.5 + height_m),
         geometry={"field_x": [x0, x1], "field_y": [-width_m / 2, width_m / 2],
-                  "max_z": float(height_m), "count": count, "path_m": x1 + 1.0},
+                  "max_z": float(height_m), "count": count, "path_m": x1 + 1.0,
+                  "pieces": pieces},
         time_limit_s=6.0 + 1.5 * (x1 + 0.4),
     )
     return Terrain(_merge(parts), course, int(seed))
