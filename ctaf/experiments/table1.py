@@ -77,7 +77,8 @@ def plot_rows(rows: list[dict], path: str | Path) -> Path:
 def run_table1(episodes: int = 1000, workers: int = 1, seed: int = 0,
                out_dir: str | Path = "results/table1", scenario: str | Scenario = "urban",
                policies: tuple[str, ...] = POLICIES, mcts_options: dict | None = None,
-               progress: bool | None = None) -> list[dict]:
+               progress: bool | None = None, calibration: str | None = None,
+               prior: bool = False) -> list[dict]:
     """Run Table I and write DIR/table1.csv, table1.md and table1.png.
 
     Args:
@@ -89,6 +90,8 @@ def run_table1(episodes: int = 1000, workers: int = 1, seed: int = 0,
         policies: which policies to run, in table order.
         mcts_options: options for the mcts policy (see ``make_policy``).
         progress: progress bars (default: when stderr is a terminal).
+        calibration: capability calibration JSON (default: the shipped one).
+        prior: use the labelled prior table instead of any calibration.
 
     Returns:
         One summary row per policy (keys ``policy``, ``episodes``, ``wall_s``,
@@ -104,7 +107,8 @@ def run_table1(episodes: int = 1000, workers: int = 1, seed: int = 0,
         options = dict(mcts_options or {}) if policy == "mcts" else {}
         t0 = time.perf_counter()
         results = run_episodes(sc, policy, episodes, seed, workers=workers,
-                               policy_options=options, progress=progress)
+                               policy_options=options, progress=progress,
+                               calibration=calibration, prior=prior)
         rows.append(summarize_policy(policy, results, time.perf_counter() - t0))
     headers = list(rows[0].keys())
     write_csv(out / "table1.csv", headers, [[r[h] for h in headers] for r in rows])

@@ -9,8 +9,7 @@ from ctaf.planning.policy import Policy
 POLICY_NAMES = ("naive", "supervision", "random", "mcts")
 
 # The configuration of the "mcts" policy (Table I); see docs/planner.md for why.
-DEFAULT_MCTS = DPWConfig(n_iterations=100, min_success=0.5, min_autonomous_success=0.9,
-                         prune_dominated=True)
+DEFAULT_MCTS = DPWConfig(n_iterations=100, min_success=0.5, prune_dominated=True)
 SEARCH_FIRST = True
 
 
