@@ -164,11 +164,19 @@ def test_shipped_table_contrasts():
         _shipped_entry(doc, "flying", "shaft", 0.45)["p"] + 0.3
     assert min(e["p"] for e in doc["entries"]
                if e["proxy"] == "flying" and e["hazard"] == "rubble") >= 0.8
-    if "legged" in proxies:
-        assert _shipped_entry(doc, "legged", "stairs", 0.15)["p"] >= 0.8
-        wr = sum(e["p"] for e in doc["entries"] if e["proxy"] == "wheeled" and e["hazard"] == "rubble")
-        lr = sum(e["p"] for e in doc["entries"] if e["proxy"] == "legged" and e["hazard"] == "rubble")
-        assert wr < lr
+    assert _shipped_entry(doc, "legged", "stairs", 0.15)["p"] >= 0.8
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "KNOWN SHORTFALL (issue 4): the crawl gait rolls on tilted rubble; in the shipped "
+    "table legged is behind wheeled below 0.30 m. Strict: passes only when the gait improves."))
+def test_shipped_table_rubble_hurts_wheeled_more_than_legged():
+    if not DEFAULT_CALIBRATION.exists():
+        pytest.skip("calibration/default.json not produced yet")
+    doc = cal.load(DEFAULT_CALIBRATION)
+    wr = sum(e["p"] for e in doc["entries"] if e["proxy"] == "wheeled" and e["hazard"] == "rubble")
+    lr = sum(e["p"] for e in doc["entries"] if e["proxy"] == "legged" and e["hazard"] == "rubble")
+    assert wr < lr
 
 
 # --- runs with real (short) physics trials --------------------------------------

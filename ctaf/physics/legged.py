@@ -89,34 +89,9 @@ class TerrainModel:
         self.edges = np.asarray(g.get("edges_x", []), dtype=float)
         self.treads = np.asarray(g.get("tread_z", []), dtype=float)
         self.known = course.hazard in ("stairs", "flat", "passage") or len(self.edges) > 0
-        # Rubble: [x, y, circumscribed half extent, top z] of every piece.
-        self.pieces = np.asarray(g.get("pieces", []), dtype=float).reshape(-1, 4)
         if len(self.treads) != len(self.edges):
             n = min(len(self.treads), len(self.edges))
             self.edges, self.treads = self.edges[:n], self.treads[:n]
-
-    def piece_clearance(self, xy: np.ndarray, min_top: float) -> np.ndarray:
-        """Horizontal distance of each point ``xy`` (N x 2) outside the nearest piece
-        footprint taller than ``min_top`` (negative inside; +inf with no pieces)."""
-        xy = np.atleast_2d(np.asarray(xy, dtype=float))
-        P = self.pieces[self.pieces[:, 3] > min_top] if len(self.pieces) else self.pieces
-        if len(P) == 0:
-            return np.full(len(xy), np.inf)
-        d = np.linalg.norm(xy[:, None, :] - P[None, :, :2], axis=2) - P[None, :, 2]
-        return d.min(axis=1)
-
-    def pieces_top_along(self, a: np.ndarray, b: np.ndarray, pad: float) -> float:
-        """Highest piece top whose footprint comes within ``pad`` of segment a-b."""
-        if len(self.pieces) == 0:
-            return -np.inf
-        a, b = np.asarray(a[:2], float), np.asarray(b[:2], float)
-        ab = b - a
-        L2 = float(ab @ ab)
-        c = self.pieces[:, :2]
-        s = np.clip(((c - a) @ ab) / L2, 0.0, 1.0) if L2 > 1e-12 else np.zeros(len(c))
-        d = np.linalg.norm(c - (a + s[:, None] * ab), axis=1) - self.pieces[:, 2]
-        hit = d < pad
-        return float(self.pieces[hit, 3].max()) if np.any(hit) else -np.inf
 
     def height(self, x: float) -> float:
         """Ground height at ``x`` (stairs ascend along +x)."""
@@ -202,29 +177,6 @@ class LeggedProxy(Proxy):
     FILTER_S = 0.25          # time constant of the height/pitch filters
     FOOT_LOW_WEIGHT = 0.5    # foothold score per metre above the lowest scanned spot
     CALF_WEIGHT = 5.0        # foothold score per metre of ground above the calf line
-    PIECE_MARGIN_M = 0.04    # least distance of a floor foothold from a known piece
-    PIECE_MIN_TOP_M = 0.02   # pieces lower than this above the floor do not count
-    FLOOR_RING_M = 0.04      # a floor foothold is bare floor over this radius
-    PIECE_CLEAR_M = 0.05     # swing corridor half width for the known pieces
-    ROUTE_DX_M = 0.15        # route stations along the lane
-    ROUTE_DY_M = 0.05        # route lateral grid (one step per station at most)
-    ROUTE_MAX_M = 0.8        # largest lateral offset of the route
-    ROUTE_TALL_M = 0.10      # pieces taller than this are routed around
-    ROUTE_PAD_M = 0.10       # foot-line clearance from a tall piece footprint
-    ROUTE_CELL_M = 0.03      # scan spacing of the tall-ground cells
-    ROUTE_SIDE_MPS = 0.05    # side-step speed of the desired body position
-    ROUTE_LOOKAHEAD_M = 0.3  # the body side-steps to the route this far ahead
-    # Experiments left off (they measured worse on rubble; docs/legged-gait.md).
-    USE_ROUTE = False        # plan a lateral route around tall pieces and side-step to it
-    ROUGH_WIDE_M = 0.0       # extra lateral stance width on known rubble
-    SUPPORT_SWAY = False     # rubble: sway from the actual support triangles
-    SUPPORT_MARGIN_M = 0.05  # COM margin inside the support triangle
-    SUPPORT_MAX_M = 0.09     # largest sway
-    SUPPORT_RATE_MPS = 0.4   # sway rate limit
-    FOOT_DYS = (0.0, 0.04, -0.04, 0.08)
-    ROUGH_SPEED_K = 1.0      # speed factor on known rubble
-    ROUGH_SWAY_K = 1.0       # sway factor on known rubble
-    RUB_MOVE = (0.3, 0.65)   # rubble swing: forward motion between these swing phases
     TILT_HOLD = 0.12         # rad of roll (or pitch error) that holds the gait clock
     HOLD_MAX_S = 1.0         # ... for at most this long at a time
     ATT_GAIN = 0.0           # extra roll/pitch command per radian of tilt
@@ -311,8 +263,6 @@ class LeggedProxy(Proxy):
             p.resetJointState(self.body, j, q, physicsClientId=client)
         self._send(targets)
         self.gait_t = 0.0
-        self.route = None
-        self.route_planned = False
         self.held = 0.0
         self.hold_run = 0.0
         return self.body
@@ -322,8 +272,6 @@ class LeggedProxy(Proxy):
         hx, hy = self.hip_xy[leg]
         side = 1.0 if leg[1] == "L" else -1.0
         wide = self.capability["stance_extra_m"] * self.scale
-        if len(self.terrain.pieces):   # known rubble: a wider stance resists roll-over
-            wide += self.ROUGH_WIDE_M * self.scale
         return np.array([hx, hy + side * (self.lateral + wide), 0.0])
 
     def _joint_targets(self, base: np.ndarray, pitch: float, yaw: float,
@@ -428,181 +376,6 @@ class LeggedProxy(Proxy):
                 best, best_score = nominal + np.array(o), score
         return best
 
-    def _pick_floor_foothold(self, nominal: np.ndarray, start: np.ndarray, side: float,
-                             wide: bool = False) -> np.ndarray | None:
-        """A foothold on the floor between known rubble pieces, near ``nominal``.
-
-        A candidate must be bare floor (scanned) over a ring of ``FLOOR_RING_M``,
-        keep ``PIECE_MARGIN_M`` from every known piece footprint (toe and shin room),
-        and leave the calf line clear of the pieces behind it. Returns None when no
-        candidate qualifies.
-        """
-        k = self.scale
-        floor = self.terrain.floor_z
-        dxs = np.arange(-0.28, 0.201, 0.04) if wide else np.arange(-0.16, 0.161, 0.04)
-        fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
-        offsets, costs = [], []
-        for dx in dxs:
-            for dy in self.FOOT_DYS:   # outwards (wider support) first
-                offsets.append(((dx * fx - side * dy * fy) * k, (dx * fy + side * dy * fx) * k))
-                costs.append(abs(dx) * (1.0 if dx < 0 else 1.5) + (0.5 * dy if dy > 0 else -3.0 * dy))
-        cand = np.array([nominal + np.array(o) for o in offsets])
-        z_ref = float(start[2])
-        clear = self.terrain.piece_clearance(cand, floor + self.PIECE_MIN_TOP_M)
-        # The swing must not cross a piece the foot cannot clear (the calf would hit it).
-        reach = z_ref + (self.capability["step_height_m"] - 0.0265 - 0.05) * k
-        for i, c in enumerate(cand):
-            top = self.terrain.pieces_top_along(start, c, 0.04 * k)
-            if top > reach:
-                costs[i] += 1.0
-            elif top > floor + self.ROUTE_TALL_M * k:
-                costs[i] += 0.2
-        back = (0.05 * k, 0.10 * k, 0.15 * k)
-        order = np.argsort(costs, kind="stable")
-        ring_r = self.FLOOR_RING_M * k
-        ring = [(0.0, 0.0)] + [(ring_r * math.cos(a), ring_r * math.sin(a))
-                               for a in np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False)]
-        best, best_score = None, math.inf
-        ok = [i for i in order if clear[i] >= self.PIECE_MARGIN_M * k]
-        if not ok:
-            return None
-        pts = np.array([cand[i] + np.array(r) for i in ok for r in ring])
-        h = self._scan(pts, z_ref).reshape(len(ok), len(ring))
-        for i, row in zip(ok, h):
-            if np.any(np.isnan(row)) or float(np.max(row)) > floor + 0.01:
-                continue
-            calf_pts = np.array([cand[i] - np.array((d * fx, d * fy)) for d in back])
-            calf_clear = self.terrain.piece_clearance(calf_pts, floor + 0.6 * back[0])
-            calf = sum(max(0.0, 0.03 * k - c) for c in calf_clear)
-            score = costs[i] * k - 0.5 * min(clear[i], 0.15 * k) + 5.0 * calf
-            if score < best_score:
-                best, best_score = cand[i], score
-        return best
-
-    def _plan_route(self) -> None:
-        """A lateral route through known rubble that keeps the foot lines off tall pieces.
-
-        Dynamic programming over stations along the lane (``ROUTE_DX_M``) and
-        lateral offsets (``ROUTE_DY_M``); a station costs the tall pieces (top above
-        ``ROUTE_TALL_M``) the two foot lines would cross there, plus a small cost for
-        leaving the lane. The offset may change by one grid step per station.
-        """
-        self.route = None
-        P = self.terrain.pieces
-        fx = (self.course.geometry or {}).get("field_x")
-        if len(P) == 0 or not fx or not self.USE_ROUTE:
-            return
-        k = self.scale
-        # Tall ground: scan the known piece footprints once (rays stop at the real
-        # surface, so the cells are exact where the circumscribed circles are not).
-        tall_min = self.terrain.floor_z + self.ROUTE_TALL_M * k
-        cells = []
-        g = self.ROUTE_CELL_M * k
-        for x, y, r, top in P:
-            if top <= tall_min:
-                continue
-            xs = np.arange(x - r, x + r + 1e-9, g)
-            ys = np.arange(y - r, y + r + 1e-9, g)
-            cells.extend((a, b) for a in xs for b in ys if (a - x) ** 2 + (b - y) ** 2 <= r * r)
-        cells = np.array(cells, dtype=float).reshape(-1, 2)
-        if len(cells):
-            h = self._scan(cells, self.terrain.floor_z)
-            cells = cells[~np.isnan(h) & (h > tall_min)]
-        self.tall_cells = cells
-        ux, uy = math.cos(self.lane_yaw), math.sin(self.lane_yaw)
-        lx0, ly0 = self.lane_origin
-        dx, dy = self.ROUTE_DX_M * k, self.ROUTE_DY_M * k
-        a0 = (float(fx[0]) - lx0) * ux - 0.5 * k
-        a1 = (float(fx[1]) - lx0) * ux + 0.5 * k
-        stations = np.arange(a0, a1 + 1e-9, dx)
-        offs = np.arange(-self.ROUTE_MAX_M * k, self.ROUTE_MAX_M * k + 1e-9, dy)
-        half_w = self._nominal_foot_offset("FL")[1]
-        tall = self.tall_cells
-        cost = np.zeros((len(stations), len(offs)))
-        for i, a in enumerate(stations):
-            for j, o in enumerate(offs):
-                c = 0.3 * abs(o)
-                for sgn in (-1.0, 1.0):
-                    w = o + sgn * half_w
-                    q = np.array([lx0 + a * ux - w * uy, ly0 + a * uy + w * ux])
-                    if len(tall):
-                        d = float(np.min(np.linalg.norm(tall - q, axis=1)))
-                        c += max(0.0, self.ROUTE_PAD_M * k - d) / (0.01 * k)
-                cost[i, j] = c
-        n = len(offs)
-        j0 = int(np.argmin(np.abs(offs)))
-        acc = np.full(n, np.inf)
-        acc[j0] = cost[0, j0]
-        back = np.zeros((len(stations), n), dtype=int)
-        for i in range(1, len(stations)):
-            new = np.full(n, np.inf)
-            for j in range(n):
-                for jj in (j - 1, j, j + 1):
-                    if 0 <= jj < n and acc[jj] + 0.05 * abs(j - jj) < new[j]:
-                        new[j] = acc[jj] + 0.05 * abs(j - jj)
-                        back[i, j] = jj
-                new[j] += cost[i, j]
-            acc = new
-        j = int(np.argmin(acc))
-        path = [j]
-        for i in range(len(stations) - 1, 0, -1):
-            j = back[i, j]
-            path.append(j)
-        self.route = (stations, offs[np.array(path[::-1])])
-
-    def _route_offset(self, along: float) -> float:
-        """Lateral offset of the planned route at ``along`` (0 without a route)."""
-        if self.route is None:
-            return 0.0
-        st, off = self.route
-        return float(np.interp(along, st, off))
-
-    def _diag_lat(self, a: str, b: str) -> float:
-        """Lateral offset (heading frame, left +) of the line through feet ``a`` and
-        ``b`` (swing feet at their goal) at the desired body position."""
-        fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
-        pts = []
-        for leg in (a, b):
-            q = self.swing[leg]["goal"] if leg in self.swing else self.foot[leg]
-            dx, dy = q[0] - self.pos_des[0], q[1] - self.pos_des[1]
-            pts.append((dx * fx + dy * fy, -dx * fy + dy * fx))
-        (a0, l0), (a1, l1) = pts
-        if abs(a1 - a0) < 1e-6:
-            return 0.5 * (l0 + l1)
-        return l0 + (0.0 - a0) * (l1 - l0) / (a1 - a0)
-
-    def _side_target(self, left: bool, amp: float) -> float:
-        """Sway that keeps the COM ``SUPPORT_MARGIN_M`` inside both support
-        triangles of the next two swings on the other side."""
-        m = self.SUPPORT_MARGIN_M * self.scale
-        cap = self.SUPPORT_MAX_M * self.scale
-        if left:   # right legs swing: support diagonals FR-RL, then RR-FL
-            need = max(self._diag_lat("FR", "RL"), self._diag_lat("RR", "FL")) + m
-            return min(cap, max(amp, need))
-        need = min(self._diag_lat("FL", "RR"), self._diag_lat("RL", "FR")) - m
-        return max(-cap, min(-amp, need))
-
-    def _support_sway(self, phase: float, amp: float, dt: float) -> float:
-        """Lateral sway on rubble from the actual footholds (see :meth:`_side_target`)."""
-        left = self._side_target(True, amp)
-        right = self._side_target(False, amp)
-        if phase < 0.2:
-            c = 0.5 * (1.0 - math.cos(math.pi * phase / 0.2))
-            want = right + (left - right) * c
-        elif phase < 0.5:
-            want = left
-        elif phase < 0.7:
-            c = 0.5 * (1.0 - math.cos(math.pi * (phase - 0.5) / 0.2))
-            want = left + (right - left) * c
-        else:
-            want = right
-        prev = getattr(self, "sway_state", None)
-        if prev is None:
-            prev = want
-        rate = self.SUPPORT_RATE_MPS * self.scale * dt
-        self.sway_state = prev + min(rate, max(-rate, want - prev))
-        return self.sway_state
-
     def _toe_pos(self, leg: str) -> np.ndarray:
         st = p.getLinkState(self.body, self.toe[leg], physicsClientId=self.client)
         return np.array(st[0])
@@ -622,9 +395,6 @@ class LeggedProxy(Proxy):
         """
         if self.last_t is not None and t - self.last_t < self.CONTROL_DT - 1e-9:
             return
-        if not self.route_planned:   # first call: the runner has named the terrain body
-            self.route_planned = True
-            self._plan_route()
         dt = self.CONTROL_DT if self.last_t is None else max(1e-4, t - self.last_t)
         self.last_t = t
         cap = self.capability
@@ -652,28 +422,17 @@ class LeggedProxy(Proxy):
         lx0, ly0 = self.lane_origin
         along_goal = (self.goal_c[0] - lx0) * ux + (self.goal_c[1] - ly0) * uy
         along_des = (self.pos_des[0] - lx0) * ux + (self.pos_des[1] - ly0) * uy
-        speed = cap["speed_mps"] * (self.ROUGH_SPEED_K if self.route is not None else 1.0)
-        speed = speed if along_des < along_goal else 0.0
+        speed = cap["speed_mps"] if along_des < along_goal else 0.0
 
         # Heading: steer back to the lane, rate limited.
         lat = ux * (pos[1] - ly0) - uy * (pos[0] - lx0)
-        along = (pos[0] - lx0) * ux + (pos[1] - ly0) * uy
-        lat_route = self._route_offset(along) if self.USE_ROUTE else 0.0
-        yaw_cmd = self.lane_yaw - min(0.15, max(-0.15, lat - lat_route))
+        yaw_cmd = self.lane_yaw - min(0.15, max(-0.15, lat))
         dyaw = (yaw_cmd - self.yaw_des + math.pi) % (2 * math.pi) - math.pi
         if walking:
             self.yaw_des += min(0.15 * dt, max(-0.15 * dt, dyaw))
             fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
             self.pos_des[0] += speed * dt * fx
             self.pos_des[1] += speed * dt * fy
-            if self.route is not None and self.USE_ROUTE:   # side-step towards the planned route
-                lat_des = ux * (self.pos_des[1] - ly0) - uy * (self.pos_des[0] - lx0)
-                want = self._route_offset(along_des + self.ROUTE_LOOKAHEAD_M * self.scale)
-                step = min(self.ROUTE_SIDE_MPS * dt, max(-self.ROUTE_SIDE_MPS * dt, want - lat_des))
-                if speed == 0.0:
-                    step = 0.0
-                self.pos_des[0] += -uy * step
-                self.pos_des[1] += ux * step
             lead = (self.pos_des[0] - pos[0]) * fx + (self.pos_des[1] - pos[1]) * fy
             if lead > self.LEAD_MAX_M:  # do not run away from a body that lags
                 self.pos_des[0] -= (lead - self.LEAD_MAX_M) * fx
@@ -682,7 +441,7 @@ class LeggedProxy(Proxy):
         # Crawl phase, lateral sway and swing events.
         phase = (self.gait_t / cycle) % 1.0
         sway_y = 0.0
-        amp = cap["sway_m"] * self.scale * (self.ROUGH_SWAY_K if self.route is not None else 1.0)
+        amp = cap["sway_m"] * self.scale
         for a, b, legs in _CRAWL:
             if a <= phase < b:
                 s = (phase - a) / (b - a)
@@ -697,8 +456,6 @@ class LeggedProxy(Proxy):
                             self.started.add(key)
                             self._start_swing(leg, t, (b - a) * cycle, speed)
                 break
-        if self.route is not None and self.SUPPORT_SWAY:
-            sway_y = self._support_sway(phase, amp, dt)
         sway_y *= min(1.0, max(0.0, (t - self.SETTLE_S) / 0.3))
         self._update_swings(t)
 
@@ -746,13 +503,7 @@ class LeggedProxy(Proxy):
             over = self.terrain.max_height(float(start[0]), float(goal[0])) + toe_r
             clearance = cap["swing_clearance_m"] * self.scale
         else:  # unknown ground (rubble): scan it, pick a flat foothold near nominal
-            floor_xy = None
-            if len(self.terrain.pieces):
-                side = 1.0 if leg[1] == "L" else -1.0
-                floor_xy = self._pick_floor_foothold(goal[:2], start, side)
-                if floor_xy is None:
-                    floor_xy = self._pick_floor_foothold(goal[:2], start, side, wide=True)
-            goal[:2] = floor_xy if floor_xy is not None else self._pick_foothold(goal[:2], start[2])
+            goal[:2] = self._pick_foothold(goal[:2], start[2])
             h = self._scan(np.array([goal[:2]]), start[2])[0]
             goal[2] = (start[2] - toe_r if np.isnan(h) else h) + toe_r
             path = [start[:2] + f * (goal[:2] - start[:2]) for f in np.linspace(0.0, 1.0, 7)]
@@ -760,9 +511,6 @@ class LeggedProxy(Proxy):
             pts = np.array([q + o for q in path for o in (0.0 * side, side, -side)])
             heights = self._scan(pts, start[2])
             over = float(np.nanmax(heights)) + toe_r if np.any(~np.isnan(heights)) else start[2]
-            # Known pieces along the swing corridor (the scan lines can miss a corner).
-            over = max(over, self.terrain.pieces_top_along(
-                start, goal, self.PIECE_CLEAR_M * self.scale) + toe_r)
             clearance = cap["swing_clearance_m"] * self.scale
         apex = max(over, goal[2], start[2]) + clearance
         apex = min(apex, start[2] + cap["step_height_m"] * self.scale)
@@ -788,10 +536,9 @@ class LeggedProxy(Proxy):
             if self.terrain.known:   # stairs: finish the forward motion over the tread
                 xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.3) / 0.45)
                 down = s > 0.7 and self._toe_contact(leg, 0.6)  # a riser face does not count
-            else:                    # rubble: lift, move at the apex, then put the foot straight down
-                xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - self.RUB_MOVE[0])
-                                                                  / (self.RUB_MOVE[1] - self.RUB_MOVE[0]))
-                down = s > self.RUB_MOVE[1] and self._toe_contact(leg)
+            else:                    # rubble: move at the apex, then put the foot straight down
+                xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.25) / 0.4)
+                down = s > 0.6 and self._toe_contact(leg)
             self.foot[leg] = np.array([xy[0], xy[1], z])
             if down or s > 1.25:
                 landed = self._toe_pos(leg)

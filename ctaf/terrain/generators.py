@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ctaf.physics.proxy import Course
+from ctaf.terrain.course import Course
 
 FLOOR_THICKNESS = 0.2
 
