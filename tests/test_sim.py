@@ -192,3 +192,15 @@ def test_cli_simulate_json(tmp_path):
     logs = list((tmp_path / "logs").glob("*.jsonl"))
     assert len(logs) == 30
     assert all("t" in json.loads(line) for line in logs[0].read_text().splitlines())
+
+
+def test_store_is_not_reused_for_another_scenario(urban, tmp_path):
+    """A store keyed only by seed would hand back stale rows after a scenario change."""
+    from dataclasses import replace
+    store = tmp_path / "rows.jsonl"
+    first = run_episodes(urban, "naive", 20, seed=1, store=store)
+    short = replace(urban, time_limit_s=60.0)
+    second = run_episodes(short, "naive", 20, seed=1, store=store)
+    assert all(r["mission_time_s"] <= 60.0 for r in second)
+    assert first != second
+    assert len(store.read_text().splitlines()) == 40

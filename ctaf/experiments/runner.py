@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -96,7 +96,7 @@ class ResultsStore:
                     row = json.loads(line)
                 except json.JSONDecodeError:
                     continue  # a line cut short by a kill: rerun that episode
-                rows[(row["policy"], row["seed"], row["index"])] = row
+                rows[(row.get("run", ""), row["policy"], row["seed"], row["index"])] = row
         return rows
 
     def _drop_partial_tail(self) -> None:
@@ -140,8 +140,9 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
     options = tuple(sorted((policy_options or {}).items()))
     specs = [EpisodeSpec(policy, seed, k, options, calibration, prior) for k in range(episodes)]
     results_store = ResultsStore(store) if store else None
+    run = run_fingerprint(scenario, policy, options, calibration, prior)
     done = results_store.load() if results_store else {}
-    todo = [s for s in specs if (s.policy, s.seed, s.index) not in done]
+    todo = [s for s in specs if (run, s.policy, s.seed, s.index) not in done]
     if log_dir:
         Path(log_dir).mkdir(parents=True, exist_ok=True)
     if todo:
@@ -160,15 +161,40 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
                 outputs = Parallel(return_as="generator")(
                     delayed(_run_chunk)(scenario, c, log_dir) for c in chunks)
             for rows in outputs:
+                for row in rows:
+                    row["run"] = run
                 if results_store:
                     results_store.append(rows)
                 for row in rows:
-                    done[(row["policy"], row["seed"], row["index"])] = row
+                    row["run"] = run
+                    done[(run, row["policy"], row["seed"], row["index"])] = row
                 if bar is not None:
                     bar.update(len(rows))
         if bar is not None:
             bar.close()
-    return [done[(s.policy, s.seed, s.index)] for s in specs]
+    return [done[(run, s.policy, s.seed, s.index)] for s in specs]
+
+
+def run_fingerprint(scenario: Scenario, policy: str, options: tuple, calibration: str | None,
+                    prior: bool) -> str:
+    """What a stored row depends on besides its seed: scenario, policy, capability source.
+
+    Rows of a results store are reused only under the same fingerprint, so changing
+    the scenario, the team, the options or the calibration table reruns episodes
+    instead of silently mixing in stale ones.
+    """
+    import hashlib
+    from ctaf.capability.defaults import load_model
+    digest = hashlib.sha256()
+    digest.update(repr(replace(scenario, source="")).encode())
+    digest.update(repr((policy, options, bool(prior))).encode())
+    capability = load_model(calibration, prior)
+    source = getattr(capability.source, "path", None)
+    if source is not None and Path(source).exists():
+        digest.update(Path(source).read_bytes())
+    else:
+        digest.update(capability.label.encode())
+    return digest.hexdigest()[:16]
 
 
 def use_cluster(backend: str, address: str | None = None):
