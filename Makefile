@@ -1,5 +1,5 @@
 # ctaf: two commands do all the set-up on a fresh machine.
-#   make demo   create .venv, install, run the urban case study and print its table
+#   make demo   create .venv, install, run Table I on the urban case study and print it
 #   make test   create .venv, install, run the whole test suite (slow tests included)
 PYTHON ?= python3
 VENV := .venv
@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/ctaf scenario check urban
-	$(BIN)/ctaf compare urban --policies supervision,naive,random --episodes 1000 --workers 2 --out out/urban
+	$(BIN)/ctaf experiment table1 --episodes 1000 --workers 2 --out out/table1
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -27,6 +27,8 @@ test-fast: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[test,bench]'
 	$(BIN)/python benchmarks/sim_throughput.py
+	$(BIN)/python benchmarks/planner.py
+	$(BIN)/python benchmarks/physics.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
