@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import warnings
 
-import pytest
 
 warnings.filterwarnings("ignore", message=".*calibration.*")
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import numpy as np
 
 from ctaf.capability.defaults import load_model
 from ctaf.mission.model import MissionModel
