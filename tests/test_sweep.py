@@ -71,3 +71,13 @@ def test_dask_backend_gives_the_same_rows(urban):
     finally:
         client.close()
     assert remote == local
+
+
+def test_shipped_sweep_files_are_valid():
+    from pathlib import Path
+    folder = Path(__file__).resolve().parents[1] / "experiments"
+    files = sorted(folder.glob("*.toml"))
+    assert files
+    for path in files:
+        spec = load_sweep(path)
+        assert grid_points(spec["grid"])
