@@ -224,14 +224,7 @@ class Rules:
                 break
         else:
             return state, 0
-        link_masks, base_mask = self.comms.tables(state.comms)
-        relays = 0
-        now = state.time_s
-        start = self.start_time
-        for i, r in enumerate(state.robots):
-            if r.status & MOBILE and now >= start[i]:
-                relays |= 1 << r.location
-        reach = connected_sectors(link_masks, base_mask, relays)
+        reach = self.reach(state)
         gained = 0
         robots = list(state.robots)
         for i, r in enumerate(robots):
@@ -299,14 +292,21 @@ class Rules:
             return not any(r.unreported and r.status & MOBILE for r in state.robots)
         return False
 
-    def in_comms(self, state: MissionState, sector: int) -> bool:
-        """Whether a radio in ``sector`` reaches the base (relays included)."""
+    def reach(self, state: MissionState) -> int:
+        """Bitmask of sectors whose radios reach the base, relaying through deployed,
+        mobile robots."""
         link_masks, base_mask = self.comms.tables(state.comms)
         relays = 0
+        now = state.time_s
+        start = self.start_time
         for i, r in enumerate(state.robots):
-            if r.status & MOBILE and state.time_s >= self.start_time[i]:
+            if r.status & MOBILE and now >= start[i]:
                 relays |= 1 << r.location
-        return bool(connected_sectors(link_masks, base_mask, relays) >> sector & 1)
+        return connected_sectors(link_masks, base_mask, relays)
+
+    def in_comms(self, state: MissionState, sector: int) -> bool:
+        """Whether a radio in ``sector`` reaches the base (relays included)."""
+        return bool(self.reach(state) >> sector & 1)
 
     # -- actions -------------------------------------------------------------
     def guided_targets(self, state: MissionState, i: int) -> list[int]:
