@@ -247,12 +247,8 @@ def _load(spec: str, team: str | None = None):
     from ctaf.world.scenario import load_scenario
     scenario = load_scenario(spec)
     if team:
-        from ctaf.world.team import parse_team
-        from ctaf.world.scenario import parse_robot, _Reader
-        robots, ids = [], set()
-        for i, raw in enumerate(parse_team(team)):
-            robots.append(parse_robot("--team", _Reader("--team", raw, f"team[{i}]"), ids))
-        scenario = scenario.with_team(robots)
+        from ctaf.experiments.formations import team_scenario
+        scenario = team_scenario(scenario, team)
     return scenario
 
 

@@ -22,6 +22,7 @@ from joblib import Parallel, delayed, parallel_config
 
 from ctaf.capability.defaults import load_model
 from ctaf.mission.model import MissionModel
+from ctaf.planning.registry import make_policy
 from ctaf.seeding import episode_rng
 from ctaf.world.scenario import Scenario
 
@@ -36,18 +37,6 @@ class EpisodeSpec:
     policy_options: tuple[tuple[str, Any], ...] = ()
     calibration: str | None = None
     prior: bool = False
-
-
-def make_policy(name: str, **options):
-    """Build a policy by name (baselines here; the planner registry when present)."""
-    try:
-        from ctaf.planning.registry import make_policy as registry_make
-    except ImportError:  # the planner registry is optional
-        registry_make = None
-    if registry_make is not None:
-        return registry_make(name, **options)
-    from ctaf.planning.baselines import BASELINES
-    return BASELINES[name]()
 
 
 def _model_for(scenario: Scenario, calibration: str | None, prior: bool) -> MissionModel:

@@ -38,7 +38,7 @@ from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.belief import BeliefModels
 from ctaf.planning.config import DPWConfig
-from ctaf.planning.policy import Policy
+from ctaf.planning.policy import Policy, fixed_actions
 from ctaf.planning.value import potential
 
 _INF = math.inf
@@ -800,12 +800,7 @@ class MCTSPolicy(Policy):
                     out[i] = SEARCH_ACTION
             if len(out) == len(idle):
                 return out
-        idle_set = set(idle)
-        fixed = dict(committed)
-        for j in range(self.model.n_robots):
-            if j not in idle_set and j not in fixed:
-                fixed[j] = STAY_ACTION
-        joint = self._plan(state, fixed)
+        joint = self._plan(state, fixed_actions(self.model.n_robots, idle, committed))
         return {i: joint[i] for i in idle}
 
     def notify(self, event, state):

@@ -38,6 +38,17 @@ class Policy(ABC):
         return False
 
 
+def fixed_actions(n_robots: int, idle: Sequence[int],
+                  committed: Mapping[int, Action]) -> dict[int, Action]:
+    """Actions a planner must hold fixed: committed robots keep theirs, others not idle stay."""
+    idle_set = set(idle)
+    fixed = dict(committed)
+    for j in range(n_robots):
+        if j not in idle_set and j not in fixed:
+            fixed[j] = STAY_ACTION
+    return fixed
+
+
 def joint_action(policy: Policy, model: MissionModel, state: MissionState,
                  rng: np.random.Generator) -> JointAction:
     """A legal MDP joint action from a policy (everyone idle at once).

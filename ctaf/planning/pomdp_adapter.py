@@ -22,7 +22,7 @@ from ctaf.mission.actions import GUIDED, STAY_ACTION
 from ctaf.mission.model import MissionModel
 from ctaf.planning.belief import BeliefModels
 from ctaf.planning.mcts import JointActionSampler, naive_joint
-from ctaf.planning.policy import Policy
+from ctaf.planning.policy import Policy, fixed_actions
 
 
 class _State(pomdp_py.State):
@@ -200,12 +200,7 @@ class POUCTPolicy(Policy):
         return planner.plan(adapter.agent(state)).joint
 
     def decide(self, state, idle, committed, rng):
-        idle_set = set(idle)
-        fixed = dict(committed)
-        for j in range(self.model.n_robots):
-            if j not in idle_set and j not in fixed:
-                fixed[j] = STAY_ACTION
-        joint = self._plan(state, fixed)
+        joint = self._plan(state, fixed_actions(self.model.n_robots, idle, committed))
         return {i: joint[i] for i in idle}
 
     def finished(self, state):
