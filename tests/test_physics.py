@@ -113,3 +113,38 @@ def test_recording_writes_gif_and_does_not_change_the_trial(tmp_path):
     assert recorded == plain
     im = Image.open(tmp_path / "f.gif")
     assert im.n_frames > 5 and im.size == (240, 180)
+
+
+def test_applied_wrench_holds_over_the_substeps_of_one_call():
+    """The flyer holds its wrench over ``substeps`` physics steps of one stepSimulation:
+    pybullet must keep an applied force/torque across the internal substeps (and clear
+    it after the call)."""
+    from ctaf.physics.pb import p
+
+    def run(sub, calls, every_call):
+        c = p.connect(p.DIRECT)
+        try:
+            p.setGravity(0, 0, 0, physicsClientId=c)
+            p.setTimeStep(1 / 240, physicsClientId=c)
+            if sub > 1:
+                p.setPhysicsEngineParameter(fixedTimeStep=sub / 240, numSubSteps=sub,
+                                            physicsClientId=c)
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.1] * 3, physicsClientId=c)
+            b = p.createMultiBody(1.0, col, -1, [0, 0, 5], physicsClientId=c)
+            p.changeDynamics(b, -1, linearDamping=0, angularDamping=0, physicsClientId=c)
+            for k in range(calls):
+                if every_call or k == 0:
+                    p.applyExternalForce(b, -1, [1.0, 0, 0], [0, 0, 0], p.WORLD_FRAME,
+                                         physicsClientId=c)
+                    p.applyExternalTorque(b, -1, [0, 0, 0.01], p.WORLD_FRAME,
+                                          physicsClientId=c)
+                p.stepSimulation(physicsClientId=c)
+            v, w = p.getBaseVelocity(b, physicsClientId=c)
+            return v[0], w[2]
+        finally:
+            p.disconnect(c)
+
+    single = run(1, 4, True)                      # 4 steps, wrench applied before each
+    assert single[0] == pytest.approx(4 / 240)    # F = 1 N on 1 kg for 4/240 s
+    assert run(4, 1, True) == pytest.approx(single)   # held over all 4 substeps
+    assert run(4, 2, False) == pytest.approx(single)  # and cleared after the call

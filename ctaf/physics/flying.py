@@ -25,6 +25,10 @@ from ctaf.physics.proxy import Course, Proxy
 
 G = 9.81
 KM_OVER_KF = 7.94e-12 / 3.16e-10  # rotor drag torque per newton of thrust (cf2x)
+_WN = 22.0                          # attitude loop natural frequency (rad/s), damping 0.8
+_KP, _KD = _WN * _WN, 2 * 0.8 * _WN
+_ORIGIN = (0.0, 0.0, 0.0)
+_LINK_FRAME, _WORLD_FRAME = p.LINK_FRAME, p.WORLD_FRAME
 
 
 class FlyingProxy(Proxy):
@@ -98,13 +102,14 @@ class FlyingProxy(Proxy):
         self.airborne = False
         self.ierr = [0.0, 0.0, 0.0]
         self._normals: list[list[float]] = []
-        self._force = [0.0, 0.0, 0.0]
-        self._torque = [0.0, 0.0, 0.0]
+        self._force = (0.0, 0.0, 0.0)
+        self._torque = (0.0, 0.0, 0.0)
         self.randomized = {"mass_scale": m / cap["mass_kg"], "gust_sigma_n": self.gust_sigma,
                            "bias_x": self.bias[0], "bias_y": self.bias[1],
                            "jitter_x": float(jitter[0]), "jitter_y": float(jitter[1])}
         self._step = 0
         self.start_z = z
+        self._constants()
         return self.body
 
     @staticmethod
@@ -122,26 +127,19 @@ class FlyingProxy(Proxy):
         return [np.array([start_xy[0], start_xy[1], cruise]),
                 np.array([goal[0], goal[1], cruise])]
 
-    def _wall_gap(self, x: float, y: float, z: float) -> float:
-        """Gap between the rotor tips and the nearest known wall (inf if none near)."""
-        geo, half = self.course.geometry, self.capability["span_m"] / 2
-        if self.course.hazard == "shaft" and z > geo["bottom_z"] - 0.2:
-            cx, cy = geo["center_xy"]
-            return geo["width_m"] / 2 - half - max(abs(x - cx), abs(y - cy))
-        if self.course.hazard == "passage":
-            x0, x1 = geo["span_x"]
-            if x0 - 0.3 < x < x1 + 0.3:
-                return geo["width_m"] / 2 - half - abs(y)
-        return math.inf
-
     def control(self, client: int, t: float) -> None:
-        """Update the controller every ``control_every`` steps; apply the wrench every step."""
+        """Update the controller every ``control_every`` calls; apply the wrench every call.
+
+        pybullet keeps an applied force and torque over all ``substeps`` internal
+        steps of one stepSimulation call and clears them afterwards (checked in
+        tests/test_physics.py), so the wrench is a zero-order hold over the call.
+        """
         if self._step % self.control_every == 0:
-            self._update(client, self.control_every * self.substeps / 240.0)
+            self._update(client)
         self._step += 1
-        p.applyExternalForce(self.body, -1, self._force, (0.0, 0.0, 0.0), p.LINK_FRAME,
+        p.applyExternalForce(self.body, -1, self._force, _ORIGIN, _LINK_FRAME,
                              physicsClientId=client)
-        p.applyExternalTorque(self.body, -1, self._torque, p.WORLD_FRAME,
+        p.applyExternalTorque(self.body, -1, self._torque, _WORLD_FRAME,
                               physicsClientId=client)
 
     def _noise(self) -> list[float]:
@@ -149,92 +147,140 @@ class FlyingProxy(Proxy):
             self._normals = self.rng.normal(size=(128, 14)).tolist()[::-1]
         return self._normals.pop()
 
-    def _update(self, client: int, dtc: float) -> None:
-        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=client)
-        vel, omega = p.getBaseVelocity(self.body, physicsClientId=client)
+    def _constants(self) -> None:
+        """Per-trial constants of the hot loop (same arithmetic as computing them each call)."""
+        dtc = self.control_every * self.substeps / 240.0
+        self._dtc = dtc
+        a = dtc / self.gust_tau
+        self._gust_a = a
+        self._gust_k = self.gust_sigma * math.sqrt(2 * a)
+        self._bias_k = 0.2 * self.noise * math.sqrt(dtc)
+        geo, half = self.course.geometry, self.capability["span_m"] / 2
+        # Wall gap = gap between the rotor tips and the nearest known wall: in a shaft
+        # (above its floor) half width - half span - max(|x - cx|, |y - cy|); in a
+        # passage (within 0.3 m of its ends) half width - half span - |y|; else inf.
+        # Kind 1 shaft, 2 passage, 0 none.
+        if self.course.hazard == "shaft":
+            cx, cy = geo["center_xy"]
+            self._wall = (1, geo["bottom_z"] - 0.2, float(cx), float(cy),
+                          geo["width_m"] / 2 - half)
+        elif self.course.hazard == "passage":
+            x0, x1 = geo["span_x"]
+            self._wall = (2, x0 - 0.3, x1 + 0.3, 0.0, geo["width_m"] / 2 - half)
+        else:
+            self._wall = (0, 0.0, 0.0, 0.0, 0.0)
+        self._unmix_rows = [tuple(float(v) for v in row) for row in self.unmix]
+        self._mix_rows = [tuple(float(v) for v in row) for row in self.mix[1:]]
+
+    def _update(self, client: int) -> None:
+        """One controller update: scalar math only (no numpy in the hot loop)."""
+        body = self.body
+        (px, py, pz), orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+        (ux, uy, uz), (o0, o1, o2) = p.getBaseVelocity(body, physicsClientId=client)
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = p.getMatrixFromQuaternion(orn)
         n = self._noise()
-        m, sqrt = self.mass, math.sqrt
+        m, sqrt, dtc = self.mass, math.sqrt, self._dtc
         # Disturbances: OU gust force, linear drag, turbulence near walls.
-        a = dtc / self.gust_tau
-        k = self.gust_sigma * sqrt(2 * a)
+        a, k = self._gust_a, self._gust_k
         gust = self.gust
-        gust[0] += -a * gust[0] + k * n[0]
-        gust[1] += -a * gust[1] + k * n[1]
-        gust[2] += -a * gust[2] + 0.3 * k * n[2]
-        gap = self._wall_gap(*pos)
-        turb = self.wall_sigma * math.exp(-max(gap, 0.0) / 0.08) if gap < 0.4 else 0.0
-        dist = (gust[0] + turb * n[3] - self.drag * vel[0],
-                gust[1] + turb * n[4] - self.drag * vel[1],
-                gust[2] - self.drag * vel[2])
+        g0 = gust[0] + (-a * gust[0] + k * n[0])
+        g1 = gust[1] + (-a * gust[1] + k * n[1])
+        g2 = gust[2] + (-a * gust[2] + 0.3 * k * n[2])
+        gust[0], gust[1], gust[2] = g0, g1, g2
+        kind, w0_, w1_, w2_, w3_ = self._wall
+        gap = math.inf
+        if kind == 1:
+            if pz > w0_:
+                dx, dy = abs(px - w1_), abs(py - w2_)
+                gap = w3_ - (dx if dx >= dy else dy)
+        elif kind == 2 and w0_ < px < w1_:
+            gap = w3_ - abs(py)
+        if gap < 0.4:
+            turb = self.wall_sigma * math.exp(-(gap if gap > 0.0 else 0.0) / 0.08)
+        else:
+            turb = 0.0
+        drag = self.drag
+        d0 = g0 + turb * n[3] - drag * ux
+        d1 = g1 + turb * n[4] - drag * uy
+        d2 = g2 - drag * uz
         # Noisy estimate: random-walk bias plus white noise.
-        b, sb, sn = self.bias, 0.2 * self.noise * sqrt(dtc), self.noise
-        for i in range(3):
-            b[i] += sb * n[5 + i]
-        est = [pos[i] + b[i] + sn * n[8 + i] for i in range(3)]
-        v_est = [vel[i] + 0.05 * n[11 + i] for i in range(3)]
-        if not self.airborne and pos[2] > self.start_z + 0.15:
+        b, sb, sn = self.bias, self._bias_k, self.noise
+        b0 = b[0] + sb * n[5]
+        b1 = b[1] + sb * n[6]
+        b2 = b[2] + sb * n[7]
+        b[0], b[1], b[2] = b0, b1, b2
+        ex, ey, ez = px + b0 + sn * n[8], py + b1 + sn * n[9], pz + b2 + sn * n[10]
+        vex, vey, vez = ux + 0.05 * n[11], uy + 0.05 * n[12], uz + 0.05 * n[13]
+        if not self.airborne and pz > self.start_z + 0.15:
             self.airborne = True
-        target = self.waypoints[self.wp]
-        err = [target[i] - est[i] for i in range(3)]
-        if self.wp < len(self.waypoints) - 1 and \
-                err[0] ** 2 + err[1] ** 2 + err[2] ** 2 < 0.15 ** 2:
+        tx, ty, tz = self.waypoints[self.wp]
+        e0, e1, e2 = tx - ex, ty - ey, tz - ez
+        if self.wp < len(self.waypoints) - 1 and e0 ** 2 + e1 ** 2 + e2 ** 2 < 0.15 ** 2:
             self.wp += 1
-            target = self.waypoints[self.wp]
-            err = [target[i] - est[i] for i in range(3)]
+            tx, ty, tz = self.waypoints[self.wp]
+            e0, e1, e2 = tx - ex, ty - ey, tz - ez
         # Position -> velocity (limited) -> acceleration (PI on position).
         ie = self.ierr
-        for i in range(3):
-            ie[i] = min(0.5, max(-0.5, ie[i] + err[i] * dtc))
-        vx, vy = 1.6 * err[0], 1.6 * err[1]
+        i0, i1, i2 = ie[0] + e0 * dtc, ie[1] + e1 * dtc, ie[2] + e2 * dtc
+        i0 = -0.5 if i0 < -0.5 else (0.5 if i0 > 0.5 else i0)
+        i1 = -0.5 if i1 < -0.5 else (0.5 if i1 > 0.5 else i1)
+        i2 = -0.5 if i2 < -0.5 else (0.5 if i2 > 0.5 else i2)
+        ie[0], ie[1], ie[2] = i0, i1, i2
+        vx, vy = 1.6 * e0, 1.6 * e1
         nh = math.hypot(vx, vy)
         if nh > 1.0:
             vx, vy = vx / nh, vy / nh
-        vz = min(1.5, max(-0.8, 1.5 * err[2]))
-        ax = min(4.0, max(-4.0, 4.5 * (vx - v_est[0]) + 3.0 * ie[0]))
-        ay = min(4.0, max(-4.0, 4.5 * (vy - v_est[1]) + 3.0 * ie[1]))
-        az = 4.5 * (vz - v_est[2]) + 3.0 * ie[2]
-        fx, fy, fz = m * ax, m * ay, max(m * (az + G), 0.2 * m * G)
+        vz = 1.5 * e2
+        vz = -0.8 if vz < -0.8 else (1.5 if vz > 1.5 else vz)
+        ax = 4.5 * (vx - vex) + 3.0 * i0
+        ax = -4.0 if ax < -4.0 else (4.0 if ax > 4.0 else ax)
+        ay = 4.5 * (vy - vey) + 3.0 * i1
+        ay = -4.0 if ay < -4.0 else (4.0 if ay > 4.0 else ay)
+        az = 4.5 * (vz - vez) + 3.0 * i2
+        fx, fy, fz = m * ax, m * ay, m * (az + G)
+        if fz < 0.2 * m * G:
+            fz = 0.2 * m * G
         fn = sqrt(fx * fx + fy * fy + fz * fz)
         zx, zy, zz = fx / fn, fy / fn, fz / fn
         # y_des = z_des x (1,0,0), x_des = y_des x z_des (yaw held at 0).
-        yx, yy, yz = 0.0, zz, -zy
-        yn = sqrt(yy * yy + yz * yz)
-        yy, yz = yy / yn, yz / yn
-        xx, xy_, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
+        yn = sqrt(zz * zz + zy * zy)
+        yy, yz = zz / yn, -zy / yn
+        xx, xy_, xz = yy * zz - yz * zy, yz * zx, -(yy * zx)
         # M = Rd^T R, with R columns c0=(r0,r3,r6), c1=(r1,r4,r7), c2=(r2,r5,r8).
         m01 = xx * r1 + xy_ * r4 + xz * r7
         m02 = xx * r2 + xy_ * r5 + xz * r8
-        m10 = yx * r0 + yy * r3 + yz * r6
-        m12 = yx * r2 + yy * r5 + yz * r8
+        m10 = yy * r3 + yz * r6
+        m12 = yy * r5 + yz * r8
         m20 = zx * r0 + zy * r3 + zz * r6
         m21 = zx * r1 + zy * r4 + zz * r7
-        e0, e1, e2 = 0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)
-        w0 = r0 * omega[0] + r3 * omega[1] + r6 * omega[2]
-        w1 = r1 * omega[0] + r4 * omega[1] + r7 * omega[2]
-        w2 = r2 * omega[0] + r5 * omega[1] + r8 * omega[2]
-        wn = 22.0
-        kp, kd = wn * wn, 2 * 0.8 * wn
+        a0, a1, a2 = 0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)
+        w0 = r0 * o0 + r3 * o1 + r6 * o2
+        w1 = r1 * o0 + r4 * o1 + r7 * o2
+        w2 = r2 * o0 + r5 * o1 + r8 * o2
         ix, iy, iz = self.inertia
-        wrench = (fx * r2 + fy * r5 + fz * r8, ix * (-kp * e0 - kd * w0),
-                  iy * (-kp * e1 - kd * w1), iz * (-kp * e2 - kd * w2))
+        T = fx * r2 + fy * r5 + fz * r8
+        tq0 = ix * (-_KP * a0 - _KD * w0)
+        tq1 = iy * (-_KP * a1 - _KD * w1)
+        tq2 = iz * (-_KP * a2 - _KD * w2)
         # Rotor commands, saturated, through the motor lag.
-        f, alpha, fmax, U = self.f, self.motor_alpha, self.f_max, self.unmix
-        for i in range(4):
-            cmd = U[i][0] * wrench[0] + U[i][1] * wrench[1] + U[i][2] * wrench[2] \
-                + U[i][3] * wrench[3]
-            f[i] += (min(fmax, max(0.0, cmd)) - f[i]) * alpha
-        A = self.mix
-        thrust = f[0] + f[1] + f[2] + f[3]
-        tb = [A[j][0] * f[0] + A[j][1] * f[1] + A[j][2] * f[2] + A[j][3] * f[3]
-              for j in (1, 2, 3)]
+        f, alpha, fmax = self.f, self.motor_alpha, self.f_max
+        for i, (c0, c1, c2, c3) in enumerate(self._unmix_rows):
+            cmd = c0 * T + c1 * tq0 + c2 * tq1 + c3 * tq2
+            cmd = 0.0 if cmd < 0.0 else (fmax if cmd > fmax else cmd)
+            f[i] += (cmd - f[i]) * alpha
+        f0, f1, f2, f3 = f
+        thrust = f0 + f1 + f2 + f3
+        (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = self._mix_rows
+        tb0 = a10 * f0 + a11 * f1 + a12 * f2 + a13 * f3
+        tb1 = a20 * f0 + a21 * f1 + a22 * f2 + a23 * f3
+        tb2 = a30 * f0 + a31 * f1 + a32 * f2 + a33 * f3
         # Thrust (and disturbance) in the body frame; torque in the world frame.
-        self._force = [r0 * dist[0] + r3 * dist[1] + r6 * dist[2],
-                       r1 * dist[0] + r4 * dist[1] + r7 * dist[2],
-                       r2 * dist[0] + r5 * dist[1] + r8 * dist[2] + thrust]
-        self._torque = [r0 * tb[0] + r1 * tb[1] + r2 * tb[2],
-                        r3 * tb[0] + r4 * tb[1] + r5 * tb[2],
-                        r6 * tb[0] + r7 * tb[1] + r8 * tb[2]]
+        self._force = (r0 * d0 + r3 * d1 + r6 * d2,
+                       r1 * d0 + r4 * d1 + r7 * d2,
+                       r2 * d0 + r5 * d1 + r8 * d2 + thrust)
+        self._torque = (r0 * tb0 + r1 * tb1 + r2 * tb2,
+                        r3 * tb0 + r4 * tb1 + r5 * tb2,
+                        r6 * tb0 + r7 * tb1 + r8 * tb2)
 
     def failure(self, client: int, t: float) -> str | None:
         """``collision`` if the airborne body touches terrain."""

@@ -135,7 +135,11 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
                                         physicsClientId=client)
         robot.terrain_id = terrain_id
         check = getattr(robot, "failure", None)
-        goal_c = (np.asarray(course.goal_min) + np.asarray(course.goal_max)) / 2
+        goal_c = tuple(((np.asarray(course.goal_min, dtype=float)
+                         + np.asarray(course.goal_max, dtype=float)) / 2).tolist())
+        # The goal box as plain floats: the check below is course.reached without numpy.
+        (gx0, gy0, gz0), (gx1, gy1, gz1) = (np.asarray(course.goal_min, dtype=float).tolist(),
+                                            np.asarray(course.goal_max, dtype=float).tolist())
         n_max = int(math.ceil(time_limit(course, robot.capability) / DT))
         best, best_t, max_z = math.inf, 0.0, -math.inf
         outcome, step = "timeout", 0
@@ -158,7 +162,7 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
             if bare or step % CHECK_EVERY:
                 continue
             pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
-            if course.reached(pos):
+            if gx0 <= pos[0] <= gx1 and gy0 <= pos[1] <= gy1 and gz0 <= pos[2] <= gz1:
                 outcome = "success"
                 break
             up_z = p.getMatrixFromQuaternion(orn)[8]
