@@ -4,7 +4,10 @@ Measures, on this machine:
 
 1. steps/s of each proxy on each hazard (middle level), against the rate of the
    bare ``stepSimulation`` calls of the *same* trials (time inside stepSimulation
-   only, same states), and against a bare scene (terrain + body, no controller);
+   only, same states), and against a bare scene (terrain + body, no controller).
+   A step is one 1/240 s physics step on every side of the comparison: a proxy
+   with ``substeps`` > 1 advances that many steps per stepSimulation call (its
+   controller runs once per call), and its bare runs use the same setting;
 2. trials/s of a fixed mixed batch with 1 and with 2 workers;
 3. the time of the full default calibration, estimated from the measured
    per-trial wall time of each (proxy, hazard) times the planned trial counts,
@@ -45,6 +48,7 @@ def step_rates(proxy: str, hazard: str, trials: int) -> dict:
         steps += r["steps"]
     b = run_trial(proxy, hazard, lv, 12345, 0, profile=True, bare=True)
     return {"proxy": proxy, "hazard": hazard, "params": lv,
+            "substeps": int(getattr(proxy_class(proxy), "substeps", 1)),
             "proxy_steps_per_s": steps / loop, "stepsim_steps_per_s": steps / inside,
             "ratio": inside / loop, "bare_scene_steps_per_s": b["steps"] / b["loop_s"],
             "wall_per_trial_s": wall / trials}
@@ -79,13 +83,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"skipping {name}: {exc}")
     print(f"cpus: {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}")
     rows = []
-    print(f"{'proxy':8s} {'hazard':8s} {'proxy steps/s':>13s} {'stepSim steps/s':>15s} "
-          f"{'ratio':>6s} {'bare scene':>10s} {'s/trial':>8s}")
+    print("steps = 1/240 s physics steps on both sides; sub = physics steps per "
+          "stepSimulation call (controller rate 240/sub Hz), same in the bare runs")
+    print(f"{'proxy':8s} {'hazard':8s} {'sub':>3s} {'proxy steps/s':>13s} "
+          f"{'stepSim steps/s':>15s} {'ratio':>6s} {'bare scene':>10s} {'s/trial':>8s}")
     for proxy in proxies:
         for hazard in HAZARDS:
             r = step_rates(proxy, hazard, args.trials)
             rows.append(r)
-            print(f"{proxy:8s} {hazard:8s} {r['proxy_steps_per_s']:13.0f} "
+            print(f"{proxy:8s} {hazard:8s} {r['substeps']:3d} {r['proxy_steps_per_s']:13.0f} "
                   f"{r['stepsim_steps_per_s']:15.0f} {r['ratio']:6.2f} "
                   f"{r['bare_scene_steps_per_s']:10.0f} {r['wall_per_trial_s']:8.3f}")
     tput = {w: throughput(proxies, w, args.throughput_trials) for w in (1, 2)}

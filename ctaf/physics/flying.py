@@ -27,6 +27,7 @@ G = 9.81
 KM_OVER_KF = 7.94e-12 / 3.16e-10  # rotor drag torque per newton of thrust (cf2x)
 _WN = 22.0                          # attitude loop natural frequency (rad/s), damping 0.8
 _KP, _KD = _WN * _WN, 2 * 0.8 * _WN
+TURB_REF_HOLD_S = 1.0 / 80.0        # hold time at which wall_sigma is the turbulence std
 _ORIGIN = (0.0, 0.0, 0.0)
 _LINK_FRAME, _WORLD_FRAME = p.LINK_FRAME, p.WORLD_FRAME
 
@@ -43,8 +44,13 @@ class FlyingProxy(Proxy):
     default_capability = {"thrust_to_weight": 2.25, "span_m": 0.32, "mass_kg": 1.0,
                           "endurance_s": 900.0, "position_noise_m": 0.02}
     ground = False
-    substeps = 3       # one stepSimulation call = 3 physics steps of 1/240 s
-    control_every = 1  # controller every call (80 Hz); wrench held over its substeps
+    # Control rate: one stepSimulation call = 5 physics steps of 1/240 s, the controller
+    # runs once per call (48 Hz, the control rate of gym-pybullet-drones' cf2x at 240 Hz
+    # physics) and its rotor wrench is a zero-order hold over the 5 steps. The attitude
+    # loop (natural frequency 22 rad/s, ~3.5 Hz) is sampled ~14x faster than its
+    # bandwidth; tilt statistics are the same at 30, 40, 48, 60 and 80 Hz.
+    substeps = 5
+    control_every = 1
 
     def spawn(self, client: int, course: Course, rng: np.random.Generator) -> int:
         cap = self.capability
@@ -155,6 +161,10 @@ class FlyingProxy(Proxy):
         self._gust_a = a
         self._gust_k = self.gust_sigma * math.sqrt(2 * a)
         self._bias_k = 0.2 * self.noise * math.sqrt(dtc)
+        # Wall turbulence is white noise held over one control period: its std
+        # wall_sigma is defined for a 1/80 s hold and scales by sqrt(1/80 s / hold), so
+        # its spectral density (impulse variance per second) does not depend on the rate.
+        self._turb_sigma = self.wall_sigma * math.sqrt(TURB_REF_HOLD_S / dtc)
         geo, half = self.course.geometry, self.capability["span_m"] / 2
         # Wall gap = gap between the rotor tips and the nearest known wall: in a shaft
         # (above its floor) half width - half span - max(|x - cx|, |y - cy|); in a
@@ -196,7 +206,7 @@ class FlyingProxy(Proxy):
         elif kind == 2 and w0_ < px < w1_:
             gap = w3_ - abs(py)
         if gap < 0.4:
-            turb = self.wall_sigma * math.exp(-(gap if gap > 0.0 else 0.0) / 0.08)
+            turb = self._turb_sigma * math.exp(-(gap if gap > 0.0 else 0.0) / 0.08)
         else:
             turb = 0.0
         drag = self.drag

@@ -34,7 +34,7 @@ from ctaf.physics.registry import make_proxy
 from ctaf.terrain import Terrain, generate
 
 DT = 1.0 / 240.0
-CHECK_EVERY = 12           # classify every 0.05 s of sim time (a multiple of substeps)
+CHECK_EVERY = 12           # classify every 0.05 s of sim time (rounded to whole calls)
 STUCK_WINDOW_S = 3.0
 STUCK_PROGRESS_M = 0.05
 FALL_DROP_M = 0.25
@@ -134,6 +134,9 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
             p.setPhysicsEngineParameter(fixedTimeStep=DT * sub, numSubSteps=sub,
                                         physicsClientId=client)
         robot.terrain_id = terrain_id
+        # Classify every CHECK_EVERY steps, i.e. every `check_calls` stepSimulation calls
+        # (exactly every 12 steps when `sub` divides 12; every 10 steps for sub = 5).
+        check_calls = max(1, round(CHECK_EVERY / sub))
         check = getattr(robot, "failure", None)
         goal_c = tuple(((np.asarray(course.goal_min, dtype=float)
                          + np.asarray(course.goal_max, dtype=float)) / 2).tolist())
@@ -159,7 +162,7 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
             if record is not None and t >= next_frame:
                 frames.append(_frame(client, body, hazard))
                 next_frame += frame_dt
-            if bare or step % CHECK_EVERY:
+            if bare or (step // sub) % check_calls:
                 continue
             pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
             if gx0 <= pos[0] <= gx1 and gy0 <= pos[1] <= gy1 and gz0 <= pos[2] <= gz1:
