@@ -303,3 +303,82 @@ def test_mcts_beats_naive_on_urban(urban):
     d = np.asarray(diffs, float)
     half = 1.96 * d.std(ddof=1) / math.sqrt(n)
     assert d.mean() - half > 0, (d.mean(), half)
+
+
+# -- supervisor time, autonomy where safe, time-aware returns ---------------------------------
+def _both_at_m1(model):
+    return model.belief(model.initial_state())._replace(
+        visited=0b11, coverage=(2, 2, 0, 0, 0, 0, 0),
+        robots=(RobotState(1, 3, 0), RobotState(1, 3, 0)))
+
+
+def test_only_feasible_root_action_respects_a_busy_supervisor(urban):
+    # Robot 1 is being guided; robot 0's safe options are all guided moves or stay,
+    # so the root has exactly one feasible joint action: robot 0 stays.
+    cfg = DPWConfig(n_iterations=20, min_success=0.5, min_autonomous_success=0.9)
+    planner = DPWPlanner(urban, cfg)
+    fixed = {1: Action(GUIDED, 2)}
+    joint = planner.plan(_both_at_m1(urban), np.random.default_rng(0), fixed)
+    assert planner.last_info.get("forced")
+    assert joint == (STAY_ACTION, Action(GUIDED, 2))
+    assert urban.is_legal(_both_at_m1(urban), joint)
+
+
+def test_hybrid_heuristic_uses_autonomy_only_where_safe(urban):
+    from ctaf.mission.actions import FRONTIER_ACTION
+    sampler = JointActionSampler(min_success=0.5, min_autonomous=0.9)
+    at_m1 = _both_at_m1(urban)
+    # at m1 the coverage policy may take the staircase or the rubble: no autonomy
+    joint = sampler.hybrid_joint(urban, at_m1, {})
+    assert FRONTIER_ACTION not in joint
+    assert sum(a.kind == GUIDED for a in joint) == 1  # one supervisor, one guided robot
+    # at the searched base the only way on is the plain corridor to m1: autonomy
+    at_m0 = at_m1._replace(visited=0b1, coverage=(2, 0, 0, 0, 0, 0, 0),
+                           robots=(RobotState(0, 3, 0), RobotState(0, 3, 0)))
+    assert sampler.hybrid_joint(urban, at_m0, {}) == (FRONTIER_ACTION, FRONTIER_ACTION)
+
+
+def test_half_life_discounts_rewards_by_mission_time(urban):
+    state = urban.belief(urban.initial_state())
+    plain = DPWPlanner(urban, DPWConfig(rollout="naive"))
+    timed = DPWPlanner(urban, DPWConfig(rollout="naive", half_life_s=300.0))
+    total, disc, last = plain.rollout(state, 8, np.random.default_rng(5))
+    total_t, disc_t, last_t = timed.rollout(state, 8, np.random.default_rng(5))
+    assert last_t == last and disc == 1.0
+    assert disc_t == pytest.approx(0.5 ** ((last.time_s - state.time_s) / 300.0))
+    # replay the same draws: each reward fades with the time at which it is reported
+    rng = np.random.default_rng(5)
+    s, expected = state, 0.0
+    from ctaf.planning.mcts import naive_joint
+    for _ in range(8):
+        if urban.is_terminal(s):
+            break
+        s, r, _ = urban.step(s, naive_joint(urban, s), rng)
+        expected += r * 0.5 ** ((s.time_s - state.time_s) / 300.0)
+    assert total_t == pytest.approx(expected)
+    assert total > 0 and total_t < total
+
+
+def test_search_first_macro_leaves_a_sector_being_searched_to_the_planner(urban):
+    policy = make_policy("mcts", iterations=20)
+    policy.reset(urban, np.random.default_rng(0))
+    state = urban.belief(urban.initial_state())  # both robots at the unsearched base
+    assert policy.decide(state, [0], {}, np.random.default_rng(0)) == {0: SEARCH_ACTION}
+    assert policy.plans == 0  # the macro: search where coverage can rise, no planning
+    policy.decide(state, [0], {1: SEARCH_ACTION}, np.random.default_rng(0))
+    assert policy.plans == 1  # robot 1 is searching here: the planner decides
+
+
+def test_guided_moves_cost_the_supervisors_command_time(urban):
+    rules = urban.rules
+    e = rules.passage_between[(0, 1)]
+    assert rules.command_time == 60.0
+    assert rules.move_time(0, e, True) == pytest.approx(rules.travel_time[0][e] + 60.0)
+    assert rules.move_time(0, e, False) == pytest.approx(rules.travel_time[0][e])
+    s = urban.initial_state(np.random.default_rng(0))._replace(coverage=(2,) + (0,) * 6)
+    guided, _, info_g = urban.step(s, (Action(GUIDED, 1), STAY_ACTION), np.random.default_rng(0))
+    from ctaf.mission.actions import FRONTIER_ACTION
+    auto, _, info_a = urban.step(s, (FRONTIER_ACTION, STAY_ACTION), np.random.default_rng(0))
+    travel = rules.travel_time[0][e]
+    assert info_g.duration_s == pytest.approx(travel + 60.0)
+    assert info_a.duration_s == pytest.approx(max(travel, rules.stay_time))

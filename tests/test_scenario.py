@@ -47,6 +47,7 @@ def test_minimal_loads(tmp_path):
      'terrain = "tunnel"\nextent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]\nartifacts = 1\ncolour = 3',
      "sectors[1].colour"),
     ('range_m = 25.0', 'range_m = "far"', "comms.range_m"),
+    ('[comms]', '[supervisor]\ncommand_time_s = -1.0\n\n[comms]', "supervisor.command_time_s"),
 ])
 def test_bad_fields_name_file_and_field(tmp_path, old, new, field):
     assert old in MINIMAL

@@ -94,8 +94,10 @@ def test_supervisor_is_a_queue(urban_model):
     plan = {0: [Action(GUIDED, m1)], 1: [Action(GUIDED, m1)]}
     r = run_episode(urban_model, Script(plan), np.random.default_rng(0), record=True)
     arrivals = [e["t"] for e in r.log if e["action"].startswith("guided")]
-    legged_time = 15.0 / 0.7
-    wheeled_time = 15.0 / 1.0
+    command = urban_model.rules.command_time  # the supervisor's time per guided command
+    assert command > 0
+    legged_time = command + 15.0 / 0.7
+    wheeled_time = command + 15.0 / 1.0
     assert sorted(arrivals) == pytest.approx(sorted([legged_time, legged_time + wheeled_time]),
                                             abs=1e-3)
 

@@ -15,6 +15,7 @@ count and seed, and a ``[grid]`` of parameters to vary::
     "robots.perception" = [0.6, 0.9]
 
 Grid keys: ``team`` (a --team spec), ``comms.range_m``, ``supervisor.capacity``,
+``supervisor.command_time_s``,
 ``mission.time_limit_s``, ``detection.search_probability``,
 ``detection.pass_probability`` and ``robots.<capability>`` (set on every robot).
 Every grid point runs the same episode seeds (common random numbers), so points
@@ -45,6 +46,7 @@ else:  # pragma: no cover
 FORMAT = "ctaf-sweep/1"
 POLICIES = ("naive", "supervision", "random", "mcts")
 SCALAR_KEYS = {"comms.range_m": float, "supervisor.capacity": int,
+               "supervisor.command_time_s": float,
                "mission.time_limit_s": float, "detection.search_probability": float,
                "detection.pass_probability": float}
 CAPABILITY_KEYS = sorted({k for caps in DEFAULT_CAPABILITIES.values() for k in caps})
@@ -115,6 +117,8 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
             scenario = replace(scenario, comms=replace(scenario.comms, range_m=float(value)))
         elif key == "supervisor.capacity":
             scenario = replace(scenario, supervisor_capacity=int(value))
+        elif key == "supervisor.command_time_s":
+            scenario = replace(scenario, supervisor_command_s=float(value))
         elif key == "mission.time_limit_s":
             scenario = replace(scenario, time_limit_s=float(value))
         elif key == "detection.search_probability":

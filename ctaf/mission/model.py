@@ -86,7 +86,7 @@ class MissionModel:
                 if move is None:
                     duration = rules.stay_time
                 else:
-                    duration = rules.travel_time[i][move[1]]
+                    duration = rules.move_time(i, move[1], kind == GUIDED)
                     state = rules.cross(state, i, move[0], move[1], kind == GUIDED, rng)
             elif kind == SEARCH:
                 duration = rules.search_time[i][state.robots[i].location]

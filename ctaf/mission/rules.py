@@ -64,6 +64,7 @@ class Rules:
         self.capacity = scenario.supervisor_capacity
         self.time_limit = scenario.time_limit_s
         self.stay_time = scenario.stay_time_s
+        self.command_time = scenario.supervisor_command_s
         self.passage_ends = tuple((p.a, p.b) for p in scenario.passages)
         self.passage_between = {}
         for p in scenario.passages:
@@ -141,6 +142,16 @@ class Rules:
             if not state.collapsed >> e & 1 and not state.visited >> j & 1:
                 return True
         return self.frontier_target(state, i, _NO_DRAW) is not None
+
+    def move_time(self, i: int, passage: int, guided: bool) -> float:
+        """Seconds robot i needs for a move over ``passage``.
+
+        A guided move first waits for the supervisor's command (``command_time_s``:
+        reviewing the robot's map and sending waypoints); the supervisor stays busy
+        for the whole move.
+        """
+        travel = self.travel_time[i][passage]
+        return travel + self.command_time if guided else travel
 
     def cross(self, state: MissionState, i: int, target: int, passage: int, supervised: bool,
               rng: np.random.Generator) -> MissionState:

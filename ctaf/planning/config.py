@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-ROLLOUTS = ("naive", "supervision", "random", "none")
+ROLLOUTS = ("naive", "supervision", "hybrid", "random", "none")
 LEAF_VALUES = ("potential", "none")
 
 
@@ -39,6 +39,10 @@ class DPWConfig:
             planning-only term that makes losing a robot for nothing strictly worse
             (the mission reward reported is unchanged).
         discount: per-step discount of the return.
+        half_life_s: discount in mission time: a reward earned ``t`` seconds after
+            the root counts ``0.5 ** (t / half_life_s)``. It makes the planner prefer
+            the faster of two equally rewarding plans (e.g. autonomy over waiting for
+            the supervisor's command where both are safe). ``None`` = off.
         min_success: action pruning: the tree never proposes a move whose crossing
             succeeds with probability below this (guided: supervised probability;
             frontier-seeking: unsupervised, over every passage the coverage policy
@@ -73,6 +77,7 @@ class DPWConfig:
     leaf_weight: float = 0.5
     robot_value: float = 0.0
     discount: float = 1.0
+    half_life_s: float | None = None
     prior_weight: float = 3.0
     min_success: float = 0.0
     min_autonomous_success: float = 0.0
@@ -85,6 +90,8 @@ class DPWConfig:
             raise ValueError("depth must be >= 1")
         if self.n_iterations < 1:
             raise ValueError("n_iterations must be >= 1")
+        if self.half_life_s is not None and not self.half_life_s > 0:
+            raise ValueError("half_life_s must be > 0")
         if self.max_time is not None and not self.max_time > 0:
             raise ValueError("max_time must be > 0")
         if self.rollout not in ROLLOUTS:

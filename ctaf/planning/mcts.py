@@ -42,6 +42,7 @@ from ctaf.planning.policy import Policy, fixed_actions
 from ctaf.planning.value import potential
 
 _INF = math.inf
+_HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
 
 
 def naive_joint(model: MissionModel, state: MissionState,
@@ -210,6 +211,8 @@ class JointActionSampler:
 
         With ``min_success`` set, a robot whose heuristic action is risky stays.
         """
+        if kind == "hybrid":
+            return self.hybrid_joint(model, state, fixed)
         if kind == "naive":
             joint = naive_joint(model, state, fixed)
             if self.min_success > 0 or self.min_autonomous > 0:
@@ -226,6 +229,40 @@ class JointActionSampler:
                 continue
             if not rules.is_active(state, i):
                 joint.append(STAY_ACTION)
+                continue
+            a = self.supervision_choice(model, state, i)
+            if a.kind == GUIDED:
+                if guided >= model.capacity:
+                    a = STAY_ACTION
+                else:
+                    guided += 1
+            joint.append(a)
+        return tuple(joint)
+
+    def hybrid_joint(self, model: MissionModel, state: MissionState,
+                     fixed: Mapping[int, Action]) -> JointAction:
+        """Supervised autonomy: autonomy where it is safe, the supervisor elsewhere.
+
+        Per robot: search where coverage can rise; else frontier-seeking when none
+        of the moves the coverage policy may make is risky (``min_autonomous``,
+        0.9 when unset); else the full-supervision choice while the supervisor has
+        capacity, otherwise stay.
+        """
+        rules = model.rules
+        threshold = self.min_autonomous or 0.9
+        guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
+        naive = naive_joint(model, state, fixed)
+        joint = []
+        for i, a in enumerate(naive):
+            if i in fixed or a.kind != FRONTIER:
+                joint.append(a)
+                continue
+            if not rules.is_active(state, i):
+                joint.append(STAY_ACTION)
+                continue
+            if rules.has_frontier_target(state, i) and not risky(
+                    model, state, i, a, threshold, threshold):
+                joint.append(a)
                 continue
             a = self.supervision_choice(model, state, i)
             if a.kind == GUIDED:
@@ -306,6 +343,7 @@ class DPWPlanner:
         self._wa, self._ws, self._inv_sqrt = tables
         self._grow_tables(256)
         self.last_info: dict = {}
+        self._steps = 0  # generative steps of the current search
         self._new_tree()
 
     # -- tree storage ------------------------------------------------------------
@@ -423,8 +461,16 @@ class DPWPlanner:
         if self.s_space[root] != 1:
             return None
         joint = [STAY_ACTION] * self.model.n_robots
+        fixed = self.root_fixed
+        guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
         for i, opt in enumerate(self.s_options[root]):
-            joint[i] = self.root_fixed[i] if opt is None else opt[0][0]
+            if opt is None:
+                joint[i] = fixed[i]
+                continue
+            # the one feasible choice: a guided action only while the supervisor is free
+            a = next(a for a in opt[0] if a.kind != GUIDED or guided < self.model.capacity)
+            guided += a.kind == GUIDED
+            joint[i] = a
         return tuple(joint)
 
     def _set_root(self, state: MissionState, fixed: dict[int, Action]) -> None:
@@ -447,7 +493,7 @@ class DPWPlanner:
                                             tuple((-x.kind, -x.target) for x in self.a_joint[a])))
 
     def _widen_actions(self, snode: int, rng: np.random.Generator) -> None:
-        """Add one new joint action: the naive one, then the supervision one, then samples."""
+        """Add one new joint action: the naive, supervision and hybrid ones, then samples."""
         space = self.s_space[snode]
         tried = self.s_tried[snode]
         if space >= 0 and tried is not None and len(tried) >= space:
@@ -460,8 +506,8 @@ class DPWPlanner:
             tried = self.s_tried[snode] = set()
         joint = None
         stage = self.s_stage[snode]
-        while stage < 2 and joint is None:
-            kind = "naive" if stage == 0 else "supervision"
+        while stage < 3 and joint is None:
+            kind = _HEURISTIC_STAGES[stage]
             cand = self.sampler.heuristic(model, state, fixed, kind)
             stage += 1
             if not repeat or cand not in tried:
@@ -606,8 +652,14 @@ class DPWPlanner:
                 leaf = self._estimate(spnode, depth, rng)
                 break
         q = leaf
+        half_life = cfg.half_life_s
         for k in range(len(path_s) - 1, -1, -1):
-            q = path_r[k] + gamma * q
+            if half_life is None:
+                q = path_r[k] + gamma * q
+            else:
+                child = path_s[k + 1] if k + 1 < len(path_s) else snode
+                fade = 0.5 ** ((s_state[child].time_s - s_state[path_s[k]].time_s) / half_life)
+                q = fade * (path_r[k] + gamma * q)
             a = path_a[k]
             n = a_N[a] + 1
             a_N[a] = n
@@ -638,6 +690,7 @@ class DPWPlanner:
         model = self.model
         cfg = self.config
         gamma = cfg.discount
+        half_life = cfg.half_life_s
         total = 0.0
         disc = 1.0
         kind = cfg.rollout
@@ -646,16 +699,19 @@ class DPWPlanner:
                 break
             if kind == "naive":
                 joint = naive_joint(model, state)
-            elif kind == "supervision":
-                joint = self.sampler.heuristic(model, state, {}, "supervision")
+            elif kind == "supervision" or kind == "hybrid":
+                joint = self.sampler.heuristic(model, state, {}, kind)
             else:
                 options = self.sampler.options(model, state, {})
                 # uniform: flatten the prior's weights
                 options = [None if o is None else (o[0], list(range(1, len(o[0]) + 1)))
                            for o in options]
                 joint = self.sampler.sample(options, {}, model.capacity, rng)
+            before = state.time_s
             state, r, _ = model.step(state, joint, rng)
             self._steps += 1
+            if half_life is not None:
+                disc *= 0.5 ** ((state.time_s - before) / half_life)
             total += disc * r
             disc *= gamma
         return total, disc, state
@@ -794,10 +850,14 @@ class MCTSPolicy(Policy):
         if self.search_first:
             # macro-action, as in both baselines: search where coverage can still rise
             out = {}
+            searching = {state.robots[j].location for j, a in committed.items()
+                         if a == SEARCH_ACTION}
             for i in idle:
                 r = state.robots[i]
-                if r.status & PERCEIVING and r.status & MOBILE and state.coverage[r.location] < 2:
+                if r.status & PERCEIVING and r.status & MOBILE \
+                        and state.coverage[r.location] < 2 and r.location not in searching:
                     out[i] = SEARCH_ACTION
+                    searching.add(r.location)
             if len(out) == len(idle):
                 return out
         joint = self._plan(state, fixed_actions(self.model.n_robots, idle, committed))

@@ -145,7 +145,7 @@ class MissionWorld:
                 del self.committed[i]
                 yield from self._stay(i, "no target")
                 return
-            yield self.env.timeout(rules.travel_time[i][move[1]])
+            yield self.env.timeout(rules.move_time(i, move[1], kind == GUIDED))
             if request is not None:
                 self.supervisor.release(request)
             del self.committed[i]

@@ -117,6 +117,7 @@ class Scenario:
     planning_horizon: int
     stay_time_s: float
     events: tuple[Event, ...] = field(default=())
+    supervisor_command_s: float = 0.0
 
     def sector_index(self, sector_id: str) -> int:
         for s in self.sectors:
@@ -373,6 +374,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
 
     sup = _Reader(source, top.get("supervisor", dict, {}), "supervisor")
     capacity = sup.get("capacity", int, 1, positive=True)
+    command_s = sup.get("command_time_s", float, 0.0, nonnegative=True)
     sup.finish()
 
     det = _Reader(source, top.get("detection", dict, {}), "detection")
@@ -428,4 +430,5 @@ def parse_scenario(data: dict, source: str) -> Scenario:
                     supervisor_capacity=capacity, pass_detection=pass_p,
                     search_detection=search_p, robots=tuple(robots),
                     time_limit_s=time_limit, planning_horizon=horizon,
-                    stay_time_s=stay_time, events=tuple(events))
+                    stay_time_s=stay_time, events=tuple(events),
+                    supervisor_command_s=command_s)
