@@ -88,10 +88,9 @@ def test_rubble_stops_wheeled_but_not_the_flyer():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "KNOWN SHORTFALL (issue 4): at 0.2375 m the crawl gait flips on tilted blocks "
-    "while Husky sometimes drives through; see docs/legged-gait.md."))
 def test_rubble_hurts_wheeled_more_than_legged():
+    # Same trial seeds (same debris) for both; docs/legged-gait.md has the 40-trial
+    # comparison per level.
     _need_legged()
     legged, outcomes = _rate("legged", "rubble", {**RUBBLE, "height_m": 0.2375}, 4)
     wheeled_mid, _ = _rate("wheeled", "rubble", {**RUBBLE, "height_m": 0.2375}, 4)

@@ -43,6 +43,53 @@ def _smooth(s: float) -> float:
     return s * s * (3.0 - 2.0 * s)
 
 
+def _tri_margin(c: np.ndarray, tri: list[np.ndarray]) -> float:
+    """Signed distance of point ``c`` inside triangle ``tri`` (xy; negative outside)."""
+    a, b, d = tri
+    area2 = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0])
+    if abs(area2) < 1e-9:
+        return -math.inf
+    sgn = 1.0 if area2 > 0 else -1.0
+    out = math.inf
+    for p0, p1 in ((a, b), (b, d), (d, a)):
+        ex, ey = p1[0] - p0[0], p1[1] - p0[1]
+        n = math.hypot(ex, ey)
+        out = min(out, sgn * (ex * (c[1] - p0[1]) - ey * (c[0] - p0[0])) / n)
+    return out
+
+
+def _closest_in_triangle(q: np.ndarray, tri: list[np.ndarray], margin: float) -> np.ndarray:
+    """The point nearest ``q`` at least ``margin`` inside triangle ``tri`` (xy).
+
+    The triangle shrunk by ``margin`` is the triangle scaled about its incentre by
+    (r - margin) / r (r the inradius); if it is empty, the incentre.
+    """
+    a, b, d = (np.asarray(v[:2], float) for v in tri)
+    la, lb, ld = np.linalg.norm(b - d), np.linalg.norm(d - a), np.linalg.norm(a - b)
+    per = la + lb + ld
+    if per < 1e-9:
+        return a
+    inc = (la * a + lb * b + ld * d) / per
+    area = 0.5 * abs((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]))
+    r = 2.0 * area / per
+    if r <= margin + 1e-6:
+        return inc
+    k = (r - margin) / r
+    v = [inc + k * (x - inc) for x in (a, b, d)]
+    q = np.asarray(q[:2], float)
+    if _tri_margin(q, v) >= 0.0:
+        return q
+    best, best_d = v[0], math.inf
+    for p0, p1 in ((v[0], v[1]), (v[1], v[2]), (v[2], v[0])):
+        e = p1 - p0
+        s = min(1.0, max(0.0, float(np.dot(q - p0, e) / max(1e-12, np.dot(e, e)))))
+        c = p0 + s * e
+        dd = float(np.dot(q - c, q - c))
+        if dd < best_d:
+            best, best_d = c, dd
+    return best
+
+
 def _rotz(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -155,6 +202,12 @@ class LeggedProxy(Proxy):
         foot_margin_m: least distance of a planned foothold from a riser edge.
         sway_m: lateral centre-of-mass sway amplitude.
         stance_extra_m: lateral stance widening beyond the hip-pitch joints.
+        rough_swing_clearance_m: the same on scanned (rubble-like) ground, higher so
+            the calf and knee clear the debris.
+        rough_speed_mps: commanded speed on scanned (rubble-like) ground; a brisker
+            crawl spends less time on three feet over a sloped foothold.
+        rough_stance_extra_m: the same on scanned (rubble-like) ground, wider for a
+            larger support triangle.
     """
 
     name: ClassVar[str] = "legged"
@@ -170,6 +223,9 @@ class LeggedProxy(Proxy):
         "foot_margin_m": 0.08,
         "sway_m": 0.04,
         "stance_extra_m": 0.03,
+        "rough_stance_extra_m": 0.08,
+        "rough_swing_clearance_m": 0.10,
+        "rough_speed_mps": 0.18,
     }
 
     SETTLE_S = 0.5           # stand still before the first step
@@ -179,7 +235,14 @@ class LeggedProxy(Proxy):
     CALF_WEIGHT = 5.0        # foothold score per metre of ground above the calf line
     TILT_HOLD = 0.12         # rad of roll (or pitch error) that holds the gait clock
     HOLD_MAX_S = 1.0         # ... for at most this long at a time
+    REACH_MAX_M = 0.40       # highest hip above a stance foot (legs 0.5 m; keeps a bent knee)
     ATT_GAIN = 0.0           # extra roll/pitch command per radian of tilt
+    GATE_M = 0.02            # COM margin in the support triangle needed to lift a leg
+    TARGET_M = 0.04          # margin the corrective body shift aims for
+    WAIT_MAX_S = 1.0         # longest wait for that margin before stepping anyway
+    SHIFT_K = 4.0            # 1/s, gain of the corrective shift on the COM error
+    SHIFT_MAX_M = 0.08       # largest corrective shift
+    SHIFT_FADE_S = 1.0       # time constant of its fading while four feet are down
     CONTROL_DT = 1.0 / 120.0  # controller period; the motors hold targets in between
     # One 1/240 s stepSimulation per runner call: numSubSteps=2 at a 2/240 s fixed step
     # is not the same dynamics for these position servos (it made the robot fall on
@@ -203,6 +266,8 @@ class LeggedProxy(Proxy):
         self.max_z = float((course.geometry or {}).get("max_z", 0.5))
         rough = not self.terrain.known  # lower the trunk where the ground is scanned
         self.h_nom = cap["rough_body_height_m" if rough else "body_height_m"] * self.scale
+        self.wide = cap["rough_stance_extra_m" if rough else "stance_extra_m"] * self.scale
+        self.speed = cap["rough_speed_mps" if rough else "speed_mps"]
 
         start = np.asarray(course.start_xyz, dtype=float)
         goal_c = 0.5 * (np.asarray(course.goal_min, float) + np.asarray(course.goal_max, float))
@@ -241,6 +306,15 @@ class LeggedProxy(Proxy):
                          physicsClientId=client)
         for j in self.joints:  # a little joint damping (the URDF has none)
             p.changeDynamics(self.body, j, jointDamping=0.05, physicsClientId=client)
+        # Links with mass, for the whole-body centre of mass.
+        n_links = p.getNumJoints(self.body, physicsClientId=client)
+        self.base_mass = p.getDynamicsInfo(self.body, -1, physicsClientId=client)[0]
+        self.mass_links = [j for j in range(n_links)
+                           if p.getDynamicsInfo(self.body, j, physicsClientId=client)[0] > 0.0]
+        self.link_mass = np.array([p.getDynamicsInfo(self.body, j, physicsClientId=client)[0]
+                                   for j in self.mass_links])
+        self.total_mass = self.base_mass + float(self.link_mass.sum())
+        self.toe_row = {leg: self.mass_links.index(j) for leg, j in self.toe.items()}
 
         # Gait state.
         self.yaw_des = yaw0
@@ -265,14 +339,16 @@ class LeggedProxy(Proxy):
         self.gait_t = 0.0
         self.held = 0.0
         self.hold_run = 0.0
+        self.shift = np.zeros(2)   # COM correction added to the body position
+        self.wait_run = 0.0        # time the clock has waited for support at a swing start
+        self.waited = 0.0
         return self.body
 
     # --------------------------------------------------------------- helpers
     def _nominal_foot_offset(self, leg: str) -> np.ndarray:
         hx, hy = self.hip_xy[leg]
         side = 1.0 if leg[1] == "L" else -1.0
-        wide = self.capability["stance_extra_m"] * self.scale
-        return np.array([hx, hy + side * (self.lateral + wide), 0.0])
+        return np.array([hx, hy + side * (self.lateral + self.wide), 0.0])
 
     def _joint_targets(self, base: np.ndarray, pitch: float, yaw: float,
                        actual: tuple[np.ndarray, np.ndarray] | None,
@@ -386,6 +462,19 @@ class LeggedProxy(Proxy):
                                  physicsClientId=self.client)
         return any(c[2] != self.body and c[7][2] > min_normal_z for c in pts)
 
+    def _sense(self, pos: tuple) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Whole-body centre of mass and toe positions (one getLinkStates call)."""
+        ls = p.getLinkStates(self.body, self.mass_links, physicsClientId=self.client)
+        xyz = np.array([s[0] for s in ls])
+        com = (self.base_mass * np.asarray(pos) + self.link_mass @ xyz) / self.total_mass
+        toes = {leg: xyz[r] for leg, r in self.toe_row.items()}
+        return com, toes
+
+    def _support(self, leg: str, toes: dict[str, np.ndarray]) -> list[np.ndarray]:
+        """The support triangle while ``leg`` swings (a swinging support foot at its goal)."""
+        return [self.swing[o]["goal"][:2] if o in self.swing else toes[o][:2]
+                for o in LEGS if o != leg]
+
     # --------------------------------------------------------------- control
     def control(self, client: int, t: float) -> None:
         """Advance the gait to time ``t`` and send joint position targets.
@@ -415,6 +504,35 @@ class LeggedProxy(Proxy):
         if walking and tilted and self.hold_run < self.HOLD_MAX_S:
             walking = False
             self.held += dt
+        # Support gate: the clock does not enter a swing slot until the COM is at
+        # least GATE_M inside the triangle of the three other (actual) feet; while
+        # it waits, the body is shifted towards a point TARGET_M inside.
+        if self.GATE_M is not None and t >= self.SETTLE_S:
+            com, toes = self._sense(pos)
+            g = self.gait_t + (dt if walking else 0.0)
+            ph = (g / cycle) % 1.0
+            for a, b, legs in _CRAWL:
+                if a <= ph < b:
+                    break
+            waiting = False
+            if walking and legs and (int(g // cycle), legs[0]) not in self.started:
+                tri = self._support(legs[0], toes)
+                if (_tri_margin(com, tri) < self.GATE_M * self.scale
+                        and self.wait_run < self.WAIT_MAX_S):
+                    waiting = True
+                    walking = False
+                    self.wait_run += dt
+                    self.waited += dt
+                    target = _closest_in_triangle(com[:2], tri, self.TARGET_M * self.scale)
+                    self.shift += self.SHIFT_K * dt * (target - com[:2])
+                    n = float(np.linalg.norm(self.shift))
+                    lim = self.SHIFT_MAX_M * self.scale
+                    if n > lim:
+                        self.shift *= lim / n
+                else:
+                    self.wait_run = 0.0
+            if not waiting and not self.swing:   # four feet down: let the correction fade
+                self.shift *= max(0.0, 1.0 - dt / self.SHIFT_FADE_S)
         if walking:
             self.gait_t += dt
         # Lane frame: from the start towards the goal centre; stop over the goal centre.
@@ -422,7 +540,7 @@ class LeggedProxy(Proxy):
         lx0, ly0 = self.lane_origin
         along_goal = (self.goal_c[0] - lx0) * ux + (self.goal_c[1] - ly0) * uy
         along_des = (self.pos_des[0] - lx0) * ux + (self.pos_des[1] - ly0) * uy
-        speed = cap["speed_mps"] if along_des < along_goal else 0.0
+        speed = self.speed if along_des < along_goal else 0.0
 
         # Heading: steer back to the lane, rate limited.
         lat = ux * (pos[1] - ly0) - uy * (pos[0] - lx0)
@@ -468,11 +586,21 @@ class LeggedProxy(Proxy):
         pitch_t = -math.atan2(front - rear, span)
         z_t = 0.25 * sum(zs.values()) + self.h_nom
         k = min(1.0, dt / self.FILTER_S)
+        if self.REACH_MAX_M:
+            # Reach: no stance leg may need to be longer than REACH_MAX_M (hip above
+            # foot), or the trunk sags onto that leg and rolls towards it.
+            sp = math.sin(self.pitch_des)
+            hi = math.inf
+            for leg in LEGS:
+                hip_dz = -self.hip_xy[leg][0] * sp
+                hi = min(hi, zs[leg] + self.REACH_MAX_M * self.scale - hip_dz)
+            z_t = min(z_t, hi)
         self.pitch_des += k * (pitch_t - self.pitch_des)
         self.z_des += k * (z_t - self.z_des)
 
         sx, sy = -math.sin(self.yaw_des), math.cos(self.yaw_des)
-        base = (self.pos_des[0] + sway_y * sx, self.pos_des[1] + sway_y * sy, self.z_des)
+        base = (self.pos_des[0] + sway_y * sx + self.shift[0],
+                self.pos_des[1] + sway_y * sy + self.shift[1], self.z_des)
         # Attitude feedback: command the stance legs to roll the trunk past level by
         # ATT_GAIN times its tilt, so the low side pushes harder.
         roll_cmd = -self.ATT_GAIN * roll
@@ -511,7 +639,7 @@ class LeggedProxy(Proxy):
             pts = np.array([q + o for q in path for o in (0.0 * side, side, -side)])
             heights = self._scan(pts, start[2])
             over = float(np.nanmax(heights)) + toe_r if np.any(~np.isnan(heights)) else start[2]
-            clearance = cap["swing_clearance_m"] * self.scale
+            clearance = cap["rough_swing_clearance_m"] * self.scale
         apex = max(over, goal[2], start[2]) + clearance
         apex = min(apex, start[2] + cap["step_height_m"] * self.scale)
         self.swing[leg] = {"t0": t, "T": duration, "start": start, "goal": goal,
