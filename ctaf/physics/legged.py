@@ -407,8 +407,10 @@ class LeggedProxy(Proxy):
         """
         # Start above anything a foot could step onto, but below any ceiling.
         top = z_ref + min(0.35 * self.scale, max(0.0, self.max_z - z_ref) + 0.25 * self.scale)
-        frm = [(float(x), float(y), top) for x, y in xy]
-        to = [(float(x), float(y), top - 2.0) for x, y in xy]
+        xy = np.asarray(xy, dtype=float)[:, :2]
+        n = len(xy)
+        frm = np.column_stack([xy, np.full(n, top)]).tolist()
+        to = np.column_stack([xy, np.full(n, top - 2.0)]).tolist()
         hits = p.rayTestBatch(frm, to, physicsClientId=self.client)
         terrain = getattr(self, "terrain_id", None)
         out = np.full(len(frm), np.nan)
@@ -434,7 +436,8 @@ class LeggedProxy(Proxy):
         back = (0.05 * k, 0.10 * k, 0.15 * k)
         fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
         probe = ring + [(-d * fx, -d * fy) for d in back]
-        pts = np.array([nominal + np.array(o) + np.array(r) for o in offsets for r in probe])
+        pts = ((np.asarray(nominal, float)[None, None, :] + np.array(offsets)[:, None, :])
+               + np.array(probe)[None, :, :]).reshape(-1, 2)
         h = self._scan(pts, z_ref).reshape(len(offsets), len(probe))
         best, best_score = nominal, math.inf
         low = float(np.nanmin(h)) if np.any(~np.isnan(h)) else 0.0
@@ -508,7 +511,6 @@ class LeggedProxy(Proxy):
         # least GATE_M inside the triangle of the three other (actual) feet; while
         # it waits, the body is shifted towards a point TARGET_M inside.
         if self.GATE_M is not None and t >= self.SETTLE_S:
-            com, toes = self._sense(pos)
             g = self.gait_t + (dt if walking else 0.0)
             ph = (g / cycle) % 1.0
             for a, b, legs in _CRAWL:
@@ -516,6 +518,7 @@ class LeggedProxy(Proxy):
                     break
             waiting = False
             if walking and legs and (int(g // cycle), legs[0]) not in self.started:
+                com, toes = self._sense(pos)   # only at a swing start
                 tri = self._support(legs[0], toes)
                 if (_tri_margin(com, tri) < self.GATE_M * self.scale
                         and self.wait_run < self.WAIT_MAX_S):
