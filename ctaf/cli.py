@@ -180,6 +180,9 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--iterations", type=_positive_int, help="mcts: iterations per decision")
     sim.add_argument("--depth", type=_positive_int, help="mcts: tree depth (default: horizon)")
     sim.add_argument("--max-time", type=float, help="mcts: seconds per decision")
+    sim.add_argument("--mcts", action="append", metavar="KEY=VALUE",
+                     help="mcts: any DPWConfig field, e.g. min_autonomous_success=0.5 "
+                          "(repeatable; see docs/planner.md)")
     sim.add_argument("--json", help="write the summary as JSON here")
     sim.add_argument("--log", help="write each episode's event log (JSONL) into this folder")
     sim.set_defaults(func=_simulate)
@@ -194,6 +197,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--calibration")
     cmp_.add_argument("--prior", action="store_true")
     cmp_.add_argument("--out", help="folder for compare.csv, compare.md and rows.jsonl")
+    cmp_.add_argument("--mcts", action="append", metavar="KEY=VALUE",
+                      help="options of the mcts policy (repeatable), as for simulate")
     cmp_.set_defaults(func=_compare)
 
     sw = sub.add_parser("sweep", help="run a parameter sweep file (ctaf-sweep/1)")
@@ -220,6 +225,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="out/table1")
     p.add_argument("--iterations", type=_positive_int, help="mcts iterations per decision")
+    p.add_argument("--mcts", action="append", metavar="KEY=VALUE",
+                   help="options of the mcts policy (repeatable), as for simulate")
     p.set_defaults(func=_table1)
     p = esub.add_parser("formations", help="team formation analysis (paper Table II)")
     p.add_argument("scenario", nargs="?", default="urban")
@@ -231,6 +238,45 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=_positive_int, default=1)
     p.add_argument("--out", default="out/formations")
     p.set_defaults(func=_formations)
+
+
+def _mcts_options(args) -> dict:
+    """``--iterations``/``--depth``/``--max-time`` plus repeated ``--mcts KEY=VALUE``.
+
+    Every key is a :class:`ctaf.planning.config.DPWConfig` field; it is checked by
+    building the policy once, so a bad key or value is one line and exit code 2.
+    """
+    from ctaf.planning.config import DPWConfig
+    from ctaf.planning.registry import make_policy
+    options = {}
+    for key in ("iterations", "depth", "max_time"):
+        if getattr(args, key, None) is not None:
+            options[key] = getattr(args, key)
+    for item in getattr(args, "mcts", None) or []:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise InputError("argument", "--mcts", f"expected KEY=VALUE, got {item!r}")
+        value: object = text
+        if text.lower() in ("true", "false"):
+            value = text.lower() == "true"
+        else:
+            for kind in (int, float):
+                try:
+                    value = kind(text)
+                    break
+                except ValueError:
+                    pass
+        key = key.strip().replace("-", "_")
+        default = DPWConfig.__dataclass_fields__.get(key)
+        if default is not None and isinstance(default.default, (int, float)) \
+                and not isinstance(value, (int, float)):
+            raise InputError("argument", "--mcts", f"{key} must be a number, got {text!r}")
+        options[key] = value
+    try:
+        make_policy("mcts", **options)
+    except (ValueError, TypeError) as exc:
+        raise InputError("argument", "--mcts", str(exc)) from None
+    return options
 
 
 def _positive_int(text: str) -> int:
@@ -317,9 +363,9 @@ def _simulate(args) -> int:
     capability = load_model(args.calibration, args.prior)  # validates the file early
     options = {}
     if args.policy == "mcts":
-        for key in ("iterations", "depth", "max_time"):
-            if getattr(args, key) is not None:
-                options[key] = getattr(args, key)
+        options = _mcts_options(args)
+    elif args.mcts:
+        raise InputError("argument", "--mcts", f"only for --policy mcts, not {args.policy}")
     rows = run_episodes(scenario, args.policy, args.episodes, args.seed, args.workers,
                         policy_options=options, calibration=args.calibration,
                         prior=args.prior, log_dir=args.log)
@@ -349,8 +395,12 @@ def _compare(args) -> int:
                              f"(known: {', '.join(sorted(known))})")
     scenario = _load(args.scenario, args.team)
     capability = load_model(args.calibration, args.prior)
+    options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
+    if args.mcts and "mcts" not in policies:
+        raise InputError("argument", "--mcts", "given but mcts is not in --policies")
     table, _ = compare_policies(scenario, policies, args.episodes, args.seed, args.workers,
-                                args.out, args.calibration, args.prior)
+                                args.out, args.calibration, args.prior,
+                                policy_options=options)
     print(f"{scenario.name}: {args.episodes} episodes per policy, seed {args.seed}, "
           f"capability {capability.label}")
     print(table)
@@ -397,7 +447,7 @@ def _sweep(args) -> int:
 
 def _table1(args) -> int:
     from ctaf.experiments.table1 import format_rows, run_table1
-    options = {"iterations": args.iterations} if args.iterations else None
+    options = _mcts_options(args) or None
     rows = run_table1(args.episodes, args.workers, args.seed, args.out, mcts_options=options)
     print(f"Table I (urban): {args.episodes} episodes per policy, seed {args.seed}")
     print(format_rows(rows))

@@ -15,6 +15,7 @@ from ctaf.mission.actions import GUIDED, SEARCH_ACTION, STAY_ACTION, Action
 from ctaf.mission.model import MissionModel
 from ctaf.planning.baselines import BASELINES
 from ctaf.planning.policy import Policy
+from ctaf.planning.registry import make_policy
 from ctaf.sim.world import run_episode
 from ctaf.world.scenario import load_scenario
 
@@ -206,3 +207,29 @@ def test_store_is_not_reused_for_another_scenario(urban, tmp_path):
     assert all(r["mission_time_s"] <= 60.0 for r in second)
     assert first != second
     assert len(store.read_text().splitlines()) == 40
+
+
+@pytest.mark.parametrize("args,field", [
+    (["--mcts", "bogus=1"], "unknown mcts option 'bogus'"),
+    (["--mcts", "min_success=abc"], "min_success must be a number"),
+    (["--mcts", "rollout=fast"], "rollout must be one of"),
+    (["--mcts", "novalue"], "expected KEY=VALUE"),
+])
+def test_cli_bad_mcts_option_is_one_line_exit_2(args, field):
+    proc = subprocess.run([sys.executable, "-m", "ctaf.cli", "simulate", "urban", "--policy",
+                           "mcts", "--episodes", "1", *args], capture_output=True, text=True)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--mcts" in lines[0] and field in lines[0]
+
+
+def test_cli_mcts_options_reach_the_planner():
+    from ctaf.cli import _mcts_options, build_parser
+    args = build_parser().parse_args(
+        ["simulate", "urban", "--policy", "mcts", "--iterations", "7",
+         "--mcts", "min_autonomous_success=0.5", "--mcts", "keep_tree=true"])
+    options = _mcts_options(args)
+    assert options == {"iterations": 7, "min_autonomous_success": 0.5, "keep_tree": True}
+    policy = make_policy("mcts", **options)
+    assert (policy.config.n_iterations, policy.config.min_autonomous_success,
+            policy.config.keep_tree) == (7, 0.5, True)

@@ -248,6 +248,20 @@ class JointActionSampler:
         0.9 when unset); else the full-supervision choice while the supervisor has
         capacity, otherwise stay.
         """
+        if not fixed:  # rollouts: memoized per state, like the supervision choice
+            key = ("hybrid", state)
+            cache = self._cache
+            if cache.get("model") is not model or len(cache) > 50_000:
+                cache.clear()
+                cache["model"] = model
+            hit = cache.get(key)
+            if hit is None:
+                hit = cache[key] = self._hybrid_joint(model, state, fixed)
+            return hit
+        return self._hybrid_joint(model, state, fixed)
+
+    def _hybrid_joint(self, model: MissionModel, state: MissionState,
+                      fixed: Mapping[int, Action]) -> JointAction:
         rules = model.rules
         threshold = self.min_autonomous or 0.9
         guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
