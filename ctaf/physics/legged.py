@@ -264,7 +264,7 @@ class LeggedProxy(Proxy):
         self.hip_xy = {k: np.array(v) * self.scale for k, v in _HIP_XY.items()}
         self.terrain = TerrainModel(course)
         self.max_z = float((course.geometry or {}).get("max_z", 0.5))
-        rough = not self.terrain.known  # lower the trunk where the ground is scanned
+        rough = self.rough = not self.terrain.known  # scanned ground: lower, wider, gated
         self.h_nom = cap["rough_body_height_m" if rough else "body_height_m"] * self.scale
         self.wide = cap["rough_stance_extra_m" if rough else "stance_extra_m"] * self.scale
         self.speed = cap["rough_speed_mps" if rough else "speed_mps"]
@@ -510,7 +510,7 @@ class LeggedProxy(Proxy):
         # Support gate: the clock does not enter a swing slot until the COM is at
         # least GATE_M inside the triangle of the three other (actual) feet; while
         # it waits, the body is shifted towards a point TARGET_M inside.
-        if self.GATE_M is not None and t >= self.SETTLE_S:
+        if self.GATE_M is not None and self.rough and t >= self.SETTLE_S:
             g = self.gait_t + (dt if walking else 0.0)
             ph = (g / cycle) % 1.0
             for a, b, legs in _CRAWL:
@@ -589,7 +589,7 @@ class LeggedProxy(Proxy):
         pitch_t = -math.atan2(front - rear, span)
         z_t = 0.25 * sum(zs.values()) + self.h_nom
         k = min(1.0, dt / self.FILTER_S)
-        if self.REACH_MAX_M:
+        if self.REACH_MAX_M and self.rough:
             # Reach: no stance leg may need to be longer than REACH_MAX_M (hip above
             # foot), or the trunk sags onto that leg and rolls towards it.
             sp = math.sin(self.pitch_des)
