@@ -12,7 +12,7 @@ format = "ctaf-sweep/1"
 name = "t"
 scenario = "urban"
 policies = ["supervision"]
-episodes = 150
+episodes = 400
 seed = 4
 [grid]
 "comms.range_m" = [10.0, 40.0]
@@ -35,7 +35,7 @@ def test_apply_point_changes_the_scenario(urban):
     ('format = "ctaf-sweep/1"', 'format = "x"', "format"),
     ('policies = ["supervision"]', 'policies = ["greedy"]', "policies"),
     ('"comms.range_m"', '"comms.power"', "grid.comms.power"),
-    ('episodes = 150', 'episodes = 0', "episodes"),
+    ('episodes = 400', 'episodes = 0', "episodes"),
 ])
 def test_bad_sweep_files(tmp_path, old, new, field):
     path = tmp_path / "s.toml"
@@ -57,7 +57,7 @@ def test_shorter_radio_range_reports_less_and_resumes(tmp_path):
     sizes = [len(p.read_text().splitlines()) for p in stores]
     _, again = run_sweep(spec, tmp_path / "out", progress=False)
     assert again == rows
-    assert [len(p.read_text().splitlines()) for p in stores] == sizes == [150, 150]
+    assert [len(p.read_text().splitlines()) for p in stores] == sizes == [400, 400]
 
 
 def test_dask_backend_gives_the_same_rows(urban):
