@@ -148,17 +148,20 @@ class JointActionSampler:
         self._supervision = FullSupervision()
         self._cache: dict = {}
 
-    def supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
-        """The full-supervision baseline's action for robot ``i`` (alone), memoized."""
-        key = (state, i)
+    def _memo(self, model: MissionModel, key, compute, *args):
+        """``compute(*args)``, memoized per model (the cache is dropped when it grows)."""
         cache = self._cache
         if cache.get("model") is not model or len(cache) > 50_000:
             cache.clear()
             cache["model"] = model
         hit = cache.get(key)
         if hit is None:
-            hit = cache[key] = self._supervision_choice(model, state, i)
+            hit = cache[key] = compute(*args)
         return hit
+
+    def supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
+        """The full-supervision baseline's action for robot ``i`` (alone), memoized."""
+        return self._memo(model, (state, i), self._supervision_choice, model, state, i)
 
     def _supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
         sup = self._supervision
@@ -207,7 +210,7 @@ class JointActionSampler:
 
     def heuristic(self, model: MissionModel, state: MissionState,
                   fixed: Mapping[int, Action], kind: str) -> JointAction:
-        """The naive or the (capacity-trimmed) supervision joint action.
+        """The naive, the (capacity-trimmed) supervision or the hybrid joint action.
 
         With ``min_success`` set, a robot whose heuristic action is risky stays.
         """
@@ -220,6 +223,30 @@ class JointActionSampler:
                     model, state, i, a, self.min_success, self.min_autonomous) else a
                     for i, a in enumerate(joint))
             return joint
+        return self._supervised_joint(model, state, fixed, None)
+
+    def hybrid_joint(self, model: MissionModel, state: MissionState,
+                     fixed: Mapping[int, Action]) -> JointAction:
+        """Supervised autonomy: autonomy where it is safe, the supervisor elsewhere.
+
+        Per robot: search where coverage can rise; else frontier-seeking when none
+        of the moves the coverage policy may make is risky (``min_autonomous``,
+        0.9 when unset); else the full-supervision choice while the supervisor has
+        capacity, otherwise stay. Memoized per state when nothing is fixed (rollouts).
+        """
+        threshold = self.min_autonomous or 0.9
+        if fixed:
+            return self._supervised_joint(model, state, fixed, threshold)
+        return self._memo(model, ("hybrid", state), self._supervised_joint,
+                          model, state, fixed, threshold)
+
+    def _supervised_joint(self, model: MissionModel, state: MissionState,
+                          fixed: Mapping[int, Action], autonomy: float | None) -> JointAction:
+        """Supervision choices trimmed to the supervisor's capacity (surplus robots stay).
+
+        With ``autonomy`` set, a robot that has nothing to search takes frontier-seeking
+        instead when no move it may make is below that unsupervised success.
+        """
         rules = model.rules
         guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
         joint = []
@@ -230,54 +257,13 @@ class JointActionSampler:
             if not rules.is_active(state, i):
                 joint.append(STAY_ACTION)
                 continue
-            a = self.supervision_choice(model, state, i)
-            if a.kind == GUIDED:
-                if guided >= model.capacity:
-                    a = STAY_ACTION
-                else:
-                    guided += 1
-            joint.append(a)
-        return tuple(joint)
-
-    def hybrid_joint(self, model: MissionModel, state: MissionState,
-                     fixed: Mapping[int, Action]) -> JointAction:
-        """Supervised autonomy: autonomy where it is safe, the supervisor elsewhere.
-
-        Per robot: search where coverage can rise; else frontier-seeking when none
-        of the moves the coverage policy may make is risky (``min_autonomous``,
-        0.9 when unset); else the full-supervision choice while the supervisor has
-        capacity, otherwise stay.
-        """
-        if not fixed:  # rollouts: memoized per state, like the supervision choice
-            key = ("hybrid", state)
-            cache = self._cache
-            if cache.get("model") is not model or len(cache) > 50_000:
-                cache.clear()
-                cache["model"] = model
-            hit = cache.get(key)
-            if hit is None:
-                hit = cache[key] = self._hybrid_joint(model, state, fixed)
-            return hit
-        return self._hybrid_joint(model, state, fixed)
-
-    def _hybrid_joint(self, model: MissionModel, state: MissionState,
-                      fixed: Mapping[int, Action]) -> JointAction:
-        rules = model.rules
-        threshold = self.min_autonomous or 0.9
-        guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
-        naive = naive_joint(model, state, fixed)
-        joint = []
-        for i, a in enumerate(naive):
-            if i in fixed or a.kind != FRONTIER:
-                joint.append(a)
-                continue
-            if not rules.is_active(state, i):
-                joint.append(STAY_ACTION)
-                continue
-            if rules.has_frontier_target(state, i) and not risky(
-                    model, state, i, a, threshold, threshold):
-                joint.append(a)
-                continue
+            if autonomy is not None:
+                robot = state.robots[i]
+                searchable = robot.status & PERCEIVING and state.coverage[robot.location] < 2
+                if not searchable and rules.has_frontier_target(state, i) and not risky(
+                        model, state, i, FRONTIER_ACTION, autonomy, autonomy):
+                    joint.append(FRONTIER_ACTION)
+                    continue
             a = self.supervision_choice(model, state, i)
             if a.kind == GUIDED:
                 if guided >= model.capacity:
