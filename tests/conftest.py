@@ -98,3 +98,18 @@ def urban_model_factory(urban, prior_model):
                                            prior_model)
         return cache[capacity]
     return make
+
+
+def step_until_idle(model: MissionModel, state, joint, robot: int, rng):
+    """MDP steps with ``joint`` until ``robot``'s action is over: (state, reward, seconds).
+
+    One step is one decision epoch (the next robot to be free), so an action longer
+    than a teammate's takes several steps; the teammates repeat their action.
+    """
+    start, total = state.time_s, 0.0
+    state, reward, _ = model.step(state, joint, rng)
+    total += reward
+    while state.tasks[robot] is not None and not model.is_terminal(state):
+        state, reward, _ = model.step(state, joint, rng)
+        total += reward
+    return state, total, state.time_s - start

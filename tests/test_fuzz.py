@@ -74,12 +74,13 @@ def test_random_joint_actions_keep_supervisor_and_health_rules(urban_model_facto
     for _ in range(30):
         if model.is_terminal(state):
             break
+        busy = model.rules.busy_actions(state)
         joint = []
-        guided = 0
+        guided = sum(1 for a in busy.values() if a.kind == GUIDED)
         for i in range(model.n_robots):
             options = model.robot_actions(state, i)
             a = options[int(rng.integers(len(options)))]
-            if a.kind == GUIDED:
+            if a.kind == GUIDED and i not in busy:
                 guided += 1
                 if guided > model.capacity:
                     a = Action(3)
@@ -89,4 +90,6 @@ def test_random_joint_actions_keep_supervisor_and_health_rules(urban_model_facto
         nxt, reward, _ = model.step(state, joint, rng)
         assert nxt.time_s > state.time_s and reward >= 0
         assert nxt.failures >= state.failures
+        # the supervisor is never shared beyond its capacity by tasks in progress
+        assert sum(1 for t in nxt.tasks if t is not None and t.kind == GUIDED) <= model.capacity
         state = nxt

@@ -20,6 +20,8 @@ from ctaf.planning.registry import make_policy
 from ctaf.sim.world import run_episode
 from ctaf.world.scenario import load_scenario, parse_scenario
 
+from conftest import step_until_idle
+
 warnings.filterwarnings("ignore", message=".*calibration.*")
 
 
@@ -376,9 +378,16 @@ def test_guided_moves_cost_the_supervisors_command_time(urban):
     assert rules.move_time(0, e, True) == pytest.approx(rules.travel_time[0][e] + 60.0)
     assert rules.move_time(0, e, False) == pytest.approx(rules.travel_time[0][e])
     s = urban.initial_state(np.random.default_rng(0))._replace(coverage=(2,) + (0,) * 6)
-    guided, _, info_g = urban.step(s, (Action(GUIDED, 1), STAY_ACTION), np.random.default_rng(0))
+    _, _, guided_s = step_until_idle(urban, s, (Action(GUIDED, 1), STAY_ACTION), 0,
+                                     np.random.default_rng(0))
     from ctaf.mission.actions import FRONTIER_ACTION
-    auto, _, info_a = urban.step(s, (FRONTIER_ACTION, STAY_ACTION), np.random.default_rng(0))
+    _, _, auto_s = step_until_idle(urban, s, (FRONTIER_ACTION, STAY_ACTION), 0,
+                                   np.random.default_rng(0))
     travel = rules.travel_time[0][e]
-    assert info_g.duration_s == pytest.approx(travel + 60.0)
-    assert info_a.duration_s == pytest.approx(max(travel, rules.stay_time))
+    assert guided_s == pytest.approx(travel + 60.0)
+    assert auto_s == pytest.approx(travel)
+    # semi-Markov: the first step ends when the first robot is free (the stay)
+    nxt, _, info = urban.step(s, (Action(GUIDED, 1), STAY_ACTION), np.random.default_rng(0))
+    assert info.duration_s == pytest.approx(min(travel + 60.0, rules.stay_time))
+    assert nxt.tasks[0] is not None and nxt.tasks[0].finish_s == pytest.approx(travel + 60.0)
+    assert urban.robot_actions(nxt, 0) == [Action(GUIDED, 1)]  # it carries on

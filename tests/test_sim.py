@@ -19,7 +19,7 @@ from ctaf.planning.registry import make_policy
 from ctaf.sim.world import run_episode
 from ctaf.world.scenario import load_scenario
 
-from conftest import MINIMAL, write_toml
+from conftest import MINIMAL, step_until_idle, write_toml
 
 
 class Script(Policy):
@@ -71,7 +71,7 @@ def test_sim_and_mdp_agree_on_traversal(urban_model):
     for _ in range(n):
         s = urban_model.initial_state(rng)
         for a in plan[wheeled]:
-            s, _, _ = urban_model.step(s, (STAY_ACTION, a), rng)
+            s, _, _ = step_until_idle(urban_model, s, (STAY_ACTION, a), wheeled, rng)
         mdp_fail += s.failures
     rules = urban_model.rules
     e1 = rules.passage_between[(0, m1)]

@@ -1,8 +1,11 @@
 """The mission MDP as a generative model: ``step(state, joint_action, rng)``.
 
-One MDP step is one decision epoch: every active robot carries out its action,
-the clock advances by the longest action, then artifacts are reported over the
-radio network. All outcomes come from :class:`ctaf.mission.rules.Rules`.
+One MDP step is one decision epoch of the SimPy world: the idle robots start
+their actions, the clock runs until the next robot is free (its task ends, or it
+deploys), the tasks ending then take effect and artifacts are reported over the
+radio network. Robots mid-action carry on, so a step is semi-Markov: its duration
+is the time to the next epoch. All outcomes come from
+:class:`ctaf.mission.rules.Rules`.
 """
 
 from __future__ import annotations
@@ -12,10 +15,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ctaf.capability.model import CapabilityModel
-from ctaf.mission.actions import (FRONTIER, GUIDED, SEARCH, Action,
-                                  JointAction, respects_supervisor)
+from ctaf.mission.actions import Action, JointAction, respects_supervisor
 from ctaf.mission.rules import Rules, belief_view, initial_state
-from ctaf.mission.state import FAILED, MOBILE, MissionState
+from ctaf.mission.state import FAILED, MissionState
 from ctaf.world.scenario import Scenario
 
 
@@ -58,49 +60,32 @@ class MissionModel:
 
     def step(self, state: MissionState, joint: JointAction,
              rng: np.random.Generator) -> tuple[MissionState, float, StepInfo]:
-        """Sample (next_state, reward, info) for ``joint`` from ``state``.
+        """Sample (next_state, reward, info) for ``joint`` from ``state`` (semi-Markov).
 
-        Robots act in index order; an inactive robot's action is ignored. A robot
-        whose frontier policy finds nowhere to go stays.
+        Every idle, deployed robot starts its action from ``joint`` (robots with a
+        task in progress carry on; their entries are ignored). The clock then runs
+        to the next decision epoch, the first moment a task ends or a robot deploys,
+        exactly as in the SimPy world: flat batteries land flyers, the tasks ending
+        then take effect in robot order, and artifacts are reported over the radio.
         """
         rules = self.rules
-        longest = 0.0
         failures_before = 0
         found_before = state.reported + state.lost
         for r in state.robots:
             found_before += r.unreported
             if r.status & FAILED:
                 failures_before += 1
-        start = rules.start_time
+        tasks = state.tasks
         for i, action in enumerate(joint):
-            robot = state.robots[i]
-            if not robot.status & MOBILE or state.time_s < start[i]:
-                continue
-            kind = action.kind
-            if kind == FRONTIER or kind == GUIDED:
-                if kind == FRONTIER:
-                    move = rules.frontier_target(state, i, rng)
-                else:
-                    target = action.target
-                    move = (target, rules.passage_between[(state.robots[i].location, target)])
-                if move is None:
-                    duration = rules.stay_time
-                else:
-                    duration = rules.move_time(i, move[1], kind == GUIDED)
-                    state = rules.cross(state, i, move[0], move[1], kind == GUIDED, rng)
-            elif kind == SEARCH:
-                duration = rules.search_time[i][state.robots[i].location]
-                state = rules.search(state, i, rng)
-            else:
-                duration = rules.stay_time
-            if duration > longest:
-                longest = duration
-        if longest == 0.0:
-            longest = rules.stay_time
-        state = MissionState(state.time_s + longest, state.robots, state.visited,
-                             state.coverage, state.remaining, state.reported, state.lost,
-                             state.collapsed, state.comms)
+            if tasks[i] is None and rules.is_active(state, i):
+                state = rules.begin(state, i, action, rng)
+        start_s = state.time_s
+        now = rules.next_epoch(state)
+        state = state._replace(time_s=now)
         state = rules.apply_battery(state)
+        for i, task in enumerate(state.tasks):
+            if task is not None and task.finish_s <= now:
+                state = rules.finish(state, i, rng)
         state, reward = rules.report(state)
         failures = -failures_before
         found = state.reported + state.lost - found_before
@@ -108,4 +93,4 @@ class MissionModel:
             found += r.unreported
             if r.status & FAILED:
                 failures += 1
-        return state, float(reward), StepInfo(longest, failures, found)
+        return state, float(reward), StepInfo(now - start_s, failures, found)

@@ -39,9 +39,10 @@ import math
 import numpy as np
 
 from ctaf.capability.model import CapabilityModel
-from ctaf.mission.actions import GUIDED, Action
+from ctaf.mission.actions import (FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH,
+                                  SEARCH_ACTION, STAY, STAY_ACTION, Action)
 from ctaf.mission.state import (DOCKED, FAILED, MOBILE, PERCEIVING, UNKNOWN,
-                                MissionState, RobotState)
+                                MissionState, RobotState, Task)
 from ctaf.world.comms import CommsModel, connected_sectors
 from ctaf.world.map import MissionMap
 from ctaf.world.scenario import Scenario
@@ -164,12 +165,13 @@ class Rules:
                 robot.location, (robot.status & ~MOBILE) | FAILED, 0),) + robots[i + 1:]
             return MissionState(state.time_s, robots, state.visited, state.coverage,
                                 state.remaining, state.reported,
-                                state.lost + robot.unreported, state.collapsed, state.comms)
+                                state.lost + robot.unreported, state.collapsed, state.comms,
+                                state.tasks)
         robots = robots[:i] + (RobotState(target, robot.status, robot.unreported),) \
             + robots[i + 1:]
         state = MissionState(state.time_s, robots, state.visited | (1 << target),
                              state.coverage, state.remaining, state.reported, state.lost,
-                             state.collapsed, state.comms)
+                             state.collapsed, state.comms, state.tasks)
         return self.raise_coverage(state, i, target, 1, rng)
 
     def search(self, state: MissionState, i: int, rng: np.random.Generator) -> MissionState:
@@ -198,7 +200,8 @@ class Rules:
         remaining_all = state.remaining[:sector] + (remaining - found,) + \
             state.remaining[sector + 1:]
         return MissionState(state.time_s, robots, state.visited, coverage, remaining_all,
-                            state.reported, state.lost, state.collapsed, state.comms)
+                            state.reported, state.lost, state.collapsed, state.comms,
+                            state.tasks)
 
     def draw_prior_artifacts(self, coverage: int, sector: int,
                              rng: np.random.Generator) -> int:
@@ -227,6 +230,75 @@ class Rules:
             return float(remaining)
         return self.prior_probability(state.coverage[sector], sector)
 
+    # -- tasks: an action from its start to its outcome ---------------------
+    def begin(self, state: MissionState, i: int, action: Action,
+              rng: np.random.Generator) -> MissionState:
+        """Robot i starts ``action`` now: a move fixes its target, every task its finish.
+
+        Frontier-seeking draws its target from the coverage policy; a guided move
+        whose passage is gone, or a frontier move with nowhere to go, becomes a stay.
+        """
+        robot = state.robots[i]
+        now = state.time_s
+        kind = action.kind
+        if kind == FRONTIER or kind == GUIDED:
+            if kind == FRONTIER:
+                move = self.frontier_target(state, i, rng)
+            else:
+                passage = self.passage_between.get((robot.location, action.target))
+                move = None if passage is None or state.collapsed >> passage & 1 \
+                    else (action.target, passage)
+            if move is None:
+                task = Task(STAY, -1, -1, now + self.stay_time)
+            else:
+                task = Task(kind, move[0], move[1],
+                            now + self.move_time(i, move[1], kind == GUIDED))
+        elif kind == SEARCH:
+            task = Task(SEARCH, -1, -1, now + self.search_time[i][robot.location])
+        else:
+            task = Task(STAY, -1, -1, now + self.stay_time)
+        tasks = state.tasks
+        return state._replace(tasks=tasks[:i] + (task,) + tasks[i + 1:])
+
+    def finish(self, state: MissionState, i: int, rng: np.random.Generator) -> MissionState:
+        """Robot i's task ends: the crossing or the search takes effect (if it still can)."""
+        task = state.tasks[i]
+        tasks = state.tasks
+        state = state._replace(tasks=tasks[:i] + (None,) + tasks[i + 1:])
+        if task is None or not state.robots[i].status & MOBILE:
+            return state
+        if task.kind == FRONTIER or task.kind == GUIDED:
+            return self.cross(state, i, task.target, task.passage, task.kind == GUIDED, rng)
+        if task.kind == SEARCH:
+            return self.search(state, i, rng)
+        return state
+
+    def next_epoch(self, state: MissionState) -> float:
+        """When the next robot becomes free: a task ends or a robot deploys.
+
+        Capped at the time limit; with nothing pending it is one stay from now.
+        """
+        now = state.time_s
+        t = math.inf
+        for task in state.tasks:
+            if task is not None and task.finish_s < t:
+                t = task.finish_s
+        for i, r in enumerate(state.robots):
+            start = self.start_time[i]
+            if now < start < t and r.status & MOBILE:
+                t = start
+        if t == math.inf:
+            t = now + self.stay_time
+        return min(t, self.time_limit)
+
+    def busy_actions(self, state: MissionState) -> dict[int, Action]:
+        """The action each robot with a task in progress is carrying out."""
+        out = {}
+        for i, task in enumerate(state.tasks):
+            if task is not None:
+                out[i] = task_action(task)
+        return out
+
     # -- reporting, battery, termination -----------------------------------
     def report(self, state: MissionState) -> tuple[MissionState, int]:
         """Hand over artifacts of every robot in radio contact with the base."""
@@ -246,7 +318,7 @@ class Rules:
             return state, 0
         return MissionState(state.time_s, tuple(robots), state.visited, state.coverage,
                             state.remaining, state.reported + gained, state.lost,
-                            state.collapsed, state.comms), gained
+                            state.collapsed, state.comms, state.tasks), gained
 
     def apply_battery(self, state: MissionState) -> MissionState:
         """Land every flyer whose flight endurance has run out."""
@@ -326,14 +398,27 @@ class Rules:
         return [j for j, e in self.adjacency[loc] if not state.collapsed >> e & 1]
 
     def robot_actions(self, state: MissionState, i: int) -> list[Action]:
-        """All actions of robot i in ``state`` (a single stay if it cannot act)."""
-        from ctaf.mission.actions import FRONTIER_ACTION, SEARCH_ACTION, STAY_ACTION
+        """All actions of robot i in ``state``.
+
+        A robot with a task in progress has just that one (it carries on); a robot
+        that cannot act has a single stay.
+        """
+        task = state.tasks[i] if state.tasks else None
+        if task is not None:
+            return [task_action(task)]
         if not self.is_active(state, i):
             return [STAY_ACTION]
         actions = [FRONTIER_ACTION]
         actions += [Action(GUIDED, j) for j in self.guided_targets(state, i)]
         actions += [SEARCH_ACTION, STAY_ACTION]
         return actions
+
+
+def task_action(task: Task) -> Action:
+    """The action a task carries out (a guided move keeps its target)."""
+    if task.kind == GUIDED:
+        return Action(GUIDED, task.target)
+    return (FRONTIER_ACTION, None, SEARCH_ACTION, STAY_ACTION)[task.kind]
 
 
 def _replace_robot(robots: tuple[RobotState, ...], i: int, new: RobotState):
@@ -359,7 +444,7 @@ def initial_state(rules: Rules, rng: np.random.Generator | None = None) -> Missi
     coverage[rules.base] = 1
     return MissionState(time_s=0.0, robots=robots, visited=1 << rules.base,
                         coverage=tuple(coverage), remaining=tuple(remaining), reported=0,
-                        lost=0, collapsed=0, comms=0)
+                        lost=0, collapsed=0, comms=0, tasks=(None,) * rules.n_robots)
 
 
 def belief_view(rules: Rules, state: MissionState) -> MissionState:

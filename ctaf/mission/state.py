@@ -1,4 +1,9 @@
-"""The mission state s = (s^m map, s^x robots, s^r mission): compact and hashable."""
+"""The mission state s = (s^m map, s^x robots, s^r mission): compact and hashable.
+
+The state also holds each robot's task in progress (the action it started, with
+its finish time), so one MDP step is one decision epoch of the SimPy world: the
+next moment some robot finishes its action (a semi-Markov step).
+"""
 
 from __future__ import annotations
 
@@ -22,6 +27,23 @@ class RobotState(NamedTuple):
     unreported: int
 
 
+class Task(NamedTuple):
+    """An action in progress.
+
+    Attributes:
+        kind: the action kind (``ctaf.mission.actions``); a move whose target was
+            gone when it started is a stay.
+        target: the sector a move goes to (-1 for search and stay).
+        passage: the passage a move crosses (-1 for search and stay).
+        finish_s: mission time at which the action ends and its outcome applies.
+    """
+
+    kind: int
+    target: int
+    passage: int
+    finish_s: float
+
+
 class MissionState(NamedTuple):
     """The full mission state.
 
@@ -35,6 +57,7 @@ class MissionState(NamedTuple):
         lost: found artifacts lost with their robot before being reported.
         collapsed: bitmask of passages that collapsed.
         comms: index of the active comms condition (0 = nominal).
+        tasks: per robot, its Task in progress or None (idle, or not yet deployed).
     """
 
     time_s: float
@@ -46,6 +69,7 @@ class MissionState(NamedTuple):
     lost: int
     collapsed: int
     comms: int
+    tasks: tuple[Task | None, ...] = ()
 
     @property
     def failures(self) -> int:

@@ -56,6 +56,7 @@ def naive_joint(model: MissionModel, state: MissionState,
     start = rules.start_time
     now = state.time_s
     coverage = state.coverage
+    fixed = fixed_at(model, state, fixed)
     joint = []
     for i, r in enumerate(state.robots):
         if fixed and i in fixed:
@@ -67,6 +68,16 @@ def naive_joint(model: MissionModel, state: MissionState,
         else:
             joint.append(FRONTIER_ACTION)
     return tuple(joint)
+
+
+def fixed_at(model: MissionModel, state: MissionState,
+             fixed: Mapping[int, Action] | None) -> Mapping[int, Action]:
+    """The actions held fixed in ``state``: ``fixed``, and every task in progress."""
+    if not any(state.tasks):
+        return fixed or {}
+    out = dict(fixed or {})
+    out.update(model.rules.busy_actions(state))
+    return out
 
 
 def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
@@ -174,9 +185,12 @@ class JointActionSampler:
 
     def options(self, model: MissionModel, state: MissionState,
                 fixed: Mapping[int, Action]) -> list[tuple[list[Action], list[float]] | None]:
-        """Per robot: (actions, cumulative weights), or None for a fixed robot."""
+        """Per robot: (actions, cumulative weights), or None for a fixed robot.
+
+        ``fixed`` must already hold the tasks in progress (:func:`fixed_at`).
+        """
         rules = model.rules
-        naive = naive_joint(model, state)
+        naive = naive_joint(model, state, fixed)
         out: list = []
         for i in range(model.n_robots):
             if i in fixed:
@@ -213,17 +227,19 @@ class JointActionSampler:
         """The naive, the (capacity-trimmed) supervision or the hybrid joint action.
 
         With ``min_success`` set, a robot whose heuristic action is risky stays.
+        Robots in ``fixed`` and robots with a task in progress keep their action.
         """
         if kind == "hybrid":
             return self.hybrid_joint(model, state, fixed)
         if kind == "naive":
+            fixed = fixed_at(model, state, fixed)
             joint = naive_joint(model, state, fixed)
             if self.min_success > 0 or self.min_autonomous > 0:
                 joint = tuple(STAY_ACTION if i not in fixed and risky(
                     model, state, i, a, self.min_success, self.min_autonomous) else a
                     for i, a in enumerate(joint))
             return joint
-        return self._supervised_joint(model, state, fixed, None)
+        return self._supervised_joint(model, state, fixed_at(model, state, fixed), None)
 
     def hybrid_joint(self, model: MissionModel, state: MissionState,
                      fixed: Mapping[int, Action]) -> JointAction:
@@ -236,9 +252,10 @@ class JointActionSampler:
         """
         threshold = self.min_autonomous or 0.9
         if fixed:
-            return self._supervised_joint(model, state, fixed, threshold)
+            return self._supervised_joint(model, state, fixed_at(model, state, fixed),
+                                          threshold)
         return self._memo(model, ("hybrid", state), self._supervised_joint,
-                          model, state, fixed, threshold)
+                          model, state, fixed_at(model, state, None), threshold)
 
     def _supervised_joint(self, model: MissionModel, state: MissionState,
                           fixed: Mapping[int, Action], autonomy: float | None) -> JointAction:
@@ -454,14 +471,14 @@ class DPWPlanner:
         """The only feasible joint action at the root, if there is just one."""
         root = self.root
         if self.s_options[root] is None:
-            fixed = self.root_fixed
+            fixed = fixed_at(self.model, self.s_state[root], self.root_fixed)
             self.s_options[root] = self.sampler.options(self.model, self.s_state[root], fixed)
             self.s_space[root] = count_joint_actions(self.s_options[root], fixed,
                                                      self.model.capacity)
         if self.s_space[root] != 1:
             return None
         joint = [STAY_ACTION] * self.model.n_robots
-        fixed = self.root_fixed
+        fixed = fixed_at(self.model, self.s_state[root], self.root_fixed)
         guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
         for i, opt in enumerate(self.s_options[root]):
             if opt is None:
@@ -515,6 +532,7 @@ class DPWPlanner:
         self.s_stage[snode] = stage
         if joint is None:
             options = self.s_options[snode]
+            fixed = fixed_at(model, state, fixed)
             if options is None:
                 options = self.s_options[snode] = self.sampler.options(model, state, fixed)
                 space = self.s_space[snode] = count_joint_actions(options, fixed,
@@ -702,11 +720,12 @@ class DPWPlanner:
             elif kind == "supervision" or kind == "hybrid":
                 joint = self.sampler.heuristic(model, state, {}, kind)
             else:
-                options = self.sampler.options(model, state, {})
+                busy = fixed_at(model, state, None)
+                options = self.sampler.options(model, state, busy)
                 # uniform: flatten the prior's weights
                 options = [None if o is None else (o[0], list(range(1, len(o[0]) + 1)))
                            for o in options]
-                joint = self.sampler.sample(options, {}, model.capacity, rng)
+                joint = self.sampler.sample(options, busy, model.capacity, rng)
             before = state.time_s
             state, r, _ = model.step(state, joint, rng)
             self._steps += 1

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import simpy
 
-from ctaf.mission.actions import FRONTIER, GUIDED, SEARCH, Action
+from ctaf.mission.actions import GUIDED, SEARCH, STAY, Action
 from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import collapse
 from ctaf.mission.state import FAILED, MOBILE, MissionState
@@ -123,62 +123,50 @@ class MissionWorld:
             yield from self._execute(i, action)
 
     def _execute(self, i: int, action: Action):
+        """Carry out one action: the rules start it, SimPy waits, the rules finish it."""
         rules = self.rules
-        kind = action.kind
-        if kind == GUIDED or kind == FRONTIER:
+        request = None
+        if action.kind == GUIDED:
             self.committed[i] = action
-            request = None
-            if kind == GUIDED:
-                request = self.supervisor.request()
-                yield request
-                self.supervised += 1
-                state = self._sync()
-                loc = state.robots[i].location
-                passage = rules.passage_between.get((loc, action.target))
-                move = None if passage is None or state.collapsed >> passage & 1 \
-                    else (action.target, passage)
-            else:
-                move = rules.frontier_target(self._sync(), i, self.rng)
-            if move is None:
-                if request is not None:
-                    self.supervisor.release(request)
-                del self.committed[i]
-                yield from self._stay(i, "no target")
-                return
-            yield self.env.timeout(rules.move_time(i, move[1], kind == GUIDED))
+            request = self.supervisor.request()
+            yield request
+            self.supervised += 1
+        self.state = rules.begin(self._sync(), i, action, self.rng)
+        task = self.state.tasks[i]
+        if task.kind == STAY:
             if request is not None:
                 self.supervisor.release(request)
-            del self.committed[i]
-            if self.state.robots[i].status & MOBILE:
-                self.state = rules.cross(self._sync(), i, move[0], move[1], kind == GUIDED,
-                                         self.rng)
-                ok = not self.state.robots[i].status & FAILED
-                target_id = self.model.scenario.sectors[move[0]].id
-                self._note(i, f"{'guided' if kind == GUIDED else 'frontier'}->{target_id}",
-                           "arrived" if ok else "failed")
-            self._after_change()
-        elif kind == SEARCH:
-            self.committed[i] = action
-            loc = self.state.robots[i].location
-            yield self.env.timeout(rules.search_time[i][loc])
-            del self.committed[i]
-            if self.state.robots[i].status & MOBILE:
-                before = self.state.robots[i].unreported
-                self.state = rules.search(self._sync(), i, self.rng)
-                found = self.state.robots[i].unreported - before
-                self._note(i, "search", f"found {found}")
-            self._after_change()
-        else:
-            yield from self._stay(i, "hold")
+            self.committed.pop(i, None)
+            yield from self._stay(i, "hold" if action.kind == STAY else "no target")
+            return
+        self.committed[i] = action
+        yield self.env.timeout(task.finish_s - self.env.now)
+        if request is not None:
+            self.supervisor.release(request)
+        del self.committed[i]
+        before = self.state.robots[i]
+        self.state = rules.finish(self._sync(), i, self.rng)
+        if before.status & MOBILE:
+            after = self.state.robots[i]
+            if task.kind == SEARCH:
+                self._note(i, "search", f"found {after.unreported - before.unreported}")
+            else:
+                target_id = self.model.scenario.sectors[task.target].id
+                name = "guided" if task.kind == GUIDED else "frontier"
+                self._note(i, f"{name}->{target_id}",
+                           "failed" if after.status & FAILED else "arrived")
+        self._after_change()
 
     def _stay(self, i: int, why: str):
+        """Hold position for a stay (a task in the state); an event cuts it short."""
         self.staying[i] = self.env.active_process
         self._check_stalled()
         try:
-            yield self.env.timeout(self.rules.stay_time)
+            yield self.env.timeout(self.state.tasks[i].finish_s - self.env.now)
         except simpy.Interrupt:
             pass
         self.staying.pop(i, None)
+        self.state = self.rules.finish(self._sync(), i, self.rng)
         self._note(i, "stay", why)
         self._after_change()
 
