@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 from ctaf.experiments.runner import ResultsStore, run_episodes
-from ctaf.mission.actions import GUIDED, SEARCH_ACTION, STAY_ACTION, Action
+from ctaf.mission.actions import FRONTIER_ACTION, GUIDED, SEARCH_ACTION, STAY_ACTION, Action
 from ctaf.mission.model import MissionModel
 from ctaf.planning.baselines import BASELINES
 from ctaf.planning.policy import Policy
@@ -87,6 +87,33 @@ def test_sim_and_mdp_agree_on_coverage(urban_model):
     s, _, _ = urban_model.step(urban_model.initial_state(np.random.default_rng(0)),
                                (SEARCH_ACTION, STAY_ACTION), np.random.default_rng(0))
     assert sim.explored_fraction == pytest.approx(s.explored_fraction())
+
+
+def test_sim_and_mdp_agree_on_decision_epochs(urban_model):
+    """The MDP's semi-Markov steps end exactly when the SimPy world's actions end."""
+    m1 = urban_model.scenario.sector_index("m1")
+    # the wheeled robot's frontier move has one target (m1) and its search is long:
+    # a synchronous step (as long as the longest action) would end the legged
+    # robot's guided move only after that search
+    plans = {0: [SEARCH_ACTION, Action(GUIDED, m1), SEARCH_ACTION],
+             1: [FRONTIER_ACTION, SEARCH_ACTION]}
+    sim = run_episode(urban_model, Script(plans), np.random.default_rng(0), record=True)
+    legged = urban_model.scenario.robots[0].id
+    sim_times = [e["t"] for e in sim.log if e["robot"] == legged
+                 and (e["action"] == "search" or e["action"].startswith("guided"))]
+    state = urban_model.initial_state(np.random.default_rng(0))
+    rng = np.random.default_rng(0)
+    queue = {i: list(p) for i, p in plans.items()}
+    mdp_times = []
+    while len(mdp_times) < 3:
+        joint = tuple(queue[i].pop(0) if state.tasks[i] is None and queue[i]
+                      else STAY_ACTION for i in range(2))
+        state, _, info = urban_model.step(state, joint, rng)
+        assert info.duration_s > 0
+        if state.tasks[0] is None:
+            mdp_times.append(state.time_s)
+    assert len(sim_times) == 3
+    assert mdp_times == pytest.approx(sim_times, abs=1e-3)
 
 
 def test_supervisor_is_a_queue(urban_model):

@@ -25,6 +25,9 @@ Rules in brief:
   random; else the first step toward the nearest unvisited or unsearched known
   sector; else, if it carries unreported artifacts, toward radio coverage. It does
   not weigh hazards (it does not know its own limits).
+* **Timing.** ``begin`` starts a robot's action (a frontier move draws its target
+  then) and records its finish time; ``finish`` applies its outcome when it ends.
+  The SimPy world waits in between; the MDP step runs to the next finish.
 * **Battery.** A flyer past ``start_s + endurance_s`` lands: DOCKED at the base,
   FAILED anywhere else.
 * **Termination.** Time limit; no robot left that is, or will be, mobile; or the

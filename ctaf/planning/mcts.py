@@ -828,8 +828,9 @@ class MCTSPolicy(Policy):
 
     At each decision epoch it plans from the team's belief, over the horizon, on the
     mission model restricted to the map known so far (:mod:`ctaf.planning.belief`).
-    Robots mid-action keep their action in every root joint action; robots holding
-    position are planned as staying for the first step. Events drop the kept tree.
+    Robots mid-action carry on: their task, with its finish time, is part of the
+    state, so the model frees them when the world will. A robot still waiting for
+    the supervisor keeps its guided action at the root. Events drop the kept tree.
 
     Args:
         config: solver configuration (``depth`` None = the scenario's horizon).

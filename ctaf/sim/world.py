@@ -104,8 +104,12 @@ class MissionWorld:
             return
         active = [i for i in range(self.model.n_robots)
                   if self.state.robots[i].status & MOBILE]
-        if active and all(i in self.staying for i in active) and not self.committed \
-                and self.policy.finished(self.model.belief(self._sync())):
+        if not active or not all(i in self.staying for i in active) or self.committed:
+            return
+        # the question is whether anyone would act if free: holding is not a task
+        state = self._sync()
+        free = tuple(None if t is not None and t.kind == STAY else t for t in state.tasks)
+        if self.policy.finished(self.model.belief(state._replace(tasks=free))):
             self.done.succeed("nothing left to do")
 
     # -- processes -------------------------------------------------------------
