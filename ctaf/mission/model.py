@@ -17,7 +17,7 @@ import numpy as np
 from ctaf.capability.model import CapabilityModel
 from ctaf.mission.actions import Action, JointAction, respects_supervisor
 from ctaf.mission.rules import Rules, belief_view, initial_state
-from ctaf.mission.state import FAILED, MissionState
+from ctaf.mission.state import FAILED, MOBILE, MissionState
 from ctaf.world.scenario import Scenario
 
 
@@ -69,20 +69,26 @@ class MissionModel:
         then take effect in robot order, and artifacts are reported over the radio.
         """
         rules = self.rules
+        robots = state.robots
         failures_before = 0
         found_before = state.reported + state.lost
-        for r in state.robots:
+        for r in robots:
             found_before += r.unreported
             if r.status & FAILED:
                 failures_before += 1
         tasks = state.tasks
-        for i, action in enumerate(joint):
-            if tasks[i] is None and rules.is_active(state, i):
-                state = rules.begin(state, i, action, rng)
         start_s = state.time_s
+        if None in tasks:
+            start = rules.start_time
+            for i, task in enumerate(tasks):
+                if task is None and robots[i].status & MOBILE and start_s >= start[i]:
+                    state = rules.begin(state, i, joint[i], rng)
         now = rules.next_epoch(state)
-        state = state._replace(time_s=now)
-        state = rules.apply_battery(state)
+        state = MissionState(now, state.robots, state.visited, state.coverage,
+                             state.remaining, state.reported, state.lost, state.collapsed,
+                             state.comms, state.tasks)
+        if now >= rules.first_deadline:
+            state = rules.apply_battery(state)
         for i, task in enumerate(state.tasks):
             if task is not None and task.finish_s <= now:
                 state = rules.finish(state, i, rng)

@@ -261,13 +261,17 @@ class Rules:
         else:
             task = Task(STAY, -1, -1, now + self.stay_time)
         tasks = state.tasks
-        return state._replace(tasks=tasks[:i] + (task,) + tasks[i + 1:])
+        return MissionState(now, state.robots, state.visited, state.coverage, state.remaining,
+                            state.reported, state.lost, state.collapsed, state.comms,
+                            tasks[:i] + (task,) + tasks[i + 1:])
 
     def finish(self, state: MissionState, i: int, rng: np.random.Generator) -> MissionState:
         """Robot i's task ends: the crossing or the search takes effect (if it still can)."""
-        task = state.tasks[i]
         tasks = state.tasks
-        state = state._replace(tasks=tasks[:i] + (None,) + tasks[i + 1:])
+        task = tasks[i]
+        state = MissionState(state.time_s, state.robots, state.visited, state.coverage,
+                             state.remaining, state.reported, state.lost, state.collapsed,
+                             state.comms, tasks[:i] + (None,) + tasks[i + 1:])
         if task is None or not state.robots[i].status & MOBILE:
             return state
         if task.kind == FRONTIER or task.kind == GUIDED:

@@ -21,17 +21,33 @@ prospect. Every probability comes from the mission rules' own tables.
 from __future__ import annotations
 
 import heapq
+import weakref
 
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, MissionState
 
 
+_REACH_MEMO: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def reach_probabilities(model: MissionModel, state: MissionState, i: int) -> dict[int, float]:
-    """Best supervised success probability from robot ``i``'s sector to each known sector."""
+    """Best supervised success probability from robot ``i``'s sector to each known sector.
+
+    Memoized per rules object on (robot, sector, visited, collapsed), all it depends on;
+    callers must not modify the returned dict.
+    """
     rules = model.rules
-    start = state.robots[i].location
-    visited = state.visited
-    collapsed = state.collapsed
+    memo = _REACH_MEMO.get(rules)
+    if memo is None or len(memo) > 100_000:
+        memo = _REACH_MEMO[rules] = {}
+    key = (i, state.robots[i].location, state.visited, state.collapsed)
+    hit = memo.get(key)
+    if hit is None:
+        hit = memo[key] = _reach(rules, *key)
+    return hit
+
+
+def _reach(rules, i: int, start: int, visited: int, collapsed: int) -> dict[int, float]:
     p_cross = rules.p_cross[i]
     adjacency = rules.adjacency
     best = {start: 1.0}
