@@ -14,8 +14,9 @@ class DPWConfig:
     """Double-progressive-widening MCTS parameters (MCTS.jl's DPWSolver, plus ours).
 
     Attributes:
-        depth: tree depth in MDP steps (the planning horizon). ``None`` uses the
-            scenario's ``planning_horizon``.
+        depth: tree depth in MDP steps, i.e. decision epochs (a step ends when the
+            next robot is free), the planning horizon. ``None`` uses the scenario's
+            ``planning_horizon``.
         exploration_constant: c in the UCB score q + c*sqrt(log N / n).
         n_iterations: simulations per decision (upper bound).
         max_time: wall-clock seconds per decision (upper bound); ``None`` = no limit.
