@@ -32,6 +32,8 @@ _EFFORT = 44.4                # N·m, URDF effort limit of every joint
 _KNEE_LIMITS = (-2.775, -0.646)
 _ROLL_LIMIT = 1.22
 _TRUNK_MASS = 9.041
+_PI, _TWO_PI = math.pi, 2.0 * math.pi
+_sqrt, _atan2, _acos = math.sqrt, math.atan2, math.acos
 # Crawl schedule: (start phase, end phase, swinging legs; none for a four-foot sway pause).
 _CRAWL = ((0.00, 0.20, ()), (0.20, 0.35, ("RR",)), (0.35, 0.50, ("FR",)),
           (0.50, 0.70, ()), (0.70, 0.85, ("RL",)), (0.85, 1.00, ("FL",)))
@@ -39,13 +41,17 @@ _CRAWL = ((0.00, 0.20, ()), (0.20, 0.35, ("RR",)), (0.35, 0.50, ("FR",)),
 
 def _smooth(s: float) -> float:
     """Cubic smoothstep of ``s`` clipped to [0, 1]."""
-    s = min(1.0, max(0.0, s))
+    if not s > 0.0:        # = min(1.0, max(0.0, s)), written out
+        s = 0.0
+    elif not s < 1.0:
+        s = 1.0
     return s * s * (3.0 - 2.0 * s)
 
 
 def _tri_margin(c: np.ndarray, tri: list[np.ndarray]) -> float:
     """Signed distance of point ``c`` inside triangle ``tri`` (xy; negative outside)."""
-    a, b, d = tri
+    a, b, d = ((float(v[0]), float(v[1])) for v in tri)
+    cx, cy = float(c[0]), float(c[1])
     area2 = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0])
     if abs(area2) < 1e-9:
         return -math.inf
@@ -54,7 +60,7 @@ def _tri_margin(c: np.ndarray, tri: list[np.ndarray]) -> float:
     for p0, p1 in ((a, b), (b, d), (d, a)):
         ex, ey = p1[0] - p0[0], p1[1] - p0[1]
         n = math.hypot(ex, ey)
-        out = min(out, sgn * (ex * (c[1] - p0[1]) - ey * (c[0] - p0[0])) / n)
+        out = min(out, sgn * (ex * (cy - p0[1]) - ey * (cx - p0[0])) / n)
     return out
 
 
@@ -64,30 +70,41 @@ def _closest_in_triangle(q: np.ndarray, tri: list[np.ndarray], margin: float) ->
     The triangle shrunk by ``margin`` is the triangle scaled about its incentre by
     (r - margin) / r (r the inradius); if it is empty, the incentre.
     """
-    a, b, d = (np.asarray(v[:2], float) for v in tri)
-    la, lb, ld = np.linalg.norm(b - d), np.linalg.norm(d - a), np.linalg.norm(a - b)
+    # Element-wise vector arithmetic on plain floats (the same operations, in the
+    # same order, as on 2-vectors); dot products stay numpy dots of 2-vectors.
+    (ax, ay), (bx, by), (dx, dy) = ((float(v[0]), float(v[1])) for v in tri)
+    la = math.sqrt(_dot2(bx - dx, by - dy, bx - dx, by - dy))   # np.linalg.norm(b - d)
+    lb = math.sqrt(_dot2(dx - ax, dy - ay, dx - ax, dy - ay))
+    ld = math.sqrt(_dot2(ax - bx, ay - by, ax - bx, ay - by))
     per = la + lb + ld
     if per < 1e-9:
-        return a
-    inc = (la * a + lb * b + ld * d) / per
-    area = 0.5 * abs((b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]))
+        return np.array((ax, ay))
+    ix = (la * ax + lb * bx + ld * dx) / per
+    iy = (la * ay + lb * by + ld * dy) / per
+    area = 0.5 * abs((bx - ax) * (dy - ay) - (by - ay) * (dx - ax))
     r = 2.0 * area / per
     if r <= margin + 1e-6:
-        return inc
+        return np.array((ix, iy))
     k = (r - margin) / r
-    v = [inc + k * (x - inc) for x in (a, b, d)]
-    q = np.asarray(q[:2], float)
-    if _tri_margin(q, v) >= 0.0:
-        return q
+    v = [(ix + k * (x - ix), iy + k * (y - iy)) for x, y in ((ax, ay), (bx, by), (dx, dy))]
+    qx, qy = float(q[0]), float(q[1])
+    if _tri_margin((qx, qy), v) >= 0.0:
+        return np.array((qx, qy))
     best, best_d = v[0], math.inf
-    for p0, p1 in ((v[0], v[1]), (v[1], v[2]), (v[2], v[0])):
-        e = p1 - p0
-        s = min(1.0, max(0.0, float(np.dot(q - p0, e) / max(1e-12, np.dot(e, e)))))
-        c = p0 + s * e
-        dd = float(np.dot(q - c, q - c))
+    for (px, py), (p1x, p1y) in ((v[0], v[1]), (v[1], v[2]), (v[2], v[0])):
+        ex, ey = p1x - px, p1y - py
+        s = min(1.0, max(0.0, float(_dot2(qx - px, qy - py, ex, ey)
+                                    / max(1e-12, _dot2(ex, ey, ex, ey)))))
+        cx, cy = px + s * ex, py + s * ey
+        dd = float(_dot2(qx - cx, qy - cy, qx - cx, qy - cy))
         if dd < best_d:
-            best, best_d = c, dd
-    return best
+            best, best_d = (cx, cy), dd
+    return np.array(best)
+
+
+def _dot2(ux: float, uy: float, vx: float, vy: float) -> np.float64:
+    """``np.dot`` of the 2-vectors (ux, uy) and (vx, vy), as numpy computes it."""
+    return np.array((ux, uy)).dot(np.array((vx, vy)))
 
 
 def _rotz(yaw: float) -> np.ndarray:
@@ -107,19 +124,46 @@ def leg_ik(foot: np.ndarray, side: float, lateral: float, link: float) -> tuple[
     Returns:
         (hip roll, thigh pitch, knee) joint angles.
     """
-    x, y, z = float(foot[0]), float(foot[1]), float(foot[2])
     d = side * lateral
-    r2 = max(y * y + z * z, d * d + 1e-6)
-    zs = -math.sqrt(r2 - d * d)
-    roll = math.atan2(z, y) - math.atan2(zs, d)
-    roll = (roll + math.pi) % (2.0 * math.pi) - math.pi
-    reach = math.sqrt(x * x + zs * zs)
-    reach = min(max(reach, 0.2 * link), 1.98 * link)
-    c = (reach * reach - 2.0 * link * link) / (2.0 * link * link)
-    knee = -math.acos(min(1.0, max(-1.0, c)))
-    thigh = math.atan2(-x, -zs) - 0.5 * knee
-    roll = min(_ROLL_LIMIT, max(-_ROLL_LIMIT, roll))
-    knee = min(_KNEE_LIMITS[1], max(_KNEE_LIMITS[0], knee))
+    dd = d * d
+    return _ik(float(foot[0]), float(foot[1]), float(foot[2]), d, dd, dd + 1e-6,
+               0.2 * link, 1.98 * link, 2.0 * link * link)
+
+
+def _ik(x: float, y: float, z: float, d: float, dd: float, r2_min: float,
+        reach_lo: float, reach_hi: float, ll2: float) -> tuple[float, float, float]:
+    """:func:`leg_ik` on plain floats, with its per-leg constants precomputed.
+
+    ``d = side * lateral``, ``dd = d * d``, ``r2_min = dd + 1e-6``, ``reach_lo =
+    0.2 * link``, ``reach_hi = 1.98 * link``, ``ll2 = 2.0 * link * link``. The clamps
+    are conditionals with exactly the semantics of the builtins they replace
+    (``max(a, b)`` is ``a`` unless ``b > a``; ``min(a, b)`` is ``a`` unless ``b < a``).
+    """
+    # (The lint waivers below: avoiding the builtin min/max calls is the point.)
+    r2 = y * y + z * z
+    if r2_min > r2:          # max(y² + z², d² + 1e-6)  # noqa: PLR1730
+        r2 = r2_min
+    zs = -_sqrt(r2 - dd)
+    roll = _atan2(z, y) - _atan2(zs, d)
+    roll = (roll + _PI) % _TWO_PI - _PI
+    reach = _sqrt(x * x + zs * zs)
+    if reach_lo > reach:     # min(max(reach, 0.2 link), 1.98 link)  # noqa: PLR1730
+        reach = reach_lo
+    if reach_hi < reach:  # noqa: PLR1730
+        reach = reach_hi
+    c = (reach * reach - ll2) / ll2
+    if not c > -1.0:         # min(1.0, max(-1.0, c))
+        c = -1.0
+    knee = -_acos(c if c < 1.0 else 1.0)  # noqa: FURB136
+    thigh = _atan2(-x, -zs) - 0.5 * knee
+    if not roll > -_ROLL_LIMIT:
+        roll = -_ROLL_LIMIT
+    if _ROLL_LIMIT < roll:  # noqa: PLR1730
+        roll = _ROLL_LIMIT
+    if not knee > _KNEE_LIMITS[0]:
+        knee = _KNEE_LIMITS[0]
+    if _KNEE_LIMITS[1] < knee:  # noqa: PLR1730
+        knee = _KNEE_LIMITS[1]
     return roll, thigh, knee
 
 
@@ -275,6 +319,7 @@ class LeggedProxy(Proxy):
         self.lane_yaw = math.atan2(lane[1], lane[0]) if np.linalg.norm(lane) > 1e-6 else 0.0
         self.lane_origin = start[:2].copy()
         self.goal_c = goal_c
+        self._constants()
 
         # Randomization (all from rng, in a fixed order).
         jitter = rng.uniform(-0.04, 0.04, size=2)
@@ -289,8 +334,10 @@ class LeggedProxy(Proxy):
         z0 = ground0 + self.h_nom + 0.005
         quat = p.getQuaternionFromEuler([0.0, 0.0, yaw0])
         path = pybullet_data.getDataPath() + "/aliengo/aliengo.urdf"
+        # Visual meshes only matter for rendering (~30 ms of the ~35 ms load otherwise).
+        flags = {} if self.visual else {"flags": p.URDF_IGNORE_VISUAL_SHAPES}
         self.body = p.loadURDF(path, [xy0[0], xy0[1], z0], quat, globalScaling=self.scale,
-                               physicsClientId=client)
+                               physicsClientId=client, **flags)
         self.joints: list[int] = []
         self.toe: dict[str, int] = {}
         for j in range(p.getNumJoints(self.body, physicsClientId=client)):
@@ -306,6 +353,9 @@ class LeggedProxy(Proxy):
                          physicsClientId=client)
         for j in self.joints:  # a little joint damping (the URDF has none)
             p.changeDynamics(self.body, j, jointDamping=0.05, physicsClientId=client)
+        n = len(self.joints)
+        self._forces = [_EFFORT * self.scale ** 3] * n   # motor commands: fixed per trial
+        self._vel_gains = [self.VEL_GAIN] * n
         # Links with mass, for the whole-body centre of mass.
         n_links = p.getNumJoints(self.body, physicsClientId=client)
         self.base_mass = p.getDynamicsInfo(self.body, -1, physicsClientId=client)[0]
@@ -321,7 +371,7 @@ class LeggedProxy(Proxy):
         self.pos_des = [float(xy0[0]), float(xy0[1])]
         self.z_des = z0
         self.pitch_des = 0.0
-        self.foot: dict[str, np.ndarray] = {}
+        self.foot: dict[str, tuple[float, float, float]] = {}  # world-frame foot targets
         self.swing: dict[str, dict[str, Any]] = {}
         self.last_t = None
         self.started: set[tuple[int, str]] = set()
@@ -330,7 +380,7 @@ class LeggedProxy(Proxy):
             hip = self._nominal_foot_offset(leg)
             w = np.array([xy0[0], xy0[1], 0.0]) + R @ hip
             w[2] = self.terrain.height(float(w[0])) + 0.0265 * self.scale
-            self.foot[leg] = w
+            self.foot[leg] = tuple(w.tolist())
         # Put the joints in the standing pose so the robot lands on its feet.
         targets = self._joint_targets(np.array([xy0[0], xy0[1], z0]), 0.0, yaw0, None)
         for j, q in zip(self.joints, targets):
@@ -340,9 +390,33 @@ class LeggedProxy(Proxy):
         self.held = 0.0
         self.hold_run = 0.0
         self.shift = np.zeros(2)   # COM correction added to the body position
+        self._foothold_pattern = None
         self.wait_run = 0.0        # time the clock has waited for support at a swing start
         self.waited = 0.0
         return self.body
+
+    def _constants(self) -> None:
+        """Per-trial constants of the hot loop, as plain floats.
+
+        Each is the value the control step used to compute (from numpy scalars)
+        every call; float arithmetic on them gives the same results.
+        """
+        legs = []
+        for leg in LEGS:   # (leg, hip x, hip y, then the IK constants of _ik)
+            d = (1.0 if leg[1] == "L" else -1.0) * self.lateral
+            legs.append((leg, float(self.hip_xy[leg][0]), float(self.hip_xy[leg][1]),
+                         d, d * d, d * d + 1e-6))
+        self._legs = tuple(legs)
+        self._ik_link = (0.2 * self.link, 1.98 * self.link, 2.0 * self.link * self.link)
+        self._span = 2.0 * float(self.hip_xy["FR"][0])
+        self._reach = self.REACH_MAX_M * self.scale
+        self._ux, self._uy = math.cos(self.lane_yaw), math.sin(self.lane_yaw)
+        self._lx0, self._ly0 = (float(v) for v in self.lane_origin)
+        self._along_goal = ((float(self.goal_c[0]) - self._lx0) * self._ux
+                            + (float(self.goal_c[1]) - self._ly0) * self._uy)
+        self._amp = self.capability["sway_m"] * self.scale
+        self._due = self.CONTROL_DT - 1e-9
+        self._kp: dict[tuple[bool, ...], list[float]] = {}
 
     # --------------------------------------------------------------- helpers
     def _nominal_foot_offset(self, leg: str) -> np.ndarray:
@@ -368,36 +442,39 @@ class LeggedProxy(Proxy):
             R_des = (r0, tuple(cr * a + sr * b for a, b in zip(r1, r2)),
                      tuple(-sr * a + cr * b for a, b in zip(r1, r2)))
         ox, oy, oz = float(base[0]), float(base[1]), float(base[2])
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_des
+        foot, swing = self.foot, self.swing
+        reach_lo, reach_hi, ll2 = self._ik_link
         out: list[float] = []
-        for leg in LEGS:
-            f = self.foot[leg]
-            if actual is not None and leg in self.swing:
+        for leg, hx, hy, d, dd, r2_min in self._legs:
+            f0, f1, f2 = foot[leg]
+            if actual is not None and leg in swing:
                 o, R = actual
-                dx, dy, dz = f[0] - o[0], f[1] - o[1], f[2] - o[2]
-                lx = R[0][0] * dx + R[1][0] * dy + R[2][0] * dz
-                ly = R[0][1] * dx + R[1][1] * dy + R[2][1] * dz
-                lz = R[0][2] * dx + R[1][2] * dy + R[2][2] * dz
+                dx, dy, dz = f0 - o[0], f1 - o[1], f2 - o[2]
+                (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = R
+                lx = a00 * dx + a10 * dy + a20 * dz
+                ly = a01 * dx + a11 * dy + a21 * dz
+                lz = a02 * dx + a12 * dy + a22 * dz
             else:
-                dx, dy, dz = f[0] - ox, f[1] - oy, f[2] - oz
-                r0, r1, r2 = R_des
-                lx = r0[0] * dx + r0[1] * dy + r0[2] * dz
-                ly = r1[0] * dx + r1[1] * dy + r1[2] * dz
-                lz = r2[0] * dx + r2[1] * dy + r2[2] * dz
-            hx, hy = self.hip_xy[leg]
-            side = 1.0 if leg[1] == "L" else -1.0
-            out.extend(leg_ik((lx - hx, ly - hy, lz), side, self.lateral, self.link))
+                dx, dy, dz = f0 - ox, f1 - oy, f2 - oz
+                lx = r00 * dx + r01 * dy + r02 * dz
+                ly = r10 * dx + r11 * dy + r12 * dz
+                lz = r20 * dx + r21 * dy + r22 * dz
+            out.extend(_ik(lx - hx, ly - hy, lz, d, dd, r2_min, reach_lo, reach_hi, ll2))
         return out
 
     def _send(self, targets: list[float]) -> None:
         """POSITION_CONTROL of all joints; swing legs get a stiffer servo."""
-        n = len(self.joints)
-        kp = []
-        for leg in LEGS:
-            kp.extend([self.SWING_GAIN if leg in self.swing else self.POS_GAIN] * 3)
+        swing = self.swing
+        mask = ("FR" in swing, "FL" in swing, "RR" in swing, "RL" in swing)
+        kp = self._kp.get(mask)
+        if kp is None:
+            kp = self._kp[mask] = [g for m in mask
+                                   for g in [self.SWING_GAIN if m else self.POS_GAIN] * 3]
         p.setJointMotorControlArray(
             self.body, self.joints, p.POSITION_CONTROL, targetPositions=targets,
-            forces=[_EFFORT * self.scale ** 3] * n, positionGains=kp,
-            velocityGains=[self.VEL_GAIN] * n, physicsClientId=self.client)
+            forces=self._forces, positionGains=kp,
+            velocityGains=self._vel_gains, physicsClientId=self.client)
 
     def _scan(self, xy: np.ndarray, z_ref: float) -> np.ndarray:
         """Ground heights under points ``xy`` by vertical rays (a height scanner).
@@ -408,18 +485,17 @@ class LeggedProxy(Proxy):
         # Start above anything a foot could step onto, but below any ceiling.
         top = z_ref + min(0.35 * self.scale, max(0.0, self.max_z - z_ref) + 0.25 * self.scale)
         xy = np.asarray(xy, dtype=float)[:, :2]
-        n = len(xy)
-        frm = np.column_stack([xy, np.full(n, top)]).tolist()
-        to = np.column_stack([xy, np.full(n, top - 2.0)]).tolist()
+        frm = np.empty((len(xy), 3))   # pybullet reads the same doubles as from lists
+        frm[:, :2] = xy
+        frm[:, 2] = top
+        to = frm.copy()
+        to[:, 2] = top - 2.0
         hits = p.rayTestBatch(frm, to, physicsClientId=self.client)
         terrain = getattr(self, "terrain_id", None)
-        out = np.full(len(frm), np.nan)
-        for i, hit in enumerate(hits):
-            obj = hit[0]
-            if obj < 0 or obj == self.body or (terrain is not None and obj != terrain):
-                continue
-            out[i] = hit[3][2]
-        return out
+        body, nan = self.body, math.nan
+        return np.array([nan if (hit[0] < 0 or hit[0] == body
+                                 or (terrain is not None and hit[0] != terrain))
+                         else hit[3][2] for hit in hits], dtype=float)
 
     def _pick_foothold(self, nominal: np.ndarray, z_ref: float) -> np.ndarray:
         """The best scanned spot near ``nominal``.
@@ -429,28 +505,40 @@ class LeggedProxy(Proxy):
         foot to the knee (ground behind the foot must stay under that line).
         """
         k = self.scale
-        offsets = [(dx * k, dy * k) for dx in (0.0, -0.04, 0.04, -0.08, 0.08, -0.12, 0.12)
-                   for dy in (0.0, -0.03, 0.03, -0.06, 0.06)]
-        ring = [(0.0, 0.0)] + [(r * k * math.cos(a), r * k * math.sin(a)) for r in (0.035, 0.07)
-                               for a in np.linspace(0.0, 2.0 * math.pi, 6, endpoint=False)]
-        back = (0.05 * k, 0.10 * k, 0.15 * k)
+        pattern = self._foothold_pattern
+        if pattern is None:   # depends on the scale only: once per trial
+            offsets = [(dx * k, dy * k) for dx in (0.0, -0.04, 0.04, -0.08, 0.08, -0.12, 0.12)
+                       for dy in (0.0, -0.03, 0.03, -0.06, 0.06)]
+            ring = [(0.0, 0.0)] + [(r * k * math.cos(a), r * k * math.sin(a))
+                                   for r in (0.035, 0.07)
+                                   for a in np.linspace(0.0, 2.0 * math.pi, 6, endpoint=False)]
+            back = (0.05 * k, 0.10 * k, 0.15 * k)
+            near = [0.3 * math.hypot(*o) for o in offsets]
+            pattern = self._foothold_pattern = (offsets, np.array(offsets)[:, None, :], ring,
+                                                back, near)
+        offsets, off_arr, ring, back, near = pattern
         fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
         probe = ring + [(-d * fx, -d * fy) for d in back]
-        pts = ((np.asarray(nominal, float)[None, None, :] + np.array(offsets)[:, None, :])
+        pts = ((np.asarray(nominal, float)[None, None, :] + off_arr)
                + np.array(probe)[None, :, :]).reshape(-1, 2)
         h = self._scan(pts, z_ref).reshape(len(offsets), len(probe))
         best, best_score = nominal, math.inf
         low = float(np.nanmin(h)) if np.any(~np.isnan(h)) else 0.0
         n_ring = len(ring)
-        for o, row in zip(offsets, h):
-            if np.any(np.isnan(row)):
+        kc = 0.01 * k
+        w_low, w_calf = self.FOOT_LOW_WEIGHT, self.CALF_WEIGHT
+        # Plain floats; max(ring) - min(ring) is np.ptp (the same two elements).
+        hit_robot = np.isnan(h).any(axis=1).tolist()   # a NaN: a ray hit the robot
+        for o, row, o_near, skip in zip(offsets, h.tolist(), near, hit_robot):
+            if skip:
                 continue
-            foot = float(row[0])
-            calf = sum(max(0.0, float(hb) - (foot + 0.8 * d - 0.01 * k))
+            foot = row[0]
+            calf = sum(max(0.0, hb - (foot + 0.8 * d - kc))
                        for hb, d in zip(row[n_ring:], back))
+            ring_h = row[:n_ring]
             # Flat first, then low (the floor between debris is the safest), then near.
-            score = (float(np.ptp(row[:n_ring])) + self.FOOT_LOW_WEIGHT * (foot - low)
-                     + 0.3 * math.hypot(*o) + self.CALF_WEIGHT * calf)
+            score = ((max(ring_h) - min(ring_h)) + w_low * (foot - low)
+                     + o_near + w_calf * calf)
             if score < best_score:
                 best, best_score = nominal + np.array(o), score
         return best
@@ -485,9 +573,10 @@ class LeggedProxy(Proxy):
         Targets are recomputed every :attr:`CONTROL_DT` of sim time, whether the
         runner calls every 1/240 s step or every ``substeps`` steps.
         """
-        if self.last_t is not None and t - self.last_t < self.CONTROL_DT - 1e-9:
+        last = self.last_t
+        if last is not None and t - last < self._due:
             return
-        dt = self.CONTROL_DT if self.last_t is None else max(1e-4, t - self.last_t)
+        dt = self.CONTROL_DT if last is None else max(1e-4, t - last)
         self.last_t = t
         cap = self.capability
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=client)
@@ -539,11 +628,9 @@ class LeggedProxy(Proxy):
         if walking:
             self.gait_t += dt
         # Lane frame: from the start towards the goal centre; stop over the goal centre.
-        ux, uy = math.cos(self.lane_yaw), math.sin(self.lane_yaw)
-        lx0, ly0 = self.lane_origin
-        along_goal = (self.goal_c[0] - lx0) * ux + (self.goal_c[1] - ly0) * uy
+        ux, uy, lx0, ly0 = self._ux, self._uy, self._lx0, self._ly0
         along_des = (self.pos_des[0] - lx0) * ux + (self.pos_des[1] - ly0) * uy
-        speed = self.speed if along_des < along_goal else 0.0
+        speed = self.speed if along_des < self._along_goal else 0.0
 
         # Heading: steer back to the lane, rate limited.
         lat = ux * (pos[1] - ly0) - uy * (pos[0] - lx0)
@@ -562,7 +649,7 @@ class LeggedProxy(Proxy):
         # Crawl phase, lateral sway and swing events.
         phase = (self.gait_t / cycle) % 1.0
         sway_y = 0.0
-        amp = cap["sway_m"] * self.scale
+        amp = self._amp
         for a, b, legs in _CRAWL:
             if a <= phase < b:
                 s = (phase - a) / (b - a)
@@ -581,29 +668,31 @@ class LeggedProxy(Proxy):
         self._update_swings(t)
 
         # Body height and pitch follow the feet (swing feet count at their target).
-        zs = {leg: (self.swing[leg]["goal"][2] if leg in self.swing else self.foot[leg][2])
-              for leg in LEGS}
-        front = 0.5 * (zs["FR"] + zs["FL"])
-        rear = 0.5 * (zs["RR"] + zs["RL"])
-        span = 2.0 * self.hip_xy["FR"][0]
-        pitch_t = -math.atan2(front - rear, span)
-        z_t = 0.25 * sum(zs.values()) + self.h_nom
+        swing, foot = self.swing, self.foot
+        zs = [swing[leg]["gz"] if leg in swing else foot[leg][2] for leg in LEGS]
+        z_fr, z_fl, z_rr, z_rl = zs
+        front = 0.5 * (z_fr + z_fl)
+        rear = 0.5 * (z_rr + z_rl)
+        pitch_t = -math.atan2(front - rear, self._span)
+        z_t = 0.25 * (0.0 + z_fr + z_fl + z_rr + z_rl) + self.h_nom   # = sum(zs), in order
         k = min(1.0, dt / self.FILTER_S)
         if self.REACH_MAX_M and self.rough:
             # Reach: no stance leg may need to be longer than REACH_MAX_M (hip above
             # foot), or the trunk sags onto that leg and rolls towards it.
             sp = math.sin(self.pitch_des)
             hi = math.inf
-            for leg in LEGS:
-                hip_dz = -self.hip_xy[leg][0] * sp
-                hi = min(hi, zs[leg] + self.REACH_MAX_M * self.scale - hip_dz)
+            reach = self._reach
+            for leg_c, z in zip(self._legs, zs):
+                hip_dz = -leg_c[1] * sp
+                hi = min(hi, z + reach - hip_dz)
             z_t = min(z_t, hi)
         self.pitch_des += k * (pitch_t - self.pitch_des)
         self.z_des += k * (z_t - self.z_des)
 
         sx, sy = -math.sin(self.yaw_des), math.cos(self.yaw_des)
-        base = (self.pos_des[0] + sway_y * sx + self.shift[0],
-                self.pos_des[1] + sway_y * sy + self.shift[1], self.z_des)
+        sh0, sh1 = self.shift.tolist()
+        base = (self.pos_des[0] + sway_y * sx + sh0,
+                self.pos_des[1] + sway_y * sy + sh1, self.z_des)
         # Attitude feedback: command the stance legs to roll the trunk past level by
         # ATT_GAIN times its tilt, so the low side pushes harder.
         roll_cmd = -self.ATT_GAIN * roll
@@ -637,41 +726,50 @@ class LeggedProxy(Proxy):
             goal[:2] = self._pick_foothold(goal[:2], start[2])
             h = self._scan(np.array([goal[:2]]), start[2])[0]
             goal[2] = (start[2] - toe_r if np.isnan(h) else h) + toe_r
-            path = [start[:2] + f * (goal[:2] - start[:2]) for f in np.linspace(0.0, 1.0, 7)]
+            # Rows q + o for q on the path (f = 0..1), o in (0 * side, side, -side).
+            path = (start[:2][None, :]
+                    + np.linspace(0.0, 1.0, 7)[:, None] * (goal[:2] - start[:2])[None, :])
             side = np.array([-fwd[1], fwd[0]]) * 0.03 * self.scale
-            pts = np.array([q + o for q in path for o in (0.0 * side, side, -side)])
+            offs = np.array([0.0 * side, side, -side])
+            pts = (path[:, None, :] + offs[None, :, :]).reshape(-1, 2)
             heights = self._scan(pts, start[2])
             over = float(np.nanmax(heights)) + toe_r if np.any(~np.isnan(heights)) else start[2]
             clearance = cap["rough_swing_clearance_m"] * self.scale
         apex = max(over, goal[2], start[2]) + clearance
         apex = min(apex, start[2] + cap["step_height_m"] * self.scale)
+        sx, sy, sz = start.tolist()
+        gx, gy, gz = goal.tolist()
+        # Scalar copies of start and goal for the per-step swing update.
         self.swing[leg] = {"t0": t, "T": duration, "start": start, "goal": goal,
-                           "apex": apex}
+                           "apex": float(apex), "s": (sx, sy, sz), "g": (gx, gy, gz), "gz": gz}
 
     def _update_swings(self, t: float) -> None:
         """Move swing feet along their profile; end a swing at touchdown."""
+        # Scalar form of the start + (goal - start) * w vector arithmetic (per element).
+        known = self.terrain.known
         for leg in list(self.swing):
             sw = self.swing[leg]
             s = (t - sw["t0"]) / sw["T"]
-            start, goal, apex = sw["start"], sw["goal"], sw["apex"]
+            (sx, sy, sz), (gx, gy, gz), apex = sw["s"], sw["g"], sw["apex"]
             if s < 0.35:
-                z = start[2] + (apex - start[2]) * _smooth(s / 0.35)
+                z = sz + (apex - sz) * _smooth(s / 0.35)
             elif s < 0.65:
                 z = apex
             else:
                 # Descend to slightly below the expected ground, until contact.
-                low = goal[2] - 0.03 * self.scale
+                low = gz - 0.03 * self.scale
                 z = apex + (low - apex) * _smooth((s - 0.65) / 0.35)
                 if s >= 1.0:  # no contact yet: reach down a little further
                     z = low - 0.04 * self.scale * min(1.0, (s - 1.0) / 0.2)
-            if self.terrain.known:   # stairs: finish the forward motion over the tread
-                xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.3) / 0.45)
+            if known:   # stairs: finish the forward motion over the tread
+                w = _smooth((s - 0.3) / 0.45)
                 down = s > 0.7 and self._toe_contact(leg, 0.6)  # a riser face does not count
-            else:                    # rubble: move at the apex, then put the foot straight down
-                xy = start[:2] + (goal[:2] - start[:2]) * _smooth((s - 0.25) / 0.4)
+            else:       # rubble: move at the apex, then put the foot straight down
+                w = _smooth((s - 0.25) / 0.4)
                 down = s > 0.6 and self._toe_contact(leg)
-            self.foot[leg] = np.array([xy[0], xy[1], z])
             if down or s > 1.25:
-                landed = self._toe_pos(leg)
-                self.foot[leg] = landed
+                self.foot[leg] = p.getLinkState(self.body, self.toe[leg],
+                                                physicsClientId=self.client)[0]
                 del self.swing[leg]
+            else:
+                self.foot[leg] = (sx + (gx - sx) * w, sy + (gy - sy) * w, z)

@@ -27,6 +27,8 @@ class Proxy(ABC):
     name: ClassVar[str]
     default_capability: ClassVar[dict[str, float]]
     ground: ClassVar[bool] = True  # ground robots fail when flipped
+    # Whether the trial renders; a proxy may skip loading visual shapes when False.
+    visual: bool = True
 
     def __init__(self, capability: dict[str, float] | None = None):
         self.capability = dict(self.default_capability)

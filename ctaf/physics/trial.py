@@ -123,6 +123,7 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
     terrain = generate(hazard, params, terrain_seed)
     course = terrain.course
     robot = make_proxy(proxy, capability)
+    robot.visual = record is not None
     with quiet():
         client = p.connect(p.DIRECT)
     frames: list[np.ndarray] = []
