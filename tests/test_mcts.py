@@ -391,3 +391,39 @@ def test_guided_moves_cost_the_supervisors_command_time(urban):
     assert info.duration_s == pytest.approx(min(travel + 60.0, rules.stay_time))
     assert nxt.tasks[0] is not None and nxt.tasks[0].finish_s == pytest.approx(travel + 60.0)
     assert urban.robot_actions(nxt, 0) == [Action(GUIDED, 1)]  # it carries on
+
+
+def test_large_teams_trust_autonomy_more(big, urban):
+    config = DPWConfig(min_autonomous_success=0.9, large_team_size=3,
+                       large_team_autonomous_success=0.5)
+    assert config.autonomous_threshold(7, 1) == 0.5
+    assert config.autonomous_threshold(7, 3) == 0.9   # 7 robots, 3 supervisor slots
+    assert config.autonomous_threshold(2, 1) == 0.9
+    assert (big.n_robots, big.capacity) == (7, 1)
+    assert DPWPlanner(big, config).sampler.min_autonomous == 0.5
+    assert DPWPlanner(urban, config).sampler.min_autonomous == 0.9
+    with pytest.raises(ValueError):
+        DPWConfig(large_team_autonomous_success=1.5)
+
+
+@pytest.mark.slow
+def test_mcts_beats_naive_on_an_imported_subt_world_with_seven_robots():
+    """final_event_07, 7 robots, one supervisor: paired episodes, same seeds."""
+    from conftest import SUBT_DATA
+    from ctaf.experiments.runner import EpisodeSpec, run_spec
+    from ctaf.world.subt import import_subt
+    dot = SUBT_DATA / "worlds" / "final_event" / "07" / "final_event_07.dot"
+    if not dot.is_file():
+        pytest.skip(f"SubT data not found at {dot}")
+    data, _ = import_subt(dot, team="legged:4,wheeled:2,flying:1")
+    scenario = parse_scenario(data, str(dot))
+    assert len(scenario.robots) == 7 and scenario.supervisor_capacity == 1
+    model = MissionModel(scenario, load_model())
+    diffs = []
+    for k in range(12):
+        mcts = run_spec(scenario, EpisodeSpec("mcts", 0, k), model)["reward"]
+        naive = run_spec(scenario, EpisodeSpec("naive", 0, k), model)["reward"]
+        diffs.append(mcts - naive)
+    diffs = np.array(diffs, dtype=float)
+    half_width = 1.96 * diffs.std(ddof=1) / math.sqrt(len(diffs))
+    assert diffs.mean() - half_width > 0, (diffs.mean(), half_width)

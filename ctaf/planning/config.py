@@ -52,6 +52,11 @@ class DPWConfig:
             moves, with its own, usually higher, threshold on the unsupervised
             probability: autonomy is trusted only where it is nearly safe, and hazards
             are crossed under supervision. 0 = use ``min_success``.
+        large_team_size: robots per supervisor slot from which a team counts as
+            large (the supervisor is oversubscribed).
+        large_team_autonomous_success: ``min_autonomous_success`` for a large team
+            (``None``: no difference). With one supervisor and seven robots, waiting
+            for a command at every hazard costs more than some autonomous risk.
         prune_dominated: never propose a local search that cannot raise coverage
             (sector already searched, or perception lost): stay does the same, sooner.
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
@@ -82,6 +87,8 @@ class DPWConfig:
     prior_weight: float = 3.0
     min_success: float = 0.0
     min_autonomous_success: float = 0.0
+    large_team_size: int = 3
+    large_team_autonomous_success: float | None = None
     prune_dominated: bool = True
     final_action: str = "q"
     seed: int = 0
@@ -103,6 +110,13 @@ class DPWConfig:
             raise ValueError(f"leaf_value must be one of {LEAF_VALUES}")
         if self.rollout_depth is not None and self.rollout_depth < 0:
             raise ValueError("rollout_depth must be >= 0")
+        if self.large_team_size < 1:
+            raise ValueError("large_team_size must be >= 1")
+        thresholds = [self.min_success, self.min_autonomous_success]
+        if self.large_team_autonomous_success is not None:
+            thresholds.append(self.large_team_autonomous_success)
+        if not all(0.0 <= t <= 1.0 for t in thresholds):
+            raise ValueError("success thresholds must lie in [0, 1]")
         for name in ("k_action", "k_state"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
@@ -111,6 +125,13 @@ class DPWConfig:
     def time_limit(self) -> float:
         """``max_time`` as a float (infinity when unset)."""
         return math.inf if self.max_time is None else float(self.max_time)
+
+    def autonomous_threshold(self, n_robots: int, capacity: int) -> float:
+        """The ``min_autonomous_success`` in force for a team of ``n_robots``."""
+        if self.large_team_autonomous_success is not None \
+                and n_robots >= self.large_team_size * max(1, capacity):
+            return self.large_team_autonomous_success
+        return self.min_autonomous_success
 
     def with_options(self, **changes) -> "DPWConfig":
         """A copy with some fields changed (``None`` values are ignored)."""

@@ -349,9 +349,9 @@ class DPWPlanner:
         if depth is None:
             depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
         self.depth = int(depth)
-        self.sampler = JointActionSampler(self.config.prior_weight, self.config.min_success,
-                                          self.config.prune_dominated,
-                                          self.config.min_autonomous_success)
+        self.sampler = JointActionSampler(
+            self.config.prior_weight, self.config.min_success, self.config.prune_dominated,
+            self.config.autonomous_threshold(model.n_robots, model.capacity))
         key = (self.config.k_action, self.config.alpha_action, self.config.k_state,
                self.config.alpha_state)
         tables = _TABLES.get(key)

@@ -10,6 +10,7 @@ POLICY_NAMES = ("naive", "supervision", "random", "mcts")
 
 # The configuration of the "mcts" policy (Table I); see docs/planner.md for why.
 DEFAULT_MCTS = DPWConfig(n_iterations=100, min_success=0.5, min_autonomous_success=0.9,
+                         large_team_size=3, large_team_autonomous_success=0.5,
                          rollout="hybrid", half_life_s=1800.0, final_action="visits",
                          prune_dominated=True)
 SEARCH_FIRST = True
