@@ -410,7 +410,7 @@ class Rules:
         A robot with a task in progress has just that one (it carries on); a robot
         that cannot act has a single stay.
         """
-        task = state.tasks[i] if state.tasks else None
+        task = state.tasks[i]
         if task is not None:
             return [task_action(task)]
         if not self.is_active(state, i):

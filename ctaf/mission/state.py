@@ -69,7 +69,7 @@ class MissionState(NamedTuple):
     lost: int
     collapsed: int
     comms: int
-    tasks: tuple[Task | None, ...] = ()
+    tasks: tuple[Task | None, ...]
 
     @property
     def failures(self) -> int:

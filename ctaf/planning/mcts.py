@@ -34,6 +34,7 @@ import numpy as np
 from ctaf.mission.actions import (ACTION_NAMES, FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH,
                                   SEARCH_ACTION, STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel
+from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.belief import BeliefModels
@@ -56,10 +57,12 @@ def naive_joint(model: MissionModel, state: MissionState,
     start = rules.start_time
     now = state.time_s
     coverage = state.coverage
-    fixed = fixed_at(model, state, fixed)
+    tasks = state.tasks
     joint = []
     for i, r in enumerate(state.robots):
-        if fixed and i in fixed:
+        if tasks[i] is not None:
+            joint.append(task_action(tasks[i]))  # mid-action: it carries on
+        elif fixed and i in fixed:
             joint.append(fixed[i])
         elif not r.status & MOBILE or now < start[i]:
             joint.append(STAY_ACTION)
