@@ -7,6 +7,7 @@ from dataclasses import dataclass, replace
 
 ROLLOUTS = ("naive", "supervision", "hybrid", "random", "none")
 LEAF_VALUES = ("potential", "none")
+GOAL_OPTIONS = ("off", "on", "small-teams")
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,11 @@ class DPWConfig:
         leaf_value: value of a non-terminal state where the horizon (or the
             rollout) ends: ``potential`` (:mod:`ctaf.planning.value`) or ``none`` (0).
         leaf_weight: scale of the leaf value (< 1: reward in hand beats prospects).
+        frontier_value: expected reward beyond each sector that is a frontier at the
+            root (known, unvisited), counted in the potential leaf value while some
+            robot can still reach it (:func:`ctaf.planning.value.potential`). The
+            planner's map ends at the frontier; this is its prior for what lies
+            past it. 0 = off.
         robot_value: added to the leaf value per robot still operational, a small
             planning-only term that makes losing a robot for nothing strictly worse
             (the mission reward reported is unchanged).
@@ -61,6 +67,12 @@ class DPWConfig:
             (sector already searched, or perception lost): stay does the same, sooner.
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
             choices when joint actions are sampled for widening.
+        goal_options: plan over goal options (:mod:`ctaf.planning.options`): each
+            robot's choice is a goal sector, and one tree step runs until some robot
+            has reached and searched its goal, so ``depth`` counts completed goals.
+            One of ``GOAL_OPTIONS``: ``off``, ``on``, or ``small-teams`` (on below
+            ``large_team_size`` robots per supervisor slot: with many robots one
+            goal spans many decision epochs and an option step costs too much).
         final_action: ``q`` (MCTS.jl: argmax Q; ties: more visits, then the smaller
             joint action) or ``visits`` (the most visited child, ties: higher Q).
         seed: seed of the planner's generator when ``plan`` is given none.
@@ -81,6 +93,7 @@ class DPWConfig:
     rollout_depth: int | None = None
     leaf_value: str = "potential"
     leaf_weight: float = 0.5
+    frontier_value: float = 0.0
     robot_value: float = 0.0
     discount: float = 1.0
     half_life_s: float | None = None
@@ -90,6 +103,7 @@ class DPWConfig:
     large_team_size: int = 3
     large_team_autonomous_success: float | None = None
     prune_dominated: bool = True
+    goal_options: str = "off"
     final_action: str = "q"
     seed: int = 0
 
@@ -106,6 +120,8 @@ class DPWConfig:
             raise ValueError(f"rollout must be one of {ROLLOUTS}")
         if self.final_action not in ("q", "visits"):
             raise ValueError("final_action must be 'q' or 'visits'")
+        if self.goal_options not in GOAL_OPTIONS:
+            raise ValueError(f"goal_options must be one of {GOAL_OPTIONS}")
         if self.leaf_value not in LEAF_VALUES:
             raise ValueError(f"leaf_value must be one of {LEAF_VALUES}")
         if self.rollout_depth is not None and self.rollout_depth < 0:
@@ -129,9 +145,19 @@ class DPWConfig:
     def autonomous_threshold(self, n_robots: int, capacity: int) -> float:
         """The ``min_autonomous_success`` in force for a team of ``n_robots``."""
         if self.large_team_autonomous_success is not None \
-                and n_robots >= self.large_team_size * max(1, capacity):
+                and self.is_large_team(n_robots, capacity):
             return self.large_team_autonomous_success
         return self.min_autonomous_success
+
+    def is_large_team(self, n_robots: int, capacity: int) -> bool:
+        """At least ``large_team_size`` robots per supervisor slot."""
+        return n_robots >= self.large_team_size * max(1, capacity)
+
+    def uses_goal_options(self, n_robots: int, capacity: int) -> bool:
+        """Whether the planner searches over goal options for this team."""
+        if self.goal_options == "small-teams":
+            return not self.is_large_team(n_robots, capacity)
+        return self.goal_options == "on"
 
     def with_options(self, **changes) -> "DPWConfig":
         """A copy with some fields changed (``None`` values are ignored)."""

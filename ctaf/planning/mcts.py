@@ -32,13 +32,14 @@ from typing import Mapping
 import numpy as np
 
 from ctaf.mission.actions import (ACTION_NAMES, FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH,
-                                  SEARCH_ACTION, STAY_ACTION, Action, JointAction)
+                                  SEARCH_ACTION, STAY, STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.belief import BeliefModels
 from ctaf.planning.config import DPWConfig
+from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
 from ctaf.planning.policy import Policy, fixed_actions
 from ctaf.planning.value import potential
 
@@ -153,6 +154,9 @@ class JointActionSampler:
     order; once the supervisor's capacity is used, guided actions are excluded.
     """
 
+    stages = _HEURISTIC_STAGES
+    idle = STAY_ACTION  # what a robot does in the answer at a terminal root
+
     def __init__(self, prior_weight: float = 3.0, min_success: float = 0.0,
                  prune_dominated: bool = False, min_autonomous: float = 0.0):
         self.prior_weight = prior_weight
@@ -173,18 +177,28 @@ class JointActionSampler:
             hit = cache[key] = compute(*args)
         return hit
 
-    def supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
-        """The full-supervision baseline's action for robot ``i`` (alone), memoized."""
-        return self._memo(model, (state, i), self._supervision_choice, model, state, i)
+    def supervision_choice(self, model: MissionModel, state: MissionState, i: int,
+                           claimed: int = 0) -> tuple[Action, int]:
+        """The full-supervision baseline's (action, goal sector) for robot ``i``, memoized.
 
-    def _supervision_choice(self, model: MissionModel, state: MissionState, i: int) -> Action:
+        ``claimed`` is a bit mask of sectors teammates are already heading to or
+        searching; the supervisor sends robot ``i`` elsewhere (as the baseline does).
+        The goal is -1 for a stay.
+        """
+        return self._memo(model, (state, i, claimed), self._supervision_choice, model, state,
+                          i, claimed)
+
+    def _supervision_choice(self, model: MissionModel, state: MissionState, i: int,
+                            claimed: int) -> tuple[Action, int]:
         sup = self._supervision
         sup.model = model
         robot = state.robots[i]
-        if robot.status & PERCEIVING and state.coverage[robot.location] < 2:
-            return SEARCH_ACTION
-        target = sup.choose_target(state, i, set())
-        return STAY_ACTION if target is None else Action(GUIDED, target[0])
+        if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
+                and not claimed >> robot.location & 1:
+            return SEARCH_ACTION, robot.location
+        taken = {s for s in range(model.rules.n_sectors) if claimed >> s & 1}
+        target = sup.choose_target(state, i, taken)
+        return (STAY_ACTION, -1) if target is None else (Action(GUIDED, target[0]), target[1])
 
     def options(self, model: MissionModel, state: MissionState,
                 fixed: Mapping[int, Action]) -> list[tuple[list[Action], list[float]] | None]:
@@ -211,7 +225,7 @@ class JointActionSampler:
             if len(actions) == 1:
                 out.append((actions, [1.0]))
                 continue
-            sup = self.supervision_choice(model, state, i)
+            sup = self.supervision_choice(model, state, i)[0]
             weights = []
             total = 0.0
             for a in actions:
@@ -268,7 +282,14 @@ class JointActionSampler:
         instead when no move it may make is below that unsupervised success.
         """
         rules = model.rules
-        guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
+        guided = 0
+        claimed = 0  # sectors a teammate is heading to or searching
+        for j, a in fixed.items():
+            if a.kind == GUIDED:
+                guided += 1
+                claimed |= 1 << a.target
+            elif a.kind == SEARCH:
+                claimed |= 1 << state.robots[j].location
         joint = []
         for i in range(model.n_robots):
             if i in fixed:
@@ -284,14 +305,31 @@ class JointActionSampler:
                         model, state, i, FRONTIER_ACTION, autonomy, autonomy):
                     joint.append(FRONTIER_ACTION)
                     continue
-            a = self.supervision_choice(model, state, i)
+            a, goal = self.supervision_choice(model, state, i, claimed)
             if a.kind == GUIDED:
                 if guided >= model.capacity:
                     a = STAY_ACTION
                 else:
                     guided += 1
+            if a.kind != STAY:
+                claimed |= 1 << goal
             joint.append(a)
         return tuple(joint)
+
+    fixed_at = staticmethod(fixed_at)
+
+    def rollout_joint(self, model: MissionModel, state: MissionState, kind: str,
+                      rng: np.random.Generator) -> JointAction:
+        """The joint action a rollout of ``kind`` plays (random: uniform per robot)."""
+        if kind == "naive":
+            return naive_joint(model, state)
+        if kind == "supervision" or kind == "hybrid":
+            return self.heuristic(model, state, {}, kind)
+        busy = fixed_at(model, state, None)
+        options = self.options(model, state, busy)
+        options = [None if o is None else (o[0], list(range(1, len(o[0]) + 1)))
+                   for o in options]
+        return self.sample(options, busy, model.capacity, rng)
 
     def sample(self, options, fixed: Mapping[int, Action], capacity: int,
                rng: np.random.Generator) -> JointAction:
@@ -345,14 +383,15 @@ class DPWPlanner:
             planning horizon.
     """
 
-    def __init__(self, model: MissionModel, config: DPWConfig | None = None):
+    def __init__(self, model: MissionModel, config: DPWConfig | None = None,
+                 sampler=None):
         self.config = config or DPWConfig()
         self.model = model
         depth = self.config.depth
         if depth is None:
             depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
         self.depth = int(depth)
-        self.sampler = JointActionSampler(
+        self.sampler = sampler or JointActionSampler(
             self.config.prior_weight, self.config.min_success, self.config.prune_dominated,
             self.config.autonomous_threshold(model.n_robots, model.capacity))
         key = (self.config.k_action, self.config.alpha_action, self.config.k_state,
@@ -386,6 +425,7 @@ class DPWPlanner:
         self.lookup: dict[MissionState, int] = {}
         self.root = -1
         self.root_fixed: dict[int, Action] = {}
+        self.root_frontier = 0
 
     def _add_state(self, state: MissionState) -> int:
         node = len(self.s_state)
@@ -442,7 +482,7 @@ class DPWPlanner:
         self._set_root(state, fixed)
         root = self.root
         if self.s_terminal[root]:
-            joint = tuple(fixed.get(i, STAY_ACTION) for i in range(self.model.n_robots))
+            joint = tuple(fixed.get(i, self.sampler.idle) for i in range(self.model.n_robots))
             self.last_info = {"terminal": True, "iterations": 0, "time_s": 0.0,
                               "steps": 0, "best_q": 0.0, "tree_states": self.n_state_nodes}
             return joint
@@ -474,14 +514,14 @@ class DPWPlanner:
         """The only feasible joint action at the root, if there is just one."""
         root = self.root
         if self.s_options[root] is None:
-            fixed = fixed_at(self.model, self.s_state[root], self.root_fixed)
+            fixed = self.sampler.fixed_at(self.model, self.s_state[root], self.root_fixed)
             self.s_options[root] = self.sampler.options(self.model, self.s_state[root], fixed)
             self.s_space[root] = count_joint_actions(self.s_options[root], fixed,
                                                      self.model.capacity)
         if self.s_space[root] != 1:
             return None
         joint = [STAY_ACTION] * self.model.n_robots
-        fixed = fixed_at(self.model, self.s_state[root], self.root_fixed)
+        fixed = self.sampler.fixed_at(self.model, self.s_state[root], self.root_fixed)
         guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
         for i, opt in enumerate(self.s_options[root]):
             if opt is None:
@@ -500,6 +540,8 @@ class DPWPlanner:
             self._new_tree()
             self.root = self._add_state(state)
         self.root_fixed = fixed
+        rules = self.model.rules
+        self.root_frontier = rules.map.known_mask(state.visited) & ~state.visited
 
     def best_action_node(self) -> int:
         """The root child with the best Q (ties: more visits, then smaller joint)."""
@@ -526,8 +568,9 @@ class DPWPlanner:
             tried = self.s_tried[snode] = set()
         joint = None
         stage = self.s_stage[snode]
-        while stage < 3 and joint is None:
-            kind = _HEURISTIC_STAGES[stage]
+        stages = self.sampler.stages
+        while stage < len(stages) and joint is None:
+            kind = stages[stage]
             cand = self.sampler.heuristic(model, state, fixed, kind)
             stage += 1
             if not repeat or cand not in tried:
@@ -535,7 +578,7 @@ class DPWPlanner:
         self.s_stage[snode] = stage
         if joint is None:
             options = self.s_options[snode]
-            fixed = fixed_at(model, state, fixed)
+            fixed = self.sampler.fixed_at(model, state, fixed)
             if options is None:
                 options = self.s_options[snode] = self.sampler.options(model, state, fixed)
                 space = self.s_space[snode] = count_joint_actions(options, fixed,
@@ -563,7 +606,8 @@ class DPWPlanner:
                     value += cfg.robot_value
         if cfg.leaf_value == "none":
             return value
-        return value + cfg.leaf_weight * potential(self.model, state)
+        return value + cfg.leaf_weight * potential(self.model, state, self.root_frontier,
+                                                   cfg.frontier_value)
 
     def _grow_tables(self, n: int) -> None:
         """Widening thresholds k N^alpha and 1/sqrt(n), tabulated up to ``n``."""
@@ -715,20 +759,11 @@ class DPWPlanner:
         total = 0.0
         disc = 1.0
         kind = cfg.rollout
+        rollout_joint = self.sampler.rollout_joint
         for _ in range(steps):
             if model.is_terminal(state):
                 break
-            if kind == "naive":
-                joint = naive_joint(model, state)
-            elif kind == "supervision" or kind == "hybrid":
-                joint = self.sampler.heuristic(model, state, {}, kind)
-            else:
-                busy = fixed_at(model, state, None)
-                options = self.sampler.options(model, state, busy)
-                # uniform: flatten the prior's weights
-                options = [None if o is None else (o[0], list(range(1, len(o[0]) + 1)))
-                           for o in options]
-                joint = self.sampler.sample(options, busy, model.capacity, rng)
+            joint = rollout_joint(model, state, kind, rng)
             before = state.time_s
             state, r, _ = model.step(state, joint, rng)
             self._steps += 1
@@ -820,6 +855,10 @@ class DPWPlanner:
 
 
 def _action_label(action: Action, sectors) -> str:
+    if action.kind == GOTO:
+        return f"goto->{sectors[action.target] if sectors else action.target}"
+    if action.kind == HOLD:
+        return "hold"
     if action.kind == GUIDED:
         target = sectors[action.target] if sectors else action.target
         return f"{ACTION_NAMES[GUIDED]}->{target}"
@@ -849,25 +888,44 @@ class MCTSPolicy(Policy):
         self.restrict_map = restrict_map
         self.search_first = search_first
         self.planner: DPWPlanner | None = None
+        self.goal_options = False  # decided per team in reset()
+        self._supervision = JointActionSampler()
 
     def reset(self, model: MissionModel, rng: np.random.Generator) -> None:
         self.model = model
         self.views = BeliefModels(model, self.restrict_map)
-        self.planner = DPWPlanner(model, self.config)
-        self.rng = np.random.default_rng([int(self.config.seed),
-                                          int(rng.integers(2 ** 32))])
+        cfg = self.config
+        self.goal_options = cfg.uses_goal_options(model.n_robots, model.capacity)
+        sampler = GoalSampler(cfg.prior_weight) if self.goal_options else None
+        self.planner = DPWPlanner(model, cfg, sampler)
+        self.rng = np.random.default_rng([int(cfg.seed), int(rng.integers(2 ** 32))])
         self.last_view = None
+        self.option_model = None
+        self.goals = None  # the last plan's goal per robot (goal options)
         self.plans = 0
 
     def _plan(self, state: MissionState, fixed: dict[int, Action]) -> JointAction:
+        """A primitive joint action from a search (over goals with ``goal_options``)."""
         view = self.views(state.visited)
         planner = self.planner
+        cfg = self.config
         if view is not self.last_view:
-            planner.model = view
+            if self.goal_options:
+                autonomy = cfg.autonomous_threshold(view.n_robots, view.capacity) or 0.9
+                self.option_model = OptionModel(view, autonomy, cfg.min_success)
+                planner.model = self.option_model
+            else:
+                planner.model = view
             planner._new_tree()  # a tree grown on another known map is stale
             self.last_view = view
         self.plans += 1
-        return planner.plan(state, self.rng, fixed)
+        if not self.goal_options:
+            return planner.plan(state, self.rng, fixed)
+        # a robot still queued for the supervisor keeps heading to its next sector
+        goals_fixed = {i: Goal(GOTO, a.target) for i, a in fixed.items()
+                       if a.kind == GUIDED and state.tasks[i] is None}
+        self.goals = planner.plan(state, self.rng, goals_fixed)
+        return self._translate(state, self.goals, fixed)
 
     def decide(self, state, idle, committed, rng):
         if self.search_first:
@@ -883,12 +941,37 @@ class MCTSPolicy(Policy):
                     searching.add(r.location)
             if len(out) == len(idle):
                 return out
-        joint = self._plan(state, fixed_actions(self.model.n_robots, idle, committed))
+        fixed = fixed_actions(self.model.n_robots, idle, committed)
+        if self.goal_options and self._goals_hold(state, idle):
+            joint = self._translate(state, self.goals, fixed)  # options run to their end
+        else:
+            joint = self._plan(state, fixed)
         return {i: joint[i] for i in idle}
+
+    def _goals_hold(self, state: MissionState, idle) -> bool:
+        """Whether every idle robot still has a live goal from the last plan."""
+        goals = self.goals
+        if goals is None:
+            return False
+        model = self.option_model
+        for i in idle:
+            g = goals[i]
+            if g.kind == HOLD or model.done(state, i, g) or g not in model.goals(state, i):
+                return False
+        return True
+
+    def _translate(self, state: MissionState, goals, fixed) -> JointAction:
+        """Primitive actions toward ``goals``; robots queued for the supervisor keep theirs."""
+        joint = list(self.option_model.joint(state, goals))
+        for i, a in fixed.items():
+            if state.tasks[i] is None:
+                joint[i] = a
+        return tuple(joint)
 
     def notify(self, event, state):
         if self.planner is not None:
             self.planner._new_tree()
+        self.goals = None  # replan after an event
 
     def finished(self, state):
         """Nothing left: no robot has work, or the plan for a free team is all-stay."""
@@ -897,7 +980,6 @@ class MCTSPolicy(Policy):
         if not active:
             return True
         view = self.views(state.visited)
-        sup = self.planner.sampler
         busy = False
         for i in active:
             robot = state.robots[i]
@@ -905,7 +987,7 @@ class MCTSPolicy(Policy):
                 busy = True
                 break
             if view.rules.frontier_target(state, i, np.random.default_rng(0)) is not None \
-                    or sup.supervision_choice(view, state, i) != STAY_ACTION:
+                    or self._supervision.supervision_choice(view, state, i)[0] != STAY_ACTION:
                 busy = True
                 break
         if not busy:

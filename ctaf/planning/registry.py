@@ -12,7 +12,7 @@ POLICY_NAMES = ("naive", "supervision", "random", "mcts")
 DEFAULT_MCTS = DPWConfig(n_iterations=100, min_success=0.5, min_autonomous_success=0.9,
                          large_team_size=3, large_team_autonomous_success=0.5,
                          rollout="hybrid", half_life_s=1800.0, final_action="visits",
-                         prune_dominated=True)
+                         prune_dominated=True, goal_options="small-teams")
 SEARCH_FIRST = True
 
 

@@ -71,13 +71,23 @@ def _reach(rules, i: int, start: int, visited: int, collapsed: int) -> dict[int,
     return best
 
 
-def potential(model: MissionModel, state: MissionState) -> float:
-    """The potential leaf value V(s) (see the module docstring); 0 at a terminal state."""
+def potential(model: MissionModel, state: MissionState, frontier: int = 0,
+              frontier_value: float = 0.0) -> float:
+    """The potential leaf value V(s) (see the module docstring); 0 at a terminal state.
+
+    Args:
+        frontier: bit mask of the sectors that were frontier sectors (known,
+            unvisited) at the planning root: what lies beyond them is unknown.
+        frontier_value: expected reward beyond each such sector. It counts like
+            hidden artifacts that are never used up, so it stays while some robot
+            can still reach the sector and explore on, and it is lost with them.
+    """
     rules = model.rules
     if rules.is_terminal(state):
         return 0.0
     coverage = state.coverage
     miss: dict[int, float] = {}
+    beyond: dict[int, float] = {}
     carried = 0.0
     base_mask = rules.comms.tables(state.comms)[1]
     for i, r in enumerate(state.robots):
@@ -93,7 +103,11 @@ def potential(model: MissionModel, state: MissionState) -> float:
         for k, p in reach.items():
             if coverage[k] < 2:
                 miss[k] = miss.get(k, 1.0) * (1.0 - p * q)
+            if frontier >> k & 1:
+                beyond[k] = beyond.get(k, 1.0) * (1.0 - p * q)
     total = carried
     for k, m in miss.items():
         total += (1.0 - m) * rules.expected_hidden(state, k)
+    for m in beyond.values():
+        total += (1.0 - m) * frontier_value
     return total

@@ -1,0 +1,398 @@
+"""Goal options: per-robot macro actions for the planner ("go to sector g, search it").
+
+One MDP step lasts one decision epoch, so a 5-step tree sees only the next few
+moves of a mission, and the order in which robots take the sectors (who goes
+downstairs, who takes the rubble) is decided beyond its horizon. An *option* gives
+each robot a goal sector instead. The option model turns goals into the mission's
+own primitive actions and runs :meth:`MissionModel.step` until some robot has
+completed its goal, so a tree level is one completed goal and five levels span
+most of a mission.
+
+Goal ``g`` for robot ``i`` means: follow the route with the best *supervised*
+success to ``g``; search every sector on the way whose coverage can still rise
+(the search-first macro the world applies too); on arrival search ``g``. A hop is
+taken by frontier-seeking (no supervisor) when the robot's own coverage policy
+would take exactly that hop and its unsupervised success is at least the autonomy
+threshold; otherwise it is a guided move, and the robot waits (stays) while the
+supervisor is busy. ``HOLD`` stays put. Every outcome still comes from the rules.
+"""
+
+from __future__ import annotations
+
+import heapq
+import weakref
+from typing import Mapping, NamedTuple
+
+import numpy as np
+
+from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION,
+                                  STAY_ACTION, Action, JointAction)
+from ctaf.mission.model import MissionModel, StepInfo
+from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
+
+GOTO = 10  # option kinds (distinct from the primitive action kinds)
+HOLD = 11
+_PROBE = np.random.default_rng(0)
+_ROUTES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+class Goal(NamedTuple):
+    """One robot's option: ``GOTO`` a sector (``target``) or ``HOLD``."""
+
+    kind: int
+    target: int = -1
+
+    def __str__(self) -> str:
+        return f"goto->{self.target}" if self.kind == GOTO else "hold"
+
+
+HOLD_GOAL = Goal(HOLD)
+
+
+def routes(rules, i: int, start: int, visited: int, collapsed: int,
+           min_success: float) -> dict[int, tuple[float, int, int, int]]:
+    """Best supervised routes of robot ``i``: target -> (p, hops, first sector, passage).
+
+    A max-product Dijkstra over known open passages whose supervised success is at
+    least ``min_success``, expanding visited sectors only (as the rules do). Ties in
+    probability go to fewer hops. Memoized per rules object.
+    """
+    memo = _ROUTES.get(rules)
+    if memo is None or len(memo) > 100_000:
+        memo = _ROUTES[rules] = {}
+    key = (i, start, visited, collapsed, min_success)
+    hit = memo.get(key)
+    if hit is not None:
+        return hit
+    p_cross = rules.p_cross[i]
+    best = {start: (1.0, 0, -1, -1)}
+    heap = [(-1.0, 0, start)]
+    done = set()
+    while heap:
+        neg, hops, u = heapq.heappop(heap)
+        if u in done:
+            continue
+        done.add(u)
+        if not visited >> u & 1:
+            continue
+        pu = -neg
+        first = best[u]
+        for v, e in rules.adjacency[u]:
+            if collapsed >> e & 1 or v in done:
+                continue
+            p = p_cross[e][1]
+            if p < min_success:
+                continue
+            pv = pu * p
+            old = best.get(v)
+            if old is None or pv > old[0] + 1e-12 or (abs(pv - old[0]) <= 1e-12
+                                                      and hops + 1 < old[1]):
+                hop = (v, e) if u == start else (first[2], first[3])
+                best[v] = (pv, hops + 1, hop[0], hop[1])
+                heapq.heappush(heap, (-pv, hops + 1, v))
+    memo[key] = best
+    return best
+
+
+class OptionModel:
+    """The mission model seen through goal options (same rules, longer steps).
+
+    Args:
+        model: the (possibly map-restricted) mission model.
+        autonomy: unsupervised success a hop needs to be taken by frontier-seeking.
+        min_success: supervised success below which a passage is never routed over.
+        max_steps: cap on the primitive steps of one option step.
+    """
+
+    def __init__(self, model: MissionModel, autonomy: float, min_success: float,
+                 max_steps: int = 32):
+        self.base = model
+        self.rules = model.rules
+        self.scenario = model.scenario
+        self.n_robots = model.n_robots
+        self.capacity = model.capacity
+        self.autonomy = autonomy
+        self.min_success = min_success
+        self.max_steps = max_steps
+
+    def is_terminal(self, state: MissionState) -> bool:
+        return self.base.is_terminal(state)
+
+    def routes(self, state: MissionState, i: int) -> dict[int, tuple[float, int, int, int]]:
+        return routes(self.rules, i, state.robots[i].location, state.visited,
+                      state.collapsed, self.min_success)
+
+    def goals(self, state: MissionState, i: int) -> list[Goal]:
+        """Robot i's options: every reachable sector it could still add coverage to
+        (not one a teammate is searching), and the nearest radio sector when it
+        carries unreported artifacts; ``HOLD`` only when there is none."""
+        robot = state.robots[i]
+        if not robot.status & MOBILE:
+            return [HOLD_GOAL]
+        rules = self.rules
+        coverage = state.coverage
+        perceiving = robot.status & PERCEIVING
+        searching = 0  # a sector a teammate is searching is not a goal
+        for j, task in enumerate(state.tasks):
+            if j != i and task is not None and task.kind == SEARCH:
+                searching |= 1 << state.robots[j].location
+        out = []
+        table = self.routes(state, i)
+        for k in sorted(table):
+            if searching >> k & 1:
+                continue
+            if perceiving and coverage[k] < 2 or not perceiving and not state.visited >> k & 1:
+                out.append(Goal(GOTO, k))
+        if robot.unreported and not rules.in_comms(state, robot.location):
+            home = self.report_goal(state, i, table)
+            if home is not None and Goal(GOTO, home) not in out:
+                out.append(Goal(GOTO, home))
+        return out or [HOLD_GOAL]
+
+    def report_goal(self, state: MissionState, i: int, table=None) -> int | None:
+        """The radio-covered sector robot i reaches in the fewest hops (best p on ties)."""
+        table = table if table is not None else self.routes(state, i)
+        base_mask = self.rules.comms.tables(state.comms)[1]
+        home = [(v[1], -v[0], k) for k, v in table.items() if base_mask >> k & 1]
+        return min(home)[2] if home else None
+
+    def done(self, state: MissionState, i: int, goal: Goal) -> bool:
+        """Whether robot i's option has ended (reached and searched, lost, or moot)."""
+        robot = state.robots[i]
+        if not robot.status & MOBILE or goal.kind == HOLD:
+            return True
+        if state.tasks[i] is not None:
+            return False
+        if robot.location == goal.target:
+            return not (robot.status & PERCEIVING and state.coverage[goal.target] < 2)
+        return goal.target not in self.routes(state, i)
+
+    def primitive(self, state: MissionState, i: int, goal: Goal, guided_free: bool,
+                  searching: int = 0) -> Action:
+        """The primitive action robot i takes now toward ``goal``.
+
+        Args:
+            guided_free: whether the supervisor can take a guided move now.
+            searching: bit mask of sectors a teammate is searching (not searched twice).
+        """
+        robot = state.robots[i]
+        loc = robot.location
+        if goal.kind == HOLD or not robot.status & MOBILE:
+            return STAY_ACTION
+        if robot.status & PERCEIVING and state.coverage[loc] < 2 and not searching >> loc & 1:
+            return SEARCH_ACTION
+        if loc == goal.target:
+            return STAY_ACTION
+        route = self.routes(state, i).get(goal.target)
+        if route is None:
+            return STAY_ACTION
+        hop, passage = route[2], route[3]
+        rules = self.rules
+        if rules.p_cross[i][passage][0] >= self.autonomy and self._frontier_goes(state, i, hop):
+            return FRONTIER_ACTION
+        return Action(GUIDED, hop) if guided_free else STAY_ACTION
+
+    def _frontier_goes(self, state: MissionState, i: int, hop: int) -> bool:
+        """Whether the robot's own coverage policy surely moves to ``hop`` now."""
+        rules = self.rules
+        loc = state.robots[i].location
+        fresh = [j for j, e in rules.adjacency[loc]
+                 if not state.collapsed >> e & 1 and not state.visited >> j & 1]
+        if fresh:
+            return fresh == [hop]
+        move = rules.frontier_target(state, i, _PROBE)
+        return move is not None and move[0] == hop
+
+    def joint(self, state: MissionState, goals) -> JointAction:
+        """Primitive joint action for the idle robots (supervisor capacity kept)."""
+        tasks = state.tasks
+        guided = 0
+        searching = 0
+        for j, task in enumerate(tasks):
+            if task is not None:
+                if task.kind == GUIDED:
+                    guided += 1
+                elif task.kind == SEARCH:
+                    searching |= 1 << state.robots[j].location
+        joint = []
+        for i, goal in enumerate(goals):
+            if tasks[i] is not None:
+                joint.append(STAY_ACTION)  # ignored by step: the task carries on
+                continue
+            a = self.primitive(state, i, goal, guided < self.capacity, searching)
+            if a.kind == GUIDED:
+                guided += 1
+            elif a.kind == SEARCH:
+                searching |= 1 << state.robots[i].location
+            joint.append(a)
+        return tuple(joint)
+
+    def step(self, state: MissionState, goals, rng: np.random.Generator
+             ) -> tuple[MissionState, float, StepInfo]:
+        """Run primitive steps until some robot's goal is done (one option step)."""
+        base = self.base
+        start = state.time_s
+        total = 0.0
+        failures = 0
+        found = 0
+        pending = [i for i, g in enumerate(goals) if g.kind != HOLD]
+        for _ in range(self.max_steps):
+            state, r, info = base.step(state, self.joint(state, goals), rng)
+            total += r
+            failures += info.failures
+            found += info.found
+            if not pending or base.is_terminal(state):
+                break
+            if any(self.done(state, i, goals[i]) for i in pending):
+                break
+        return state, total, StepInfo(state.time_s - start, failures, found)
+
+
+class GoalSampler:
+    """Joint goals for the DPW tree: heuristic children first, then sampled ones.
+
+    The same interface :class:`ctaf.planning.mcts.DPWPlanner` uses for primitive
+    joint actions. Goals never break the supervisor constraint (the option model
+    keeps it), so sampling is plain weighted sampling per robot.
+    """
+
+    stages = ("supervision", "nearest")
+    idle = HOLD_GOAL
+
+    def __init__(self, prior_weight: float = 3.0, explore_value: float = 0.5):
+        self.prior_weight = prior_weight
+        self.explore_value = explore_value
+        self._cache: dict = {}
+
+    def _memo(self, model, key, compute, *args):
+        cache = self._cache
+        if cache.get("model") is not model or len(cache) > 50_000:
+            cache.clear()
+            cache["model"] = model
+        hit = cache.get(key)
+        if hit is None:
+            hit = cache[key] = compute(*args)
+        return hit
+
+    def fixed_at(self, model, state, fixed):
+        return fixed or {}
+
+    def goal_set(self, model: OptionModel, state: MissionState, i: int) -> list[Goal]:
+        return self._memo(model, ("goals", state, i), model.goals, state, i)
+
+    def options(self, model: OptionModel, state: MissionState, fixed: Mapping[int, Goal]):
+        """Per robot: (goals, cumulative weights), or None for a fixed robot."""
+        best = self.heuristic(model, state, fixed, "supervision")
+        out = []
+        for i in range(model.n_robots):
+            if i in fixed:
+                out.append(None)
+                continue
+            goals = self.goal_set(model, state, i)
+            weights, total = [], 0.0
+            for g in goals:
+                total += 1.0 + (self.prior_weight if g == best[i] else 0.0)
+                weights.append(total)
+            out.append((goals, weights))
+        return out
+
+    def heuristic(self, model: OptionModel, state: MissionState, fixed, kind: str):
+        """``supervision``: each robot to its best value x success / hops sector, not
+        claimed by a teammate (the full-supervision baseline's score); ``nearest``:
+        each robot to its fewest-hop unclaimed sector; ``naive``/``hybrid`` alias them."""
+        kind = "nearest" if kind == "naive" else "supervision" if kind == "hybrid" else kind
+        if fixed:
+            return self._heuristic(model, state, dict(fixed), kind)
+        return self._memo(model, (kind, state), self._heuristic, model, state, {}, kind)
+
+    def _heuristic(self, model: OptionModel, state: MissionState, fixed, kind: str):
+        rules = model.rules
+        claimed = 0
+        for j, task in enumerate(state.tasks):
+            if task is not None and task.kind == SEARCH:
+                claimed |= 1 << state.robots[j].location
+        for g in fixed.values():
+            if g.kind == GOTO:
+                claimed |= 1 << g.target
+        joint = []
+        for i in range(model.n_robots):
+            if i in fixed:
+                joint.append(fixed[i])
+                continue
+            robot = state.robots[i]
+            if not robot.status & MOBILE:
+                joint.append(HOLD_GOAL)
+                continue
+            table = model.routes(state, i)
+            if robot.unreported and not rules.in_comms(state, robot.location):
+                home = model.report_goal(state, i, table)
+                if home is not None:
+                    joint.append(Goal(GOTO, home))
+                    continue
+            best, best_score = None, 0.0
+            for g in self.goal_set(model, state, i):
+                if g.kind != GOTO or claimed >> g.target & 1:
+                    continue
+                p, hops = table[g.target][0], table[g.target][1]
+                if kind == "nearest":
+                    score = 1.0 / (1 + hops)
+                else:
+                    value = rules.expected_hidden(state, g.target) if state.coverage[
+                        g.target] < 2 else 0.0
+                    if not state.visited >> g.target & 1:
+                        value += self.explore_value
+                    score = value * p / max(1, hops)
+                if score > best_score + 1e-12:
+                    best, best_score = g, score
+            if best is None:
+                joint.append(HOLD_GOAL)
+            else:
+                claimed |= 1 << best.target
+                joint.append(best)
+        return tuple(joint)
+
+    def rollout_joint(self, model, state, kind, rng):
+        """The joint goal a rollout of ``kind`` plays."""
+        return self.heuristic(model, state, {}, kind)
+
+    def sample(self, options, fixed, capacity, rng) -> tuple:
+        """One joint goal drawn robot by robot (in random order) from the weights.
+
+        Two robots never get the same target unless one has no other choice.
+        """
+        n = len(options)
+        joint = [HOLD_GOAL] * n
+        claimed = 0
+        for i, g in fixed.items():
+            joint[i] = g
+            if g.kind == GOTO:
+                claimed |= 1 << g.target
+        draws = rng.random(2 * n).tolist()
+        order = sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)
+        for i in order:
+            opt = options[i]
+            if opt is None:
+                continue
+            goals, cum = opt
+            if len(goals) > 1:
+                free, weights, total, prev = [], [], 0.0, 0.0
+                for g, c in zip(goals, cum):
+                    if g.kind != GOTO or not claimed >> g.target & 1:
+                        total += c - prev
+                        free.append(g)
+                        weights.append(total)
+                    prev = c
+                if free:
+                    goals, cum = free, weights
+            if len(goals) == 1:
+                g = goals[0]
+            else:
+                u = draws[n + i] * cum[-1]
+                k = 0
+                while cum[k] <= u:
+                    k += 1
+                g = goals[k]
+            if g.kind == GOTO:
+                claimed |= 1 << g.target
+            joint[i] = g
+        return tuple(joint)

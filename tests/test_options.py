@@ -1,0 +1,180 @@
+"""Goal options: routes, primitive translation, option steps, goal sampling."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from ctaf.capability.defaults import load_model
+from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION, STAY_ACTION,
+                                  Action)
+from ctaf.mission.model import MissionModel
+from ctaf.mission.state import MOBILE, PERCEIVING, RobotState, Task
+from ctaf.planning.config import DPWConfig
+from ctaf.planning.mcts import DPWPlanner
+from ctaf.planning.options import GOTO, HOLD_GOAL, Goal, GoalSampler, OptionModel, routes
+from ctaf.planning.registry import make_policy
+from ctaf.planning.value import potential
+from ctaf.sim.world import run_episode
+from ctaf.world.scenario import load_scenario
+
+M0, M1, M2, M3, M4, M5, M6 = range(7)
+LEGGED, WHEELED = 0, 1
+
+
+@pytest.fixture(scope="module")
+def urban():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return MissionModel(load_scenario("urban"), load_model())
+
+
+@pytest.fixture(scope="module")
+def options(urban):
+    return OptionModel(urban, autonomy=0.9, min_success=0.5)
+
+
+def _at(urban, locations, visited, coverage=None, tasks=None):
+    """A belief state with the robots at ``locations``."""
+    state = urban.belief(urban.initial_state())
+    robots = tuple(RobotState(loc, MOBILE | PERCEIVING, 0) for loc in locations)
+    cov = coverage or tuple(1 if visited >> s & 1 else 0 for s in range(7))
+    return state._replace(robots=robots, visited=visited, coverage=cov,
+                          tasks=tasks or (None,) * len(locations))
+
+
+def test_routes_follow_the_best_supervised_path(urban):
+    rules = urban.rules
+    visited = 1 << M0 | 1 << M1 | 1 << M4
+    table = routes(rules, LEGGED, M0, visited, 0, 0.5)
+    p, hops, first, passage = table[M5]
+    assert (hops, first) == (3, M1)
+    assert rules.passage_ends[passage] == (M0, M1)
+    expected = rules.p_cross[LEGGED][0][1] * rules.p_cross[LEGGED][3][1] * \
+        rules.p_cross[LEGGED][4][1]
+    assert p == pytest.approx(expected)
+    # the wheeled robot cannot take the stairs (supervised p ~ 0 < min_success)
+    assert M4 not in routes(rules, WHEELED, M0, visited, 0, 0.5)
+    assert M5 not in routes(rules, WHEELED, M0, visited, 0, 0.5)
+    # a collapsed passage closes the route
+    assert M5 not in routes(rules, LEGGED, M0, visited, 1 << 3, 0.5)
+
+
+def test_primitive_uses_autonomy_only_on_a_sure_safe_hop(urban, options):
+    visited = 1 << M0 | 1 << M1
+    searched = (2, 2, 0, 0, 0, 0, 0)
+    state = _at(urban, [M1, M1], visited, searched)
+    # m2 is safe, but the coverage policy picks among m2, m3, m4 at random: guided
+    assert options.primitive(state, LEGGED, Goal(GOTO, M2), True) == Action(GUIDED, M2)
+    # the stairs are a hazard: guided, or wait while the supervisor is busy
+    assert options.primitive(state, LEGGED, Goal(GOTO, M4), True) == Action(GUIDED, M4)
+    assert options.primitive(state, LEGGED, Goal(GOTO, M4), False) == STAY_ACTION
+    # from m0 the only fresh neighbour is m1, over a safe passage: frontier-seeking
+    start = _at(urban, [M0, M0], 1 << M0, (2, 0, 0, 0, 0, 0, 0))
+    assert options.primitive(start, WHEELED, Goal(GOTO, M1), True) == FRONTIER_ACTION
+    # a sector on the way that can still be searched is searched first
+    unsearched = _at(urban, [M1, M1], visited, (2, 1, 0, 0, 0, 0, 0))
+    assert options.primitive(unsearched, LEGGED, Goal(GOTO, M4), True) == SEARCH_ACTION
+    assert options.primitive(unsearched, LEGGED, Goal(GOTO, M4), True,
+                             searching=1 << M1) == Action(GUIDED, M4)
+    assert options.primitive(state, LEGGED, HOLD_GOAL, True) == STAY_ACTION
+
+
+def test_goals_skip_searched_and_teammate_searched_sectors(urban, options):
+    visited = 1 << M0 | 1 << M1
+    search_m1 = Task(SEARCH, -1, -1, 200.0)
+    state = _at(urban, [M1, M1], visited, (2, 1, 0, 0, 0, 0, 0), tasks=(None, search_m1))
+    legged = options.goals(state, LEGGED)
+    assert Goal(GOTO, M1) not in legged  # the wheeled robot is searching it
+    assert Goal(GOTO, M0) not in legged  # searched already
+    assert {Goal(GOTO, M2), Goal(GOTO, M3), Goal(GOTO, M4)} <= set(legged)
+    assert HOLD_GOAL not in legged  # hold only when there is nothing to do
+    assert Goal(GOTO, M4) not in options.goals(state, WHEELED)
+    done = _at(urban, [M0, M0], 0b1111111, (2,) * 7)
+    assert options.goals(done, LEGGED) == [HOLD_GOAL]
+
+
+def test_option_step_runs_primitive_steps_until_a_goal_is_done(urban, options):
+    start = _at(urban, [M0, M0], 1 << M0, (2, 0, 0, 0, 0, 0, 0))
+    goals = (Goal(GOTO, M1), HOLD_GOAL)
+    state, reward, info = options.step(start, goals, np.random.default_rng(5))
+    assert state.robots[LEGGED].location == M1 and state.coverage[M1] == 2
+    assert options.done(state, LEGGED, goals[0])
+    # the same draws, replayed primitive step by primitive step, give the same state
+    rng = np.random.default_rng(5)
+    manual = start
+    total = 0.0
+    while not (manual.robots[LEGGED].location == M1 and manual.coverage[M1] == 2
+               and manual.tasks[LEGGED] is None):
+        manual, r, _ = urban.step(manual, options.joint(manual, goals), rng)
+        total += r
+    assert manual == state and total == reward
+    assert info.duration_s == pytest.approx(state.time_s - start.time_s)
+
+
+def test_option_step_keeps_the_supervisor_constraint(urban, options):
+    state = _at(urban, [M1, M1], 1 << M0 | 1 << M1, (2, 2, 0, 0, 0, 0, 0))
+    joint = options.joint(state, (Goal(GOTO, M4), Goal(GOTO, M3)))
+    assert sum(a.kind == GUIDED for a in joint) == urban.capacity
+    busy = state._replace(tasks=(None, Task(GUIDED, M2, 1, 100.0)))
+    assert options.joint(busy, (Goal(GOTO, M4), Goal(GOTO, M3)))[LEGGED] == STAY_ACTION
+
+
+def test_sampled_joint_goals_do_not_share_targets(urban, options):
+    sampler = GoalSampler()
+    state = _at(urban, [M1, M1], 1 << M0 | 1 << M1, (2, 2, 0, 0, 0, 0, 0))
+    opts = sampler.options(options, state, {})
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(200):
+        joint = sampler.sample(opts, {}, 1, rng)
+        assert joint[LEGGED] != joint[WHEELED]
+        seen.add(joint)
+    assert len(seen) >= 4  # several assignments are proposed
+    # the supervision heuristic sends the two robots to different sectors
+    best = sampler.heuristic(options, state, {}, "supervision")
+    assert best[LEGGED].kind == GOTO and best[WHEELED].kind == GOTO
+    assert best[LEGGED].target != best[WHEELED].target
+
+
+def test_frontier_value_counts_while_a_robot_can_reach_the_frontier(urban):
+    visited = 1 << M0 | 1 << M1
+    state = _at(urban, [M1, M1], visited, (2, 2, 0, 0, 0, 0, 0))
+    frontier = 1 << M4
+    base = potential(urban, state)
+    with_prior = potential(urban, state, frontier, 1.0)
+    d = urban.rules.search_detection * urban.rules.perception[LEGGED]
+    p = urban.rules.p_cross[LEGGED][3][1] * d
+    assert with_prior - base == pytest.approx(p)
+    # standing there keeps it; losing the legged robot (the only one able) loses it
+    there = state._replace(robots=(RobotState(M4, MOBILE | PERCEIVING, 0), state.robots[1]),
+                           visited=visited | 1 << M4)
+    assert potential(urban, there, frontier, 1.0) - potential(urban, there) == \
+        pytest.approx(d)
+    lost = state._replace(robots=(RobotState(M1, 4, 0), state.robots[1]))
+    assert potential(urban, lost, frontier, 1.0) == pytest.approx(potential(urban, lost), abs=1e-4)
+
+
+def test_goal_planner_is_deterministic_and_returns_goals(urban, options):
+    config = DPWConfig(n_iterations=80, depth=4, goal_options="on", rollout="hybrid")
+    state = _at(urban, [M1, M1], 1 << M0 | 1 << M1, (2, 2, 0, 0, 0, 0, 0))
+    plans = []
+    for _ in range(2):
+        planner = DPWPlanner(options, config, GoalSampler())
+        plans.append(planner.plan(state, np.random.default_rng(3)))
+    assert plans[0] == plans[1]
+    assert all(isinstance(g, Goal) for g in plans[0])
+    assert plans[0][LEGGED] != plans[0][WHEELED]
+
+
+def test_goal_option_policy_answers_primitive_actions_in_the_world(urban):
+    policy = make_policy("mcts", iterations=40)
+    result = run_episode(urban, policy, np.random.default_rng(2))
+    assert policy.goal_options and isinstance(policy.planner.sampler, GoalSampler)
+    assert result.decisions > 0 and 0 <= result.reward <= result.artifacts_total
+    policy.reset(urban, np.random.default_rng(0))
+    state = urban.belief(urban.initial_state())
+    out = policy.decide(state, [0], {1: Action(GUIDED, 1)}, np.random.default_rng(0))
+    assert set(out) == {0} and out[0].kind != GUIDED  # the supervisor is taken
