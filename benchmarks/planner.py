@@ -3,7 +3,9 @@
 Measures, in one run:
 
 * iterations/s at depth 5 from representative root states (belief states met by
-  naive episodes), on urban and on an imported 7-robot SubT world;
+  naive episodes), on urban and on an imported 7-robot SubT world, for the primitive
+  DPW tree (the same MDP pomdp_py sees) and, on urban, for the goal-option tree the
+  shipped policy uses there (depth 5 = five completed goals);
 * pomdp_py POUCT iterations/s on the same MDP (adapter around the ctaf model,
   same depth, naive rollout to the horizon, discount 1);
 * the tree overhead: time per iteration / (generative steps per iteration x the
@@ -101,6 +103,34 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
             "tree_overhead": per_it / (steps_per_it * raw)}
 
 
+def goal_option_rate(model, states, iterations: int, depth: int) -> dict:
+    """The shipped urban planner (goal options): iterations/s and primitive steps/it."""
+    from ctaf.planning.options import GoalSampler, OptionModel
+    from ctaf.planning.registry import DEFAULT_MCTS
+    cfg = DEFAULT_MCTS.with_options(depth=depth, n_iterations=iterations)
+    views = BeliefModels(model)
+    total_t = total_it = 0
+    steps = [0]
+    for k, s in enumerate(states):
+        view = views(s.visited)
+        orig = view.step
+
+        def counting(state, joint, rng, _orig=orig):
+            steps[0] += 1
+            return _orig(state, joint, rng)
+        view.step = counting
+        options = OptionModel(view, cfg.autonomous_threshold(view.n_robots, view.capacity),
+                              cfg.min_success)
+        planner = DPWPlanner(options, cfg, GoalSampler(cfg.prior_weight))
+        t0 = time.perf_counter()
+        planner.plan(s, np.random.default_rng(k))
+        total_t += time.perf_counter() - t0
+        total_it += planner.last_info["iterations"]
+        del view.step
+    return {"iterations_per_s": total_it / total_t,
+            "primitive_steps_per_iteration": steps[0] / total_it}
+
+
 def pouct_rate(model, states, sims: int, depth: int):
     from ctaf.planning.pomdp_adapter import time_pouct
     views = BeliefModels(model)
@@ -164,7 +194,8 @@ def main(argv=None) -> int:
     res["pomdp_py_iterations_per_s"] = p["iterations_per_s"]
     res["speedup"] = c["iterations_per_s"] / p["iterations_per_s"]
     res["tree_overhead"] = c["tree_overhead"]
-    res["urban"] = {"ctaf": c, "pomdp_py": p}
+    g = goal_option_rate(urban, states, args.iterations, depth)
+    res["urban"] = {"ctaf": c, "pomdp_py": p, "ctaf_goal_options": g}
     big, name = subt_model()
     if big is not None:
         bstates = root_states(big, max(3, args.states // 4))
@@ -183,6 +214,9 @@ def main(argv=None) -> int:
           f"tree overhead {c['tree_overhead']:.2f})")
     print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
           f"({p['steps_per_iteration']:.2f} steps/it)   speed-up {res['speedup']:.2f}x")
+    print(f"  urban  ctaf goal options (the shipped urban planner) "
+          f"{g['iterations_per_s']:.0f} it/s ({g['primitive_steps_per_iteration']:.1f} "
+          f"primitive steps/it, {depth} goals deep)")
     if big is not None:
         print(f"  {name} ({big.n_robots} robots, {big.rules.n_sectors} sectors): ctaf "
               f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f}), "

@@ -307,6 +307,29 @@ def test_mcts_beats_naive_on_urban(urban):
     assert d.mean() - half > 0, (d.mean(), half)
 
 
+@pytest.mark.slow
+def test_mcts_matches_supervision_in_reward_in_much_less_time(urban):
+    """Table I's pattern against full supervision, paired by episode seed (200 episodes).
+
+    The reward difference must not be significantly negative, and the missions must
+    be at least 20% shorter on average. The primitive tree (``goal_options="off"``)
+    gives missions 19% shorter on these episodes and fails; goal options give ~30%.
+    """
+    from ctaf.seeding import episode_rng
+    n = 200
+    d_reward, t_mcts, t_sup = [], [], []
+    for k in range(n):
+        a = run_episode(urban, make_policy("mcts"), episode_rng(5, k))
+        b = run_episode(urban, make_policy("supervision"), episode_rng(5, k))
+        d_reward.append(a.reward - b.reward)
+        t_mcts.append(a.mission_time_s)
+        t_sup.append(b.mission_time_s)
+    d = np.asarray(d_reward, float)
+    half = 1.96 * d.std(ddof=1) / math.sqrt(n)
+    assert d.mean() + half >= 0, (d.mean(), half)
+    assert np.mean(t_mcts) <= 0.8 * np.mean(t_sup), (np.mean(t_mcts), np.mean(t_sup))
+
+
 # -- supervisor time, autonomy where safe, time-aware returns ---------------------------------
 def _both_at_m1(model):
     return model.belief(model.initial_state())._replace(
