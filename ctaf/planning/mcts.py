@@ -19,6 +19,10 @@ Search, per iteration, from the root down to ``depth``:
 
 The decision is argmax Q at the root (ties: more visits, then the smaller joint
 action). A terminal root answers all-stay with ``info["terminal"] = True``.
+
+The same tree also searches over *goal options* (:mod:`ctaf.planning.options`): the
+option model takes the mission model's place and a :class:`GoalSampler` the joint
+action sampler's; :class:`MCTSPolicy` turns the chosen goals into primitive actions.
 """
 
 from __future__ import annotations
@@ -873,6 +877,11 @@ class MCTSPolicy(Policy):
     Robots mid-action carry on: their task, with its finish time, is part of the
     state, so the model frees them when the world will. A robot still waiting for
     the supervisor keeps its guided action at the root. Events drop the kept tree.
+
+    With goal options (``config.uses_goal_options`` for the team) the tree chooses a
+    goal sector per robot; between plans an idle robot takes the next primitive
+    action toward its goal, and the policy plans again when an idle robot's goal is
+    done or gone, or after an event.
 
     Args:
         config: solver configuration (``depth`` None = the scenario's horizon).
