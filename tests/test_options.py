@@ -120,6 +120,14 @@ def test_option_step_keeps_the_supervisor_constraint(urban, options):
     assert sum(a.kind == GUIDED for a in joint) == urban.capacity
     busy = state._replace(tasks=(None, Task(GUIDED, M2, 1, 100.0)))
     assert options.joint(busy, (Goal(GOTO, M4), Goal(GOTO, M3)))[LEGGED] == STAY_ACTION
+    # a robot not deployed yet does not take the supervisor from one that is
+    original = options.rules.start_time
+    options.rules.start_time = (1e6,) + original[1:]  # the legged robot deploys later
+    try:
+        joint = options.joint(state, (Goal(GOTO, M4), Goal(GOTO, M3)))
+    finally:
+        options.rules.start_time = original
+    assert joint[LEGGED] == STAY_ACTION and joint[WHEELED] == Action(GUIDED, M3)
 
 
 def test_sampled_joint_goals_do_not_share_targets(urban, options):

@@ -215,9 +215,10 @@ class OptionModel:
                 elif task.kind == SEARCH:
                     searching |= 1 << state.robots[j].location
         joint = []
+        is_active = self.rules.is_active
         for i, goal in enumerate(goals):
-            if tasks[i] is not None:
-                joint.append(STAY_ACTION)  # ignored by step: the task carries on
+            if tasks[i] is not None or not is_active(state, i):
+                joint.append(STAY_ACTION)  # ignored by step: busy, lost or not deployed
                 continue
             a = self.primitive(state, i, goal, guided < self.capacity, searching)
             if a.kind == GUIDED:
