@@ -186,3 +186,36 @@ def test_goal_option_policy_answers_primitive_actions_in_the_world(urban):
     state = urban.belief(urban.initial_state())
     out = policy.decide(state, [0], {1: Action(GUIDED, 1)}, np.random.default_rng(0))
     assert set(out) == {0} and out[0].kind != GUIDED  # the supervisor is taken
+
+
+def test_goal_option_policy_handles_timed_events_and_late_deployment():
+    """A collapse, a sensor failure and a late robot: the policy replans and never
+    moves over the collapsed stairs once they are gone."""
+    import tomllib
+
+    from ctaf.world.scenario import parse_scenario, resolve
+    data = tomllib.loads(resolve("urban").read_text())
+    data["robots"][1]["start_s"] = 60.0
+    data["events"] = [
+        {"time_s": 150.0, "kind": "collapse", "passage": ["m1", "m4"]},
+        {"time_s": 250.0, "kind": "perception_failure", "robot": "wheeled1"}]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = MissionModel(parse_scenario(data, "urban+events"), load_model())
+    stairs_done_by = 150.0 + model.rules.command_time + max(
+        model.rules.travel_time[i][3] for i in range(2))
+    for k in range(6):
+        policy = make_policy("mcts", iterations=40)
+        result = run_episode(model, policy, np.random.default_rng(k), record=True)
+        assert policy.goal_options and 0 <= result.reward <= result.artifacts_total
+        where = {"legged1": "m0", "wheeled1": "m0"}
+        for e in result.log:
+            if "->" in e["action"] and e["outcome"] == "arrived":
+                hop = {where[e["robot"]], e["action"].split("->")[1]}
+                assert not (hop == {"m1", "m4"} and e["t"] > stairs_done_by), e
+                where[e["robot"]] = e["action"].split("->")[1]
+        wheeled = [e for e in result.log if e["robot"] == "wheeled1"]
+        assert wheeled[0]["action"] == "deploy" and wheeled[0]["t"] == pytest.approx(60.0)
+        found_blind = [e for e in wheeled if e["t"] > 250.0 + 1e-9
+                       and e["outcome"].startswith("found") and e["outcome"] != "found 0"]
+        assert not found_blind  # a robot without perception finds nothing
