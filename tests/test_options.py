@@ -202,18 +202,23 @@ def test_goal_option_policy_handles_timed_events_and_late_deployment():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model = MissionModel(parse_scenario(data, "urban+events"), load_model())
-    stairs_done_by = 150.0 + model.rules.command_time + max(
-        model.rules.travel_time[i][3] for i in range(2))
+    rules = model.rules
     for k in range(6):
         policy = make_policy("mcts", iterations=40)
+        asked = []
+
+        def checked(state, idle, committed, rng, _decide=policy.decide, _asked=asked):
+            out = _decide(state, idle, committed, rng)
+            for i, a in out.items():  # never a guided move over a collapsed passage
+                if a.kind == GUIDED:
+                    e = rules.passage_between[(state.robots[i].location, a.target)]
+                    assert not state.collapsed >> e & 1, (state.time_s, i, a)
+                    _asked.append(state.collapsed)
+            return out
+        policy.decide = checked
         result = run_episode(model, policy, np.random.default_rng(k), record=True)
         assert policy.goal_options and 0 <= result.reward <= result.artifacts_total
-        where = {"legged1": "m0", "wheeled1": "m0"}
-        for e in result.log:
-            if "->" in e["action"] and e["outcome"] == "arrived":
-                hop = {where[e["robot"]], e["action"].split("->")[1]}
-                assert not (hop == {"m1", "m4"} and e["t"] > stairs_done_by), e
-                where[e["robot"]] = e["action"].split("->")[1]
+        assert any(asked) or result.robot_failures  # it went on guiding after the collapse
         wheeled = [e for e in result.log if e["robot"] == "wheeled1"]
         assert wheeled[0]["action"] == "deploy" and wheeled[0]["t"] == pytest.approx(60.0)
         found_blind = [e for e in wheeled if e["t"] > 250.0 + 1e-9
