@@ -175,6 +175,10 @@ def test_goal_planner_is_deterministic_and_returns_goals(urban, options):
     assert plans[0] == plans[1]
     assert all(isinstance(g, Goal) for g in plans[0])
     assert plans[0][LEGGED] != plans[0][WHEELED]
+    summary = planner.root_summary()  # the tree dump names goals by sector
+    labels = {v for child in summary["children"] for v in child["action"].values()}
+    assert labels and all(v == "hold" or v.startswith("goto->m") for v in labels)
+    assert sum(c["visits"] for c in summary["children"]) == 80
 
 
 def test_goal_option_policy_answers_primitive_actions_in_the_world(urban):
