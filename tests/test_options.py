@@ -14,7 +14,8 @@ from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, PERCEIVING, RobotState, Task
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.mcts import DPWPlanner
-from ctaf.planning.options import GOTO, HOLD_GOAL, Goal, GoalSampler, OptionModel, routes
+from ctaf.planning.options import GOTO, HOLD_GOAL, Goal, GoalSampler, OptionModel
+from ctaf.planning.routes import routes
 from ctaf.planning.registry import make_policy
 from ctaf.planning.value import potential
 from ctaf.sim.world import run_episode

@@ -45,6 +45,7 @@ from ctaf.planning.belief import BeliefModels
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
 from ctaf.planning.policy import Policy, fixed_actions
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted
 from ctaf.planning.value import potential
 
 _INF = math.inf
@@ -117,6 +118,11 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
 
 
 _PROBE = np.random.default_rng(0)
+
+
+def _not_guided(action: Action) -> bool:
+    return action.kind != GUIDED
+
 _TABLES: dict[tuple, tuple[list, list, list]] = {}  # widening thresholds per (k, alpha)
 
 
@@ -168,18 +174,7 @@ class JointActionSampler:
         self.min_autonomous = min_autonomous
         self.prune_dominated = prune_dominated
         self._supervision = FullSupervision()
-        self._cache: dict = {}
-
-    def _memo(self, model: MissionModel, key, compute, *args):
-        """``compute(*args)``, memoized per model (the cache is dropped when it grows)."""
-        cache = self._cache
-        if cache.get("model") is not model or len(cache) > 50_000:
-            cache.clear()
-            cache["model"] = model
-        hit = cache.get(key)
-        if hit is None:
-            hit = cache[key] = compute(*args)
-        return hit
+        self._memo = ModelMemo().get
 
     def supervision_choice(self, model: MissionModel, state: MissionState, i: int,
                            claimed: int = 0) -> tuple[Action, int]:
@@ -356,22 +351,8 @@ class JointActionSampler:
                 joint[i] = actions[0]
                 continue
             if guided >= capacity:
-                acts = []
-                cum2 = []
-                total = 0.0
-                prev = 0.0
-                for a, c in zip(actions, cum):
-                    if a.kind != GUIDED:
-                        total += c - prev
-                        acts.append(a)
-                        cum2.append(total)
-                    prev = c
-                actions, cum = acts, cum2
-            u = draws[n + i] * cum[-1]
-            k = 0
-            while cum[k] <= u:
-                k += 1
-            a = actions[k]
+                actions, cum = keep_weighted(actions, cum, _not_guided)
+            a = pick_weighted(actions, cum, draws[n + i])
             if a.kind == GUIDED:
                 guided += 1
             joint[i] = a

@@ -19,8 +19,6 @@ supervisor is busy. ``HOLD`` stays put. Every outcome still comes from the rules
 
 from __future__ import annotations
 
-import heapq
-import weakref
 from typing import Mapping, NamedTuple
 
 import numpy as np
@@ -29,11 +27,12 @@ from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION
                                   STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel, StepInfo
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
+from ctaf.planning.routes import routes
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted
 
 GOTO = 10  # option kinds (distinct from the primitive action kinds)
 HOLD = 11
 _PROBE = np.random.default_rng(0)
-_ROUTES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 class Goal(NamedTuple):
@@ -47,51 +46,6 @@ class Goal(NamedTuple):
 
 
 HOLD_GOAL = Goal(HOLD)
-
-
-def routes(rules, i: int, start: int, visited: int, collapsed: int,
-           min_success: float) -> dict[int, tuple[float, int, int, int]]:
-    """Best supervised routes of robot ``i``: target -> (p, hops, first sector, passage).
-
-    A max-product Dijkstra over known open passages whose supervised success is at
-    least ``min_success``, expanding visited sectors only (as the rules do). Ties in
-    probability go to fewer hops. Memoized per rules object.
-    """
-    memo = _ROUTES.get(rules)
-    if memo is None or len(memo) > 100_000:
-        memo = _ROUTES[rules] = {}
-    key = (i, start, visited, collapsed, min_success)
-    hit = memo.get(key)
-    if hit is not None:
-        return hit
-    p_cross = rules.p_cross[i]
-    best = {start: (1.0, 0, -1, -1)}
-    heap = [(-1.0, 0, start)]
-    done = set()
-    while heap:
-        neg, hops, u = heapq.heappop(heap)
-        if u in done:
-            continue
-        done.add(u)
-        if not visited >> u & 1:
-            continue
-        pu = -neg
-        first = best[u]
-        for v, e in rules.adjacency[u]:
-            if collapsed >> e & 1 or v in done:
-                continue
-            p = p_cross[e][1]
-            if p < min_success:
-                continue
-            pv = pu * p
-            old = best.get(v)
-            if old is None or pv > old[0] + 1e-12 or (abs(pv - old[0]) <= 1e-12
-                                                      and hops + 1 < old[1]):
-                hop = (v, e) if u == start else (first[2], first[3])
-                best[v] = (pv, hops + 1, hop[0], hop[1])
-                heapq.heappush(heap, (-pv, hops + 1, v))
-    memo[key] = best
-    return best
 
 
 class OptionModel:
@@ -263,17 +217,7 @@ class GoalSampler:
     def __init__(self, prior_weight: float = 3.0, explore_value: float = 0.5):
         self.prior_weight = prior_weight
         self.explore_value = explore_value
-        self._cache: dict = {}
-
-    def _memo(self, model, key, compute, *args):
-        cache = self._cache
-        if cache.get("model") is not model or len(cache) > 50_000:
-            cache.clear()
-            cache["model"] = model
-        hit = cache.get(key)
-        if hit is None:
-            hit = cache[key] = compute(*args)
-        return hit
+        self._memo = ModelMemo().get
 
     def fixed_at(self, model, state, fixed):
         return fixed or {}
@@ -376,23 +320,11 @@ class GoalSampler:
                 continue
             goals, cum = opt
             if len(goals) > 1:
-                free, weights, total, prev = [], [], 0.0, 0.0
-                for g, c in zip(goals, cum):
-                    if g.kind != GOTO or not claimed >> g.target & 1:
-                        total += c - prev
-                        free.append(g)
-                        weights.append(total)
-                    prev = c
+                free, weights = keep_weighted(
+                    goals, cum, lambda g: g.kind != GOTO or not claimed >> g.target & 1)
                 if free:
                     goals, cum = free, weights
-            if len(goals) == 1:
-                g = goals[0]
-            else:
-                u = draws[n + i] * cum[-1]
-                k = 0
-                while cum[k] <= u:
-                    k += 1
-                g = goals[k]
+            g = goals[0] if len(goals) == 1 else pick_weighted(goals, cum, draws[n + i])
             if g.kind == GOTO:
                 claimed |= 1 << g.target
             joint[i] = g

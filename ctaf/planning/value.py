@@ -13,62 +13,19 @@ is the best product of *supervised* crossing probabilities over known open
 passages and d_i = search_detection * perception_i: the chance that at least one
 surviving robot, each trying on its own, finds what sector k still hides. The
 product over robots gives a spare robot its insurance value (losing it lowers V
-even while another robot could still reach the same sectors). P_i comes from (a max-product Dijkstra that, like the rules, expands visited sectors
-only). It is scaled by ``leaf_weight`` < 1 so that reward in hand beats reward in
+even while another robot could still reach the same sectors). P_i comes from
+:func:`ctaf.planning.routes.reach_probabilities` (a max-product Dijkstra that, like
+the rules, expands visited sectors only). It is scaled by ``leaf_weight`` < 1 so that reward in hand beats reward in
 prospect. Every probability comes from the mission rules' own tables.
 """
 
 from __future__ import annotations
 
-import heapq
 import weakref
 
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, UNKNOWN, MissionState
-
-
-_REACH_MEMO: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
-def reach_probabilities(model: MissionModel, state: MissionState, i: int) -> dict[int, float]:
-    """Best supervised success probability from robot ``i``'s sector to each known sector.
-
-    Memoized per rules object on (robot, sector, visited, collapsed), all it depends on;
-    callers must not modify the returned dict.
-    """
-    rules = model.rules
-    memo = _REACH_MEMO.get(rules)
-    if memo is None or len(memo) > 100_000:
-        memo = _REACH_MEMO[rules] = {}
-    key = (i, state.robots[i].location, state.visited, state.collapsed)
-    hit = memo.get(key)
-    if hit is None:
-        hit = memo[key] = _reach(rules, *key)
-    return hit
-
-
-def _reach(rules, i: int, start: int, visited: int, collapsed: int) -> dict[int, float]:
-    p_cross = rules.p_cross[i]
-    adjacency = rules.adjacency
-    best = {start: 1.0}
-    heap = [(-1.0, start)]
-    done = set()
-    while heap:
-        neg, u = heapq.heappop(heap)
-        if u in done:
-            continue
-        done.add(u)
-        if not visited >> u & 1:
-            continue
-        pu = -neg
-        for v, e in adjacency[u]:
-            if collapsed >> e & 1 or v in done:
-                continue
-            pv = pu * p_cross[e][1]
-            if pv > best.get(v, 0.0):
-                best[v] = pv
-                heapq.heappush(heap, (-pv, v))
-    return best
+from ctaf.planning.routes import reach_probabilities
 
 
 def potential(model: MissionModel, state: MissionState, frontier: int = 0,

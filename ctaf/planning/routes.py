@@ -1,0 +1,78 @@
+"""Best supervised routes over the map the team knows, for the planner.
+
+One max-product Dijkstra serves both the goal options (which follow the route) and
+the potential leaf value (which only needs its success probability).
+"""
+
+from __future__ import annotations
+
+import heapq
+import weakref
+
+from ctaf.mission.state import MissionState
+
+_ROUTES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_REACH: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def routes(rules, i: int, start: int, visited: int, collapsed: int,
+           min_success: float) -> dict[int, tuple[float, int, int, int]]:
+    """Best supervised routes of robot ``i``: target -> (p, hops, first sector, passage).
+
+    A max-product Dijkstra over known open passages whose supervised success is at
+    least ``min_success``, expanding visited sectors only (as the rules do). Ties in
+    probability go to fewer hops. Memoized per rules object; callers must not modify
+    the returned dict.
+    """
+    memo = _ROUTES.get(rules)
+    if memo is None or len(memo) > 100_000:
+        memo = _ROUTES[rules] = {}
+    key = (i, start, visited, collapsed, min_success)
+    hit = memo.get(key)
+    if hit is not None:
+        return hit
+    p_cross = rules.p_cross[i]
+    best = {start: (1.0, 0, -1, -1)}
+    heap = [(-1.0, 0, start)]
+    done = set()
+    while heap:
+        neg, hops, u = heapq.heappop(heap)
+        if u in done:
+            continue
+        done.add(u)
+        if not visited >> u & 1:
+            continue
+        pu = -neg
+        first = best[u]
+        for v, e in rules.adjacency[u]:
+            if collapsed >> e & 1 or v in done:
+                continue
+            p = p_cross[e][1]
+            if p < min_success:
+                continue
+            pv = pu * p
+            old = best.get(v)
+            if old is None or pv > old[0] or (pv == old[0] and hops + 1 < old[1]):
+                hop = (v, e) if u == start else (first[2], first[3])
+                best[v] = (pv, hops + 1, hop[0], hop[1])
+                heapq.heappush(heap, (-pv, hops + 1, v))
+    memo[key] = best
+    return best
+
+
+def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
+    """Best supervised success probability from robot ``i``'s sector to each known
+    sector it can reach with a positive one (:func:`routes` without a threshold).
+
+    Memoized per rules object; callers must not modify the returned dict.
+    """
+    rules = model.rules
+    memo = _REACH.get(rules)
+    if memo is None or len(memo) > 100_000:
+        memo = _REACH[rules] = {}
+    key = (i, state.robots[i].location, state.visited, state.collapsed)
+    hit = memo.get(key)
+    if hit is None:
+        table = routes(rules, *key, 0.0)
+        hit = memo[key] = {k: v[0] for k, v in table.items() if v[0] > 0.0}
+    return hit

@@ -1,0 +1,46 @@
+"""Small helpers the joint-action and joint-goal samplers share."""
+
+from __future__ import annotations
+
+
+class ModelMemo:
+    """Results memoized per model: the cache is dropped when the model changes or
+    when it grows past ``limit`` entries."""
+
+    def __init__(self, limit: int = 50_000):
+        self.limit = limit
+        self._cache: dict = {}
+        self._model = None
+
+    def get(self, model, key, compute, *args):
+        """``compute(*args)`` for ``key``, computed once per model."""
+        cache = self._cache
+        if self._model is not model or len(cache) > self.limit:
+            cache.clear()
+            self._model = model
+        hit = cache.get(key)
+        if hit is None:
+            hit = cache[key] = compute(*args)
+        return hit
+
+
+def keep_weighted(items, cum, keep):
+    """The items for which ``keep(item)`` holds, with their cumulative weights."""
+    kept, weights = [], []
+    total = prev = 0.0
+    for item, c in zip(items, cum):
+        if keep(item):
+            total += c - prev
+            kept.append(item)
+            weights.append(total)
+        prev = c
+    return kept, weights
+
+
+def pick_weighted(items, cum, u: float):
+    """The item whose cumulative-weight interval holds ``u * total``, for u in [0, 1)."""
+    x = u * cum[-1]
+    k = 0
+    while cum[k] <= x:
+        k += 1
+    return items[k]
