@@ -45,7 +45,7 @@ from ctaf.planning.belief import BeliefModels
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
 from ctaf.planning.policy import Policy, fixed_actions
-from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_order
 from ctaf.planning.value import potential
 
 _INF = math.inf
@@ -340,8 +340,7 @@ class JointActionSampler:
             joint[i] = a
             if a.kind == GUIDED:
                 guided += 1
-        draws = rng.random(2 * n).tolist()
-        order = sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)
+        order, draws = robot_order(rng, n)
         for i in order:
             opt = options[i]
             if opt is None:

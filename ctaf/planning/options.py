@@ -28,7 +28,7 @@ from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION
 from ctaf.mission.model import MissionModel, StepInfo
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.routes import routes
-from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_order
 
 GOTO = 10  # option kinds (distinct from the primitive action kinds)
 HOLD = 11
@@ -142,7 +142,8 @@ class OptionModel:
             return STAY_ACTION
         hop, passage = route[2], route[3]
         rules = self.rules
-        if rules.p_cross[i][passage][0] >= self.autonomy and self._frontier_goes(state, i, hop):
+        if rules.p_cross[i][passage][0] >= self.autonomy \
+                and self._frontier_goes(state, i, hop):
             return FRONTIER_ACTION
         return Action(GUIDED, hop) if guided_free else STAY_ACTION
 
@@ -312,8 +313,7 @@ class GoalSampler:
             joint[i] = g
             if g.kind == GOTO:
                 claimed |= 1 << g.target
-        draws = rng.random(2 * n).tolist()
-        order = sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)
+        order, draws = robot_order(rng, n)
         for i in order:
             opt = options[i]
             if opt is None:

@@ -44,3 +44,12 @@ def pick_weighted(items, cum, u: float):
     while cum[k] <= x:
         k += 1
     return items[k]
+
+
+def robot_order(rng, n: int):
+    """A random order of ``n`` robots and one more uniform draw per robot.
+
+    Returns ``(order, draws)``; robot ``i``'s own draw is ``draws[n + i]``.
+    """
+    draws = rng.random(2 * n).tolist()
+    return (sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)), draws

@@ -15,8 +15,9 @@ surviving robot, each trying on its own, finds what sector k still hides. The
 product over robots gives a spare robot its insurance value (losing it lowers V
 even while another robot could still reach the same sectors). P_i comes from
 :func:`ctaf.planning.routes.reach_probabilities` (a max-product Dijkstra that, like
-the rules, expands visited sectors only). It is scaled by ``leaf_weight`` < 1 so that reward in hand beats reward in
-prospect. Every probability comes from the mission rules' own tables.
+the rules, expands visited sectors only). It is scaled by ``leaf_weight`` < 1 so
+that reward in hand beats reward in prospect. Every probability comes from the
+mission rules' own tables.
 """
 
 from __future__ import annotations
