@@ -27,6 +27,7 @@ from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION
                                   STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel, StepInfo
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
+from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.routes import routes
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_order
 
@@ -215,7 +216,8 @@ class GoalSampler:
     stages = ("supervision", "nearest")
     idle = HOLD_GOAL
 
-    def __init__(self, prior_weight: float = 3.0, explore_value: float = 0.5):
+    def __init__(self, prior_weight: float = 3.0,
+                 explore_value: float = FullSupervision.explore_value):
         self.prior_weight = prior_weight
         self.explore_value = explore_value
         self._memo = ModelMemo().get
@@ -244,7 +246,8 @@ class GoalSampler:
 
     def heuristic(self, model: OptionModel, state: MissionState, fixed, kind: str):
         """``supervision``: each robot to its best value x success / hops sector, not
-        claimed by a teammate (the full-supervision baseline's score); ``nearest``:
+        claimed by a teammate (the full-supervision baseline's score, on the best
+        supervised route and the belief's expected artifacts); ``nearest``:
         each robot to its fewest-hop unclaimed sector; ``naive``/``hybrid`` alias them."""
         kind = "nearest" if kind == "naive" else "supervision" if kind == "hybrid" else kind
         if fixed:
