@@ -15,7 +15,7 @@ from ctaf.mission.state import RobotState
 from ctaf.planning.belief import known_adjacency, restricted_model
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.mcts import (DPWPlanner, JointActionSampler, MCTSPolicy,
-                                count_joint_actions)
+                                count_joint_actions, naive_joint)
 from ctaf.planning.registry import make_policy
 from ctaf.sim.world import run_episode
 from ctaf.world.scenario import load_scenario, parse_scenario
@@ -154,6 +154,28 @@ def test_same_seed_same_decision(urban):
     assert a.root_summary()["children"] == b.root_summary()["children"]
     # config.seed is used when no generator is given
     assert DPWPlanner(urban, cfg).plan(state) == DPWPlanner(urban, cfg).plan(state)
+
+
+@pytest.mark.parametrize("team", ["urban", "big"])
+def test_reusing_deterministic_transitions_is_exact(team, request):
+    """Reuse on or off: the same tree, draw for draw, with fewer generative steps."""
+    model = request.getfixturevalue(team)
+    rng = np.random.default_rng(5)
+    reused = 0
+    for k in range(4):
+        state = model.belief(model.initial_state(rng))
+        for _ in range(k):
+            state, _, _ = model.step(state, naive_joint(model, state), rng)
+        on = DPWPlanner(model, DPWConfig(n_iterations=150, depth=5))
+        off = DPWPlanner(model, DPWConfig(n_iterations=150, depth=5, reuse_deterministic=False))
+        assert on.plan(state, np.random.default_rng(k)) == off.plan(state, np.random.default_rng(k))
+        assert on.root_summary()["children"] == off.root_summary()["children"]
+        assert on.a_out_n == off.a_out_n and on.n_state_nodes == off.n_state_nodes
+        assert on.last_info["steps"] + on.last_info["reused_transitions"] \
+            == off.last_info["steps"]
+        assert off.last_info["reused_transitions"] == 0
+        reused += on.last_info["reused_transitions"]
+    assert reused > 0
 
 
 def test_terminal_root_answers_all_stay(urban):

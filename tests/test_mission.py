@@ -53,6 +53,41 @@ def test_mdp_invariants_over_random_episodes(urban_model, policy):
         assert s.failures <= urban_model.n_robots
 
 
+@pytest.mark.parametrize("policy", ["random", "naive"])
+def test_rules_count_every_random_draw(urban_model, policy):
+    """A step that leaves ``rules.draws`` unchanged drew nothing and is deterministic.
+
+    The planner reuses such a transition's outcome instead of stepping again, so an
+    uncounted draw would freeze a random outcome: this fails if a draw site is missed.
+    """
+    model = urban_model
+    rng = np.random.default_rng(11)
+    pol = BASELINES[policy]()
+    pol.reset(model, rng)
+    silent = drawing = 0
+    for episode in range(60):
+        s = model.initial_state(rng)
+        if episode % 3 == 0:
+            s = model.belief(s)  # hidden artifacts: prior draws on detection
+        if episode % 4 == 1:
+            s = s._replace(collapsed=1 << int(rng.integers(len(model.scenario.passages))))
+        while not model.is_terminal(s):
+            joint = joint_action(pol, model, model.belief(s), rng)
+            step_rng = np.random.default_rng(int(rng.integers(2 ** 32)))
+            before_state = step_rng.bit_generator.state
+            before = model.rules.draws
+            s2, r, info = model.step(s, joint, step_rng)
+            if model.rules.draws == before:
+                silent += 1
+                assert step_rng.bit_generator.state == before_state
+                again = model.step(s, joint, np.random.default_rng(episode))
+                assert again == (s2, r, info)
+            else:
+                drawing += 1
+            s = s2
+    assert silent > 50 and drawing > 50
+
+
 def test_traversal_frequency_matches_capability_model(urban_model):
     rules = urban_model.rules
     rng = np.random.default_rng(11)

@@ -59,6 +59,9 @@ class Rules:
     def __init__(self, scenario: Scenario, capability: CapabilityModel):
         self.scenario = scenario
         self.capability = capability
+        # Random draws made by the rule functions so far. A step during which it did
+        # not move drew nothing, so that (state, action) pair is deterministic.
+        self.draws = 0
         self.map = MissionMap(scenario)
         self.comms = CommsModel(scenario)
         self.n_sectors = len(scenario.sectors)
@@ -124,7 +127,10 @@ class Rules:
         open_nbrs = [(j, e) for j, e in self.adjacency[loc] if not collapsed >> e & 1]
         fresh = [(j, e) for j, e in open_nbrs if not state.visited >> j & 1]
         if fresh:
-            return fresh[int(rng.random() * len(fresh))] if len(fresh) > 1 else fresh[0]
+            if len(fresh) == 1:
+                return fresh[0]
+            self.draws += 1
+            return fresh[int(rng.random() * len(fresh))]
         known = self.map.known_mask(state.visited)
         goal = known & ~state.visited
         if robot.status & PERCEIVING:  # a blind robot only scouts new ground
@@ -163,6 +169,7 @@ class Rules:
         robots = state.robots
         robot = robots[i]
         p = self.p_cross[i][passage][1 if supervised else 0]
+        self.draws += 1  # (also counted when the passage collapsed: no draw is made then)
         if state.collapsed >> passage & 1 or rng.random() >= p:
             robots = robots[:i] + (RobotState(
                 robot.location, (robot.status & ~MOBILE) | FAILED, 0),) + robots[i + 1:]
@@ -193,6 +200,7 @@ class Rules:
             remaining = self.draw_prior_artifacts(state.coverage[sector], sector, rng)
         found = 0
         if remaining > 0:
+            self.draws += 1
             q = (self.search_detection if level == 2 else self.pass_detection) \
                 * self.perception[i]
             found = int(rng.binomial(remaining, q)) if remaining > 1 else int(rng.random() < q)
@@ -216,6 +224,7 @@ class Rules:
         value, is_count = self.artifact_prior[sector]
         if is_count:
             return int(value)
+        self.draws += 1
         return int(rng.random() < self.prior_probability(coverage, sector))
 
     def prior_probability(self, coverage: int, sector: int) -> float:

@@ -13,6 +13,8 @@ Search, per iteration, from the root down to ``depth``:
 * selection: UCB q + c sqrt(log N(s) / n(s,a));
 * state widening: a fresh (s', r) while #outcomes <= k_s n(s,a)^alpha_s, else a
   stored one, weighted by how often it was seen; identical states share one node;
+  a transition whose step drew no random number is deterministic, and a fresh
+  draw of it reuses its one outcome without stepping (``reuse_deterministic``);
 * leaf estimate: a rollout (naive by default) to the end of the horizon, or for
   ``rollout_depth`` steps when set;
 * backup q(s,a) += (q - q(s,a)) / n(s,a).
@@ -387,6 +389,7 @@ class DPWPlanner:
         self._grow_tables(256)
         self.last_info: dict = {}
         self._steps = 0  # generative steps of the current search
+        self._reused = 0  # deterministic transitions reused instead of stepped again
         self._new_tree()
 
     # -- tree storage ------------------------------------------------------------
@@ -406,10 +409,12 @@ class DPWPlanner:
         self.a_out_r: list[list[float]] = []   # their rewards
         self.a_out_n: list[list[int]] = []     # how often each was drawn
         self.a_out_index: list[dict] = []      # state node -> position in a_out
+        self.a_deterministic: list[bool] = []  # its step drew nothing: one outcome
         self.lookup: dict[MissionState, int] = {}
         self.root = -1
         self.root_fixed: dict[int, Action] = {}
         self.root_frontier = 0
+        self._leaf_values: dict[MissionState, float] = {}
 
     def _add_state(self, state: MissionState) -> int:
         node = len(self.s_state)
@@ -434,6 +439,7 @@ class DPWPlanner:
         self.a_out_r.append([])
         self.a_out_n.append([])
         self.a_out_index.append({})
+        self.a_deterministic.append(False)
         self.s_children[snode].append(node)
         return node
 
@@ -470,7 +476,7 @@ class DPWPlanner:
             self.last_info = {"terminal": True, "iterations": 0, "time_s": 0.0,
                               "steps": 0, "best_q": 0.0, "tree_states": self.n_state_nodes}
             return joint
-        self._steps = 0
+        self._steps = self._reused = 0
         forced = self._forced_root()
         if forced is not None:
             self.last_info = {"terminal": False, "iterations": 0, "time_s": 0.0, "steps": 0,
@@ -490,7 +496,8 @@ class DPWPlanner:
                 break
         best = self.best_action_node()
         self.last_info = {"terminal": False, "iterations": n, "time_s": clock() - t0,
-                          "steps": self._steps, "best_q": self.a_Q[best],
+                          "steps": self._steps, "reused_transitions": self._reused,
+                          "best_q": self.a_Q[best],
                           "tree_states": self.n_state_nodes}
         return self.a_joint[best]
 
@@ -526,6 +533,7 @@ class DPWPlanner:
         self.root_fixed = fixed
         rules = self.model.rules
         self.root_frontier = rules.map.known_mask(state.visited) & ~state.visited
+        self._leaf_values = {}  # leaf values depend on the root's frontier
 
     def best_action_node(self) -> int:
         """The root child with the best Q (ties: more visits, then smaller joint)."""
@@ -581,7 +589,13 @@ class DPWPlanner:
         self._add_action(snode, joint)
 
     def leaf(self, state: MissionState) -> float:
-        """The weighted leaf value of a state where the search stops."""
+        """The weighted leaf value of a state where the search stops (memoized per root)."""
+        value = self._leaf_values.get(state)
+        if value is None:
+            value = self._leaf_values[state] = self._leaf_value(state)
+        return value
+
+    def _leaf_value(self, state: MissionState) -> float:
         cfg = self.config
         value = 0.0  # potential() is 0 at a terminal state; the robot term is not
         if cfg.robot_value:
@@ -622,8 +636,15 @@ class DPWPlanner:
         a_N, a_Q, a_out, a_out_r, a_out_n = (self.a_N, self.a_Q, self.a_out, self.a_out_r,
                                              self.a_out_n)
         a_out_index, a_joint = self.a_out_index, self.a_joint
+        a_deterministic = self.a_deterministic
         lookup = self.lookup
         step = self.model.step
+        # The rules count their random draws: a step that made none is deterministic
+        # and is not sampled again (its one outcome is reused, counted as a draw of it).
+        rules = getattr(self.model, "rules", None) \
+            if repeat_state and cfg.reuse_deterministic else None
+        if rules is not None and not hasattr(rules, "draws"):
+            rules = None
         wa, ws, inv_sqrt = self._wa, self._ws, self._inv_sqrt
         log = math.log
         sqrt = math.sqrt
@@ -664,9 +685,18 @@ class DPWPlanner:
             a = best
             # state widening
             outs = a_out[a]
-            if len(outs) <= ws[a_N[a]]:
+            if len(outs) <= ws[a_N[a]] and a_deterministic[a]:
+                new_node = False  # what a new step would give: the same state node
+                spnode = outs[0]
+                r = a_out_r[a][0]
+                a_out_n[a][0] += 1
+                self._reused += 1
+            elif len(outs) <= ws[a_N[a]]:
+                draws = rules.draws if rules is not None else -1
                 sp, r, _ = step(s_state[snode], a_joint[a], rng)
                 self._steps += 1
+                if rules is not None and rules.draws == draws:
+                    a_deterministic[a] = True
                 spnode = lookup.get(sp, -1) if repeat_state else -1
                 new_node = spnode < 0
                 if new_node:
@@ -763,9 +793,9 @@ class DPWPlanner:
         s_space, s_stage = self.s_space, self.s_stage
         old = (self.s_state, self.s_N, self.s_children, self.s_tried, self.s_options,
                self.s_terminal, self.a_joint, self.a_N, self.a_Q, self.a_out, self.a_out_r,
-               self.a_out_n)
+               self.a_out_n, self.a_deterministic)
         (s_state, s_N, s_children, s_tried, s_options, s_terminal, a_joint, a_N, a_Q,
-         a_out, a_out_r, a_out_n) = old
+         a_out, a_out_r, a_out_n, a_deterministic) = old
         smap = {new_root: 0}
         order = [new_root]
         amap: dict[int, int] = {}
@@ -806,6 +836,7 @@ class DPWPlanner:
             self.a_out_r.append(list(a_out_r[a]))
             self.a_out_n.append(list(a_out_n[a]))
             self.a_out_index.append({sp: k for k, sp in enumerate(outs)})
+            self.a_deterministic.append(a_deterministic[a])
         root_children = self.s_children[0]
         if root_children:
             self.s_N[0] = sum(self.a_N[a] for a in root_children)
