@@ -70,7 +70,7 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
     """Iterations/s, steps/iteration, and the raw step time on the same pairs."""
     views = BeliefModels(model)
     cfg = (config or DPWConfig()).with_options(depth=depth, n_iterations=iterations)
-    total_t = total_it = total_steps = 0
+    total_t = total_it = total_steps = total_reused = 0
     pairs = []
     for k, s in enumerate(states):
         view = views(s.visited)
@@ -80,6 +80,7 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
         total_t += time.perf_counter() - t0
         total_it += planner.last_info["iterations"]
         total_steps += planner.last_info["steps"]
+        total_reused += planner.last_info["reused_transitions"]
         # record the (state, action) pairs the same search feeds to step
         rec = []
         orig = view.step
@@ -99,6 +100,7 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
     per_it = total_t / total_it
     steps_per_it = total_steps / total_it
     return {"iterations_per_s": total_it / total_t, "steps_per_iteration": steps_per_it,
+            "reused_transitions_per_iteration": total_reused / total_it,
             "raw_step_us": raw * 1e6, "time_per_iteration_us": per_it * 1e6,
             "tree_overhead": per_it / (steps_per_it * raw)}
 
@@ -159,16 +161,25 @@ def _episode(policy_kind: str, budget: float, k: int, seed: int):
     return run_episode(model, policy, episode_rng(seed, k)).reward
 
 
+def _ci95(x: np.ndarray) -> list[float]:
+    half = 1.96 * x.std(ddof=1) / math.sqrt(len(x))
+    return [float(x.mean() - half), float(x.mean() + half)]
+
+
 def equal_time(episodes: int, budget: float, workers: int, seed: int = 2024) -> dict:
+    """Mean reward per planner on the same episodes (seeds), and ctaf - pomdp_py paired."""
     from joblib import Parallel, delayed
     out = {"budget_s": budget, "episodes": episodes}
+    rewards = {}
     for kind in ("ctaf", "ctaf_plain", "pomdp_py"):
-        rewards = Parallel(n_jobs=workers)(delayed(_episode)(kind, budget, k, seed)
-                                           for k in range(episodes))
-        r = np.asarray(rewards, float)
+        r = np.asarray(Parallel(n_jobs=workers)(delayed(_episode)(kind, budget, k, seed)
+                                                for k in range(episodes)), float)
+        rewards[kind] = r
         out[kind] = float(r.mean())
-        out[f"{kind}_ci95"] = [float(r.mean() - 1.96 * r.std(ddof=1) / math.sqrt(len(r))),
-                               float(r.mean() + 1.96 * r.std(ddof=1) / math.sqrt(len(r)))]
+        out[f"{kind}_ci95"] = _ci95(r)
+    diff = rewards["ctaf"] - rewards["pomdp_py"]  # episode k: the same truth drawn for both
+    out["ctaf_minus_pomdp_py"] = float(diff.mean())
+    out["ctaf_minus_pomdp_py_ci95"] = _ci95(diff)
     return out
 
 
@@ -210,8 +221,9 @@ def main(argv=None) -> int:
     res["equal_time_reward"] = equal_time(args.episodes, args.budget, args.workers)
     print(f"depth {depth}, {args.iterations} iterations per plan, {len(states)} urban roots")
     print(f"  urban  ctaf     {c['iterations_per_s']:9.0f} it/s  "
-          f"({c['steps_per_iteration']:.2f} steps/it, raw step {c['raw_step_us']:.1f} us, "
-          f"tree overhead {c['tree_overhead']:.2f})")
+          f"({c['steps_per_iteration']:.2f} steps/it + "
+          f"{c['reused_transitions_per_iteration']:.2f} reused deterministic transitions/it, "
+          f"raw step {c['raw_step_us']:.1f} us, tree overhead {c['tree_overhead']:.2f})")
     print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
           f"({p['steps_per_iteration']:.2f} steps/it)   speed-up {res['speedup']:.2f}x")
     print(f"  urban  ctaf goal options (the shipped urban planner) "
@@ -228,6 +240,8 @@ def main(argv=None) -> int:
           f"ctaf {e['ctaf']:.2f} {np.round(e['ctaf_ci95'], 2).tolist()}  "
           f"ctaf plain DPW {e['ctaf_plain']:.2f} {np.round(e['ctaf_plain_ci95'], 2).tolist()}  "
           f"pomdp_py {e['pomdp_py']:.2f} {np.round(e['pomdp_py_ci95'], 2).tolist()}")
+    print(f"  paired (same episodes) ctaf - pomdp_py: {e['ctaf_minus_pomdp_py']:+.2f} "
+          f"{np.round(e['ctaf_minus_pomdp_py_ci95'], 2).tolist()}")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))
     return 0
