@@ -215,6 +215,9 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     pl.add_argument("scenario", nargs="?", default="urban")
     pl.add_argument("--seed", type=int, default=0)
     pl.add_argument("-o", "--out", default="plan.png")
+    pl.add_argument("--tries", type=_positive_int, default=50,
+                    help="seeds tried for a nominal episode without a robot lost")
+    pl.add_argument("--workers", type=_positive_int, default=1, help="parallel episodes")
     pl.set_defaults(func=_plan)
 
     exp = sub.add_parser("experiment", help="the paper's experiments (table1, formations)")
@@ -458,7 +461,8 @@ def _table1(args) -> int:
 def _plan(args) -> int:
     from ctaf.experiments.plan import run_plan
     _load(args.scenario)  # validate first: one line on bad input
-    _, text = run_plan(args.scenario, args.seed, args.out)
+    _, text = run_plan(args.scenario, args.seed, args.out, tries=args.tries,
+                       workers=args.workers)
     print(text)
     print(f"wrote {args.out}")
     return 0

@@ -40,3 +40,30 @@ def test_plan_has_nominal_and_one_contingency_per_robot(tmp_path):
         assert case["failures"] >= 1
     steps = plan["nominal"]["steps"]
     assert any(s["supervised"] for seq in steps.values() for s in seq)
+
+
+def test_plan_is_the_same_for_any_worker_count(tmp_path):
+    from ctaf.experiments.plan import deployment_plan
+    one = deployment_plan("urban", seed=0, policy_options={"iterations": 30}, tries=4,
+                          workers=1, progress=False)
+    two = deployment_plan("urban", seed=0, policy_options={"iterations": 30}, tries=4,
+                          workers=2, progress=False)
+    assert one == two
+
+
+def test_plan_says_when_no_episode_is_failure_free():
+    import dataclasses
+
+    from ctaf.experiments.plan import deployment_plan, format_plan
+    from ctaf.world.scenario import Event, load_scenario
+    sc = load_scenario("urban")
+    doomed = dataclasses.replace(sc, events=(Event(time_s=1.0, kind="mobility_failure",
+                                                   robot=1),))
+    plan = deployment_plan(doomed, seed=0, policy_options={"iterations": 20}, tries=3,
+                           progress=False)
+    assert plan["failure_free"] is False and plan["tried"] == 3
+    assert plan["nominal"]["failures"] >= 1
+    assert "no episode without a robot lost in 3 seeds" in format_plan(plan)
+    ok = deployment_plan("urban", seed=0, policy_options={"iterations": 20}, tries=3,
+                         progress=False)
+    assert "no episode without" not in format_plan(ok) or not ok["failure_free"]

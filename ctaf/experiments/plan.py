@@ -4,7 +4,9 @@ The plan is what the receding-horizon MCTS policy does in the SimPy world:
 
 * **nominal**: the first episode (seeds ``seed, seed+1, ...``) in which no robot
   fails; per robot, its sequence of actions and sectors, marking the steps the
-  supervisor guides;
+  supervisor guides. A large team in a hazardous world may lose a robot in every
+  episode: after ``tries`` seeds the nominal is the episode with the fewest
+  failures (then the most reward), and the plan says so;
 * **contingency for robot r**: the same episode seed with robot r's mobility
   forced to fail right after its first move (a timed ``mobility_failure`` event),
   so the policy re-plans; per surviving robot, what it does after the loss (the
@@ -55,60 +57,99 @@ def _steps(scenario: Scenario, log: list[dict]) -> dict[str, list[dict]]:
     return steps
 
 
-def _run(model: MissionModel, seed: int, policy_options: dict):
+def _run(scenario: Scenario, seed: int, policy_options: dict):
+    import warnings
+
     from ctaf.planning.registry import make_policy
     from ctaf.sim.world import run_episode
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = MissionModel(scenario, load_model())
     policy = make_policy("mcts", **policy_options)
     return run_episode(model, policy, episode_rng(seed, 0), record=True)
 
 
+def _episodes(jobs: list[tuple[Scenario, int]], options: dict, workers: int, bar):
+    """Run (scenario, seed) jobs on ``workers`` processes, in order; ticks ``bar``."""
+    from joblib import Parallel, delayed
+    if workers <= 1:
+        out = []
+        for sc, seed in jobs:
+            out.append(_run(sc, seed, options))
+            bar.update(1)
+        return out
+    out = []
+    for result in Parallel(n_jobs=workers, return_as="generator")(
+            delayed(_run)(sc, seed, options) for sc, seed in jobs):
+        out.append(result)
+        bar.update(1)
+    return out
+
+
 def deployment_plan(scenario: str | Scenario = "urban", seed: int = 0,
-                    policy_options: dict | None = None, max_tries: int = 50) -> dict:
+                    policy_options: dict | None = None, tries: int = 50, workers: int = 1,
+                    progress: bool | None = None) -> dict:
     """Compute the nominal plan and one contingency per robot.
+
+    Seeds are tried in batches of ``workers``; the nominal is the first failure-free
+    seed, so the plan is the same for any worker count.
 
     Args:
         scenario: built-in name, path or Scenario.
         seed: first episode seed tried for the nominal run.
         policy_options: mcts options (iterations, depth, max_time, seed).
-        max_tries: seeds tried to find an episode without failures.
+        tries: seeds tried to find an episode without failures.
+        workers: parallel episodes.
+        progress: show a progress bar (default: when stderr is a terminal).
 
     Returns:
-        ``{"scenario", "seed", "nominal": {"reward", "time_s", "steps": {robot: [...]}},
-        "contingencies": {robot: {"failed_at_s", "reward", "time_s", "steps"}}}``.
+        ``{"scenario", "seed", "tried", "failure_free", "nominal": {"reward", "failures",
+        "time_s", "steps": {robot: [...]}}, "contingencies": {robot: {"failed_at_s",
+        "reward", "failures", "time_s", "steps"}}}``.
     """
-    import warnings
+    import sys
+
+    from tqdm import tqdm
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     options = dict(policy_options or {})
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        capability = load_model()
-    model = MissionModel(sc, capability)
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = tqdm(total=tries + len(sc.robots), desc=f"plan {sc.name}", unit="ep",
+               disable=not show)
+    tried: list = []
     chosen = None
-    for k in range(max_tries):
-        result = _run(model, seed + k, options)
-        if result.robot_failures == 0:
-            chosen = (seed + k, result)
-            break
-        if chosen is None or result.reward > chosen[1].reward:
-            chosen = (seed + k, result)  # best so far, if no failure-free run exists
-    nominal_seed, nominal = chosen
+    while len(tried) < tries and chosen is None:
+        batch = range(len(tried), min(tries, len(tried) + max(1, workers)))
+        tried += _episodes([(sc, seed + k) for k in batch], options, workers, bar)
+        chosen = next((k for k, r in enumerate(tried) if r.robot_failures == 0), None)
+    failure_free = chosen is not None
+    if not failure_free:  # fewest robots lost, then the most reward, then the first seed
+        chosen = min(range(len(tried)),
+                     key=lambda k: (tried[k].robot_failures, -tried[k].reward, k))
+    bar.total = len(tried) + len(sc.robots)
+    bar.refresh()
+    nominal_seed, nominal = seed + chosen, tried[chosen]
     steps = _steps(sc, nominal.log)
-    plan = {"scenario": sc.name, "seed": nominal_seed,
+    searched = chosen + 1 if failure_free else len(tried)  # seeds a sequential search needs
+    plan = {"scenario": sc.name, "seed": nominal_seed, "tried": searched,
+            "failure_free": failure_free,
             "nominal": {"reward": nominal.reward, "failures": nominal.robot_failures,
                         "time_s": nominal.mission_time_s, "steps": steps},
             "contingencies": {}}
+    forced = []
     for index, robot in enumerate(sc.robots):
         moves = [s for s in steps[robot.id]
                  if s["action"] in ("guided-exploration", "frontier-seeking")
                  and s["outcome"] == "arrived"]
         t_fail = (moves[0]["t"] if moves else 0.0) + 1e-3
         event = Event(time_s=t_fail, kind="mobility_failure", robot=index)
-        forced = dataclasses.replace(sc, events=tuple(sc.events) + (event,))
-        result = _run(MissionModel(forced, capability), nominal_seed, options)
+        forced.append((t_fail, dataclasses.replace(sc, events=tuple(sc.events) + (event,))))
+    results = _episodes([(f, nominal_seed) for _, f in forced], options, workers, bar)
+    bar.close()
+    for robot, (t_fail, f), result in zip(sc.robots, forced, results):
         plan["contingencies"][robot.id] = {
             "failed_at_s": round(t_fail, 3), "reward": result.reward,
             "failures": result.robot_failures, "time_s": result.mission_time_s,
-            "steps": _steps(forced, result.log)}
+            "steps": _steps(f, result.log)}
     return plan
 
 
@@ -116,6 +157,9 @@ def format_plan(plan: dict) -> str:
     """The plan as text: one line per step, ``*`` marking supervised steps."""
     lines = [f"Deployment plan on {plan['scenario']} (episode seed {plan['seed']}); "
              "* = guided by the supervisor"]
+    if not plan.get("failure_free", True):
+        lines.append(f"(no episode without a robot lost in {plan['tried']} seeds: the "
+                     "nominal is the one with the fewest failures, then the most reward)")
 
     def block(title, case):
         lines.append("")
@@ -197,9 +241,10 @@ def draw_plan(plan: dict, scenario: str | Scenario, path: str | Path) -> Path:
 
 
 def run_plan(scenario: str = "urban", seed: int = 0, out: str | Path | None = "plan.png",
-             policy_options: dict | None = None) -> tuple[dict, str]:
+             policy_options: dict | None = None, tries: int = 50,
+             workers: int = 1) -> tuple[dict, str]:
     """Compute, print-format and (if ``out``) draw the plan; returns (plan, text)."""
-    plan = deployment_plan(scenario, seed, policy_options)
+    plan = deployment_plan(scenario, seed, policy_options, tries, workers)
     if out:
         draw_plan(plan, scenario, out)
     return plan, format_plan(plan)

@@ -155,7 +155,6 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
                 if results_store:
                     results_store.append(rows)
                 for row in rows:
-                    row["run"] = run
                     done[(run, row["policy"], row["seed"], row["index"])] = row
                 if bar is not None:
                     bar.update(len(rows))
