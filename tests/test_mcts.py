@@ -292,6 +292,20 @@ def test_planner_map_stops_at_the_frontier(urban):
     assert urban.rules.adjacency[4] != view.rules.adjacency[4]
 
 
+def test_planner_view_keeps_its_own_route_memo():
+    """The coverage policy's route memo is per map: the truth's answers never leak in."""
+    model = _model(load_scenario("urban"))
+    view = restricted_model(model, 0b1)  # planning from the base: nothing else known
+    s0 = model.belief(model.initial_state())
+    state = s0._replace(visited=0b11, coverage=(2, 2, 0, 0, 0, 0, 0))  # both at the base
+    rng = np.random.default_rng(0)
+    assert model.rules.frontier_target(state, 0, rng) == (1, 0)  # truth: towards m1's side
+    assert view.rules.frontier_target(state, 0, rng) is None  # the view knows no more
+    fresh_view = restricted_model(model, 0b1)
+    assert fresh_view.rules.frontier_target(state, 0, rng) is None
+    assert model.rules.frontier_target(state, 0, rng) == (1, 0)
+
+
 def test_policy_keeps_committed_robots_and_answers_idle_only(urban):
     policy = make_policy("mcts", iterations=60)
     policy.reset(urban, np.random.default_rng(0))

@@ -62,6 +62,7 @@ class Rules:
         # Random draws made by the rule functions so far. A step during which it did
         # not move drew nothing, so that (state, action) pair is deterministic.
         self.draws = 0
+        self._frontier_routes: dict[tuple, tuple[int, int] | None] = {}  # memo, see below
         self.map = MissionMap(scenario)
         self.comms = CommsModel(scenario)
         self.n_sectors = len(scenario.sectors)
@@ -131,16 +132,34 @@ class Rules:
                 return fresh[0]
             self.draws += 1
             return fresh[int(rng.random() * len(fresh))]
+        # No draw from here on: the route depends on these fields only (memoized; a
+        # view with another map must start with an empty memo, see planning.belief).
+        perceiving = robot.status & PERCEIVING
+        carrying = robot.unreported > 0
+        key = (loc, state.visited, collapsed, state.coverage if perceiving else None,
+               state.comms if carrying else -1)
+        routes = self._frontier_routes
+        if key in routes:
+            return routes[key]
+        if len(routes) > 200_000:
+            routes.clear()
+        step = routes[key] = self._known_route(state, loc, perceiving, carrying)
+        return step
+
+    def _known_route(self, state: MissionState, loc: int, perceiving: int,
+                     carrying: bool) -> tuple[int, int] | None:
+        """First step to the nearest known sector to cover, else (carrying) to comms."""
+        collapsed = state.collapsed
         known = self.map.known_mask(state.visited)
         goal = known & ~state.visited
-        if robot.status & PERCEIVING:  # a blind robot only scouts new ground
+        if perceiving:  # a blind robot only scouts new ground
             coverage = state.coverage
             for s in range(self.n_sectors):
                 if known >> s & 1 and coverage[s] < 2:
                     goal |= 1 << s
         goal &= ~(1 << loc)
         step = self.map.first_step_toward(loc, goal, state.visited, collapsed) if goal else None
-        if step is None and robot.unreported:
+        if step is None and carrying:
             link_masks, base_mask = self.comms.tables(state.comms)
             step = self.map.first_step_toward(loc, base_mask, state.visited, collapsed)
         return step
