@@ -35,7 +35,8 @@ from ctaf.capability.defaults import load_model  # noqa: E402
 from ctaf.mission.model import MissionModel  # noqa: E402
 from ctaf.planning.belief import BeliefModels  # noqa: E402
 from ctaf.planning.config import DPWConfig  # noqa: E402
-from ctaf.planning.mcts import DPWPlanner, naive_joint  # noqa: E402
+from ctaf.planning.joint_actions import naive_joint  # noqa: E402
+from ctaf.planning.mcts import DPWPlanner  # noqa: E402
 from ctaf.world.scenario import load_scenario, parse_scenario  # noqa: E402
 
 SUBT = Path(__file__).resolve().parents[2] / "shared/data/subt/worlds/final_event/07/final_event_07.dot"

@@ -14,8 +14,8 @@ from ctaf.mission.model import MissionModel
 from ctaf.mission.state import RobotState
 from ctaf.planning.belief import known_adjacency, restricted_model
 from ctaf.planning.config import DPWConfig
-from ctaf.planning.mcts import (DPWPlanner, JointActionSampler, MCTSPolicy,
-                                count_joint_actions, naive_joint)
+from ctaf.planning.joint_actions import JointActionSampler, count_joint_actions, naive_joint
+from ctaf.planning.mcts import DPWPlanner, MCTSPolicy
 from ctaf.planning.registry import make_policy
 from ctaf.sim.world import run_episode
 from ctaf.world.scenario import load_scenario, parse_scenario
@@ -410,7 +410,6 @@ def test_half_life_discounts_rewards_by_mission_time(urban):
     # replay the same draws: each reward fades with the time at which it is reported
     rng = np.random.default_rng(5)
     s, expected = state, 0.0
-    from ctaf.planning.mcts import naive_joint
     for _ in range(8):
         if urban.is_terminal(s):
             break

@@ -21,7 +21,7 @@ import pomdp_py
 from ctaf.mission.actions import GUIDED, STAY_ACTION
 from ctaf.mission.model import MissionModel
 from ctaf.planning.belief import BeliefModels
-from ctaf.planning.mcts import JointActionSampler, naive_joint
+from ctaf.planning.joint_actions import JointActionSampler, naive_joint
 from ctaf.planning.policy import Policy, fixed_actions
 
 

@@ -1,0 +1,329 @@
+"""Joint actions for the team: the heuristic ones and a sampler that never enumerates them.
+
+A joint action is built one robot at a time (as in multiagent rollout), each robot's
+action drawn from a prior that favours the naive-autonomy and the full-supervision
+choices, under the supervisor's capacity. :class:`JointActionSampler` is what the
+primitive DPW tree widens with; :class:`ctaf.planning.options.GoalSampler` plays the
+same part over goal options.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+from ctaf.mission.actions import (FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION,
+                                  STAY, STAY_ACTION, Action, JointAction)
+from ctaf.mission.model import MissionModel
+from ctaf.mission.rules import task_action
+from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
+from ctaf.planning.baselines import FullSupervision
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_order
+
+_HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
+
+
+def naive_joint(model: MissionModel, state: MissionState,
+                fixed: Mapping[int, Action] | None = None) -> JointAction:
+    """The naive-autonomy joint action: search an unsearched sector, else seek a frontier.
+
+    A frontier-seeking robot with nowhere to go stays (the model's ``step`` does
+    that), so this matches :class:`NaiveAutonomy` inside the MDP.
+    """
+    rules = model.rules
+    start = rules.start_time
+    now = state.time_s
+    coverage = state.coverage
+    tasks = state.tasks
+    joint = []
+    for i, r in enumerate(state.robots):
+        if tasks[i] is not None:
+            joint.append(task_action(tasks[i]))  # mid-action: it carries on
+        elif fixed and i in fixed:
+            joint.append(fixed[i])
+        elif not r.status & MOBILE or now < start[i]:
+            joint.append(STAY_ACTION)
+        elif r.status & PERCEIVING and coverage[r.location] < 2:
+            joint.append(SEARCH_ACTION)
+        else:
+            joint.append(FRONTIER_ACTION)
+    return tuple(joint)
+
+
+def fixed_at(model: MissionModel, state: MissionState,
+             fixed: Mapping[int, Action] | None) -> Mapping[int, Action]:
+    """The actions held fixed in ``state``: ``fixed``, and every task in progress."""
+    if not any(state.tasks):
+        return fixed or {}
+    out = dict(fixed or {})
+    out.update(model.rules.busy_actions(state))
+    return out
+
+
+def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
+                        cap: int = 1 << 30) -> int:
+    """How many joint actions the sampler can produce (supervisor capacity kept).
+
+    A small dynamic programme over robots on the number of guided robots, capped at
+    ``cap`` so that it stays cheap for large teams.
+    """
+    used = sum(1 for a in fixed.values() if a.kind == GUIDED)
+    ways = [0] * (capacity + 1)
+    if used > capacity:
+        return 0
+    ways[used] = 1
+    for opt in options:
+        if opt is None:
+            continue
+        guided = sum(1 for a in opt[0] if a.kind == GUIDED)
+        other = len(opt[0]) - guided
+        new = [0] * (capacity + 1)
+        for g, w in enumerate(ways):
+            if not w:
+                continue
+            new[g] = min(cap, new[g] + w * other)
+            if g < capacity:
+                new[g + 1] = min(cap, new[g + 1] + w * guided)
+        ways = new
+    return min(cap, sum(ways))
+
+
+_PROBE = np.random.default_rng(0)
+
+
+def _not_guided(action: Action) -> bool:
+    return action.kind != GUIDED
+
+
+
+def risky(model: MissionModel, state: MissionState, i: int, action: Action,
+          min_success: float, min_autonomous: float | None = None) -> bool:
+    """Whether ``action`` may send robot ``i`` over a passage it crosses with p < min_success.
+
+    Guided: the supervised crossing to its target. Frontier-seeking: the rules'
+    coverage policy first picks among unvisited open neighbours (checked with the
+    unsupervised probability), else it follows a known route whose first step the
+    rules' own ``frontier_target`` gives (probed with a throwaway generator).
+    Frontier-seeking is held to ``max(min_success, min_autonomous)``.
+    """
+    if action.kind not in (FRONTIER, GUIDED):
+        return False
+    if action.kind == FRONTIER and min_autonomous is not None:
+        min_success = max(min_success, min_autonomous)
+    if min_success <= 0.0:
+        return False
+    rules = model.rules
+    loc = state.robots[i].location
+    p_cross = rules.p_cross[i]
+    if action.kind == GUIDED:
+        e = rules.passage_between[(loc, action.target)]
+        return p_cross[e][1] < min_success
+    fresh = [e for j, e in rules.adjacency[loc]
+             if not state.collapsed >> e & 1 and not state.visited >> j & 1]
+    if fresh:
+        return min(p_cross[e][0] for e in fresh) < min_success
+    move = rules.frontier_target(state, i, _PROBE)
+    return move is not None and p_cross[move[1]][0] < min_success
+
+
+class JointActionSampler:
+    """Feasible joint actions built one robot at a time from a heuristic prior.
+
+    Each robot's legal actions get weight 1, plus ``prior_weight`` for the naive
+    choice and for the full-supervision choice. Robots are visited in a random
+    order; once the supervisor's capacity is used, guided actions are excluded.
+    """
+
+    stages = _HEURISTIC_STAGES
+    idle = STAY_ACTION  # what a robot does in the answer at a terminal root
+
+    def __init__(self, prior_weight: float = 3.0, min_success: float = 0.0,
+                 prune_dominated: bool = False, min_autonomous: float = 0.0):
+        self.prior_weight = prior_weight
+        self.min_success = min_success
+        self.min_autonomous = min_autonomous
+        self.prune_dominated = prune_dominated
+        self._supervision = FullSupervision()
+        self._memo = ModelMemo().get
+
+    def supervision_choice(self, model: MissionModel, state: MissionState, i: int,
+                           claimed: int = 0) -> tuple[Action, int]:
+        """The full-supervision baseline's (action, goal sector) for robot ``i``, memoized.
+
+        ``claimed`` is a bit mask of sectors teammates are already heading to or
+        searching; the supervisor sends robot ``i`` elsewhere (as the baseline does).
+        The goal is -1 for a stay.
+        """
+        return self._memo(model, (state, i, claimed), self._supervision_choice, model, state,
+                          i, claimed)
+
+    def _supervision_choice(self, model: MissionModel, state: MissionState, i: int,
+                            claimed: int) -> tuple[Action, int]:
+        sup = self._supervision
+        sup.model = model
+        robot = state.robots[i]
+        if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
+                and not claimed >> robot.location & 1:
+            return SEARCH_ACTION, robot.location
+        taken = {s for s in range(model.rules.n_sectors) if claimed >> s & 1}
+        target = sup.choose_target(state, i, taken)
+        return (STAY_ACTION, -1) if target is None else (Action(GUIDED, target[0]), target[1])
+
+    def options(self, model: MissionModel, state: MissionState,
+                fixed: Mapping[int, Action]) -> list[tuple[list[Action], list[float]] | None]:
+        """Per robot: (actions, cumulative weights), or None for a fixed robot.
+
+        ``fixed`` must already hold the tasks in progress (:func:`fixed_at`).
+        """
+        rules = model.rules
+        naive = naive_joint(model, state, fixed)
+        out: list = []
+        for i in range(model.n_robots):
+            if i in fixed:
+                out.append(None)
+                continue
+            actions = rules.robot_actions(state, i)
+            if (self.min_success > 0 or self.min_autonomous > 0) and len(actions) > 1:
+                actions = [a for a in actions if not risky(
+                    model, state, i, a, self.min_success, self.min_autonomous)]
+            if self.prune_dominated and len(actions) > 1:
+                robot = state.robots[i]
+                if not robot.status & PERCEIVING or state.coverage[robot.location] >= 2:
+                    # a search that cannot raise coverage only takes longer than stay
+                    actions = [a for a in actions if a.kind != SEARCH]
+            if len(actions) == 1:
+                out.append((actions, [1.0]))
+                continue
+            sup = self.supervision_choice(model, state, i)[0]
+            weights = []
+            total = 0.0
+            for a in actions:
+                w = 1.0
+                if a == naive[i]:
+                    w += self.prior_weight
+                if a == sup:
+                    w += self.prior_weight
+                total += w
+                weights.append(total)
+            out.append((actions, weights))
+        return out
+
+    def heuristic(self, model: MissionModel, state: MissionState,
+                  fixed: Mapping[int, Action], kind: str) -> JointAction:
+        """The naive, the (capacity-trimmed) supervision or the hybrid joint action.
+
+        With ``min_success`` set, a robot whose heuristic action is risky stays.
+        Robots in ``fixed`` and robots with a task in progress keep their action.
+        """
+        if kind == "hybrid":
+            return self.hybrid_joint(model, state, fixed)
+        if kind == "naive":
+            fixed = fixed_at(model, state, fixed)
+            joint = naive_joint(model, state, fixed)
+            if self.min_success > 0 or self.min_autonomous > 0:
+                joint = tuple(STAY_ACTION if i not in fixed and risky(
+                    model, state, i, a, self.min_success, self.min_autonomous) else a
+                    for i, a in enumerate(joint))
+            return joint
+        return self._supervised_joint(model, state, fixed_at(model, state, fixed), None)
+
+    def hybrid_joint(self, model: MissionModel, state: MissionState,
+                     fixed: Mapping[int, Action]) -> JointAction:
+        """Supervised autonomy: autonomy where it is safe, the supervisor elsewhere.
+
+        Per robot: search where coverage can rise; else frontier-seeking when none
+        of the moves the coverage policy may make is risky (``min_autonomous``,
+        0.9 when unset); else the full-supervision choice while the supervisor has
+        capacity, otherwise stay. Memoized per state when nothing is fixed (rollouts).
+        """
+        threshold = self.min_autonomous or 0.9
+        if fixed:
+            return self._supervised_joint(model, state, fixed_at(model, state, fixed),
+                                          threshold)
+        return self._memo(model, ("hybrid", state), self._supervised_joint,
+                          model, state, fixed_at(model, state, None), threshold)
+
+    def _supervised_joint(self, model: MissionModel, state: MissionState,
+                          fixed: Mapping[int, Action], autonomy: float | None) -> JointAction:
+        """Supervision choices trimmed to the supervisor's capacity (surplus robots stay).
+
+        With ``autonomy`` set, a robot that has nothing to search takes frontier-seeking
+        instead when no move it may make is below that unsupervised success.
+        """
+        rules = model.rules
+        guided = 0
+        claimed = 0  # sectors a teammate is heading to or searching
+        for j, a in fixed.items():
+            if a.kind == GUIDED:
+                guided += 1
+                claimed |= 1 << a.target
+            elif a.kind == SEARCH:
+                claimed |= 1 << state.robots[j].location
+        joint = []
+        for i in range(model.n_robots):
+            if i in fixed:
+                joint.append(fixed[i])
+                continue
+            if not rules.is_active(state, i):
+                joint.append(STAY_ACTION)
+                continue
+            if autonomy is not None:
+                robot = state.robots[i]
+                searchable = robot.status & PERCEIVING and state.coverage[robot.location] < 2
+                if not searchable and rules.has_frontier_target(state, i) and not risky(
+                        model, state, i, FRONTIER_ACTION, autonomy, autonomy):
+                    joint.append(FRONTIER_ACTION)
+                    continue
+            a, goal = self.supervision_choice(model, state, i, claimed)
+            if a.kind == GUIDED:
+                if guided >= model.capacity:
+                    a = STAY_ACTION
+                else:
+                    guided += 1
+            if a.kind != STAY:
+                claimed |= 1 << goal
+            joint.append(a)
+        return tuple(joint)
+
+    fixed_at = staticmethod(fixed_at)
+
+    def rollout_joint(self, model: MissionModel, state: MissionState, kind: str,
+                      rng: np.random.Generator) -> JointAction:
+        """The joint action a rollout of ``kind`` plays (random: uniform per robot)."""
+        if kind == "naive":
+            return naive_joint(model, state)
+        if kind == "supervision" or kind == "hybrid":
+            return self.heuristic(model, state, {}, kind)
+        busy = fixed_at(model, state, None)
+        options = self.options(model, state, busy)
+        options = [None if o is None else (o[0], list(range(1, len(o[0]) + 1)))
+                   for o in options]
+        return self.sample(options, busy, model.capacity, rng)
+
+    def sample(self, options, fixed: Mapping[int, Action], capacity: int,
+               rng: np.random.Generator) -> JointAction:
+        """One joint action drawn robot by robot, respecting the supervisor capacity."""
+        n = len(options)
+        joint: list[Action] = [STAY_ACTION] * n
+        guided = 0
+        for i, a in fixed.items():
+            joint[i] = a
+            if a.kind == GUIDED:
+                guided += 1
+        order, draws = robot_order(rng, n)
+        for i in order:
+            opt = options[i]
+            if opt is None:
+                continue
+            actions, cum = opt
+            if len(actions) == 1:
+                joint[i] = actions[0]
+                continue
+            if guided >= capacity:
+                actions, cum = keep_weighted(actions, cum, _not_guided)
+            a = pick_weighted(actions, cum, draws[n + i])
+            if a.kind == GUIDED:
+                guided += 1
+            joint[i] = a
+        return tuple(joint)
