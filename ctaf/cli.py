@@ -270,10 +270,20 @@ def _mcts_options(args) -> dict:
                 except ValueError:
                     pass
         key = key.strip().replace("-", "_")
-        default = DPWConfig.__dataclass_fields__.get(key)
-        if default is not None and isinstance(default.default, (int, float)) \
-                and not isinstance(value, (int, float)):
-            raise InputError("argument", "--mcts", f"{key} must be a number, got {text!r}")
+        field = DPWConfig.__dataclass_fields__.get(key)
+        kind = str(field.type) if field is not None else ""  # e.g. "float | None"
+        if "None" in kind and text.lower() == "none":
+            value = None
+        elif "bool" in kind:
+            if not isinstance(value, bool):
+                raise InputError("argument", "--mcts", f"{key} must be true or false, "
+                                 f"got {text!r}")
+        elif "int" in kind or "float" in kind:
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise InputError("argument", "--mcts", f"{key} must be a number, got {text!r}")
+            if "float" not in kind and not isinstance(value, int):
+                raise InputError("argument", "--mcts", f"{key} must be an integer, "
+                                 f"got {text!r}")
         options[key] = value
     try:
         make_policy("mcts", **options)

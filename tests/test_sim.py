@@ -239,6 +239,11 @@ def test_store_is_not_reused_for_another_scenario(urban, tmp_path):
 @pytest.mark.parametrize("args,field", [
     (["--mcts", "bogus=1"], "unknown mcts option 'bogus'"),
     (["--mcts", "min_success=abc"], "min_success must be a number"),
+    (["--mcts", "min_success=true"], "min_success must be a number"),
+    (["--mcts", "reuse_deterministic=maybe"], "reuse_deterministic must be true or false"),
+    (["--mcts", "keep_tree=1"], "keep_tree must be true or false"),
+    (["--mcts", "half_life_s=abc"], "half_life_s must be a number"),
+    (["--mcts", "depth=2.5"], "depth must be an integer"),
     (["--mcts", "rollout=fast"], "rollout must be one of"),
     (["--mcts", "novalue"], "expected KEY=VALUE"),
 ])
