@@ -29,7 +29,8 @@ def test_formations_diversity_beats_wheeled_only(urban, tmp_path):
         episodes=150, seed=3, out_dir=tmp_path)
     assert summaries["hybrid"]["reward"]["ci95"][0] > summaries["wheeled"]["reward"]["ci95"][1]
     assert (tmp_path / "formations.png").stat().st_size > 1000
-    rows = list(csv.DictReader(open(tmp_path / "formations.csv")))
+    with open(tmp_path / "formations.csv") as f:
+        rows = list(csv.DictReader(f))
     assert [r["formation"] for r in rows] == ["wheeled", "hybrid"]
 
 
