@@ -8,6 +8,7 @@ Measures, in one run:
   shipped policy uses there (depth 5 = five completed goals);
 * pomdp_py POUCT iterations/s on the same MDP (adapter around the ctaf model,
   same depth, naive rollout to the horizon, discount 1);
+* where an iteration's time goes (steps, widening, rollout policy, leaf, nodes, the rest);
 * the tree overhead: time per iteration / (generative steps per iteration x the
   time of one raw ``step`` on the same (state, action) pairs);
 * decision quality at equal time: mean urban reward over N episodes when each
@@ -104,6 +105,71 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
             "reused_transitions_per_iteration": total_reused / total_it,
             "raw_step_us": raw * 1e6, "time_per_iteration_us": per_it * 1e6,
             "tree_overhead": per_it / (steps_per_it * raw)}
+
+
+def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
+    """Where an iteration's time goes (us per iteration), from timers around the parts.
+
+    Parts: generative steps (in the tree and in rollouts), action widening, the
+    rollout policy (rollout time less its steps), leaf values, node creation, and
+    the rest (descent, selection, state widening, backup). Timers add a little.
+    """
+    views = BeliefModels(model)
+    cfg = DPWConfig().with_options(depth=depth, n_iterations=iterations)
+    spent = dict.fromkeys(("steps", "rollout_steps", "widening", "rollout", "leaf",
+                           "nodes"), 0.0)
+    clock = time.perf_counter
+    total = its = 0
+
+    def timed(fn, key):
+        def run(*a, **k):
+            t0 = clock()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[key] += clock() - t0
+        return run
+
+    for k, s in enumerate(states):
+        view = views(s.visited)
+        planner = DPWPlanner(view, cfg)
+        in_rollout = [False]
+        step = view.step
+
+        def counted_step(state, joint, rng, _step=step):
+            t0 = clock()
+            try:
+                return _step(state, joint, rng)
+            finally:
+                dt = clock() - t0
+                spent["steps"] += dt
+                if in_rollout[0]:
+                    spent["rollout_steps"] += dt
+
+        def rollout(state, steps, rng, _rollout=planner.rollout):
+            in_rollout[0] = True
+            try:
+                return _rollout(state, steps, rng)
+            finally:
+                in_rollout[0] = False
+
+        view.step = counted_step
+        planner.rollout = timed(rollout, "rollout")
+        planner._widen_actions = timed(planner._widen_actions, "widening")
+        planner.leaf = timed(planner.leaf, "leaf")
+        planner._add_state = timed(planner._add_state, "nodes")
+        t0 = clock()
+        planner.plan(s, np.random.default_rng(k))
+        total += clock() - t0
+        its += planner.last_info["iterations"]
+        del view.step
+    us = {key: v / its * 1e6 for key, v in spent.items()}
+    out = {"steps": us["steps"], "widening": us["widening"],
+           "rollout_policy": us["rollout"] - us["rollout_steps"], "leaf": us["leaf"],
+           "nodes": us["nodes"], "instrumented_total": total / its * 1e6}
+    out["descent_and_backup"] = out["instrumented_total"] - sum(
+        out[key] for key in ("steps", "widening", "rollout_policy", "leaf", "nodes"))
+    return out
 
 
 def goal_option_rate(model, states, iterations: int, depth: int) -> dict:
@@ -206,6 +272,8 @@ def main(argv=None) -> int:
     res["pomdp_py_iterations_per_s"] = p["iterations_per_s"]
     res["speedup"] = c["iterations_per_s"] / p["iterations_per_s"]
     res["tree_overhead"] = c["tree_overhead"]
+    b = iteration_breakdown(urban, states, args.iterations, depth)
+    res["urban_iteration_breakdown_us"] = b
     g = goal_option_rate(urban, states, args.iterations, depth)
     res["urban"] = {"ctaf": c, "pomdp_py": p, "ctaf_goal_options": g}
     big, name = subt_model()
@@ -227,6 +295,11 @@ def main(argv=None) -> int:
           f"raw step {c['raw_step_us']:.1f} us, tree overhead {c['tree_overhead']:.2f})")
     print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
           f"({p['steps_per_iteration']:.2f} steps/it)   speed-up {res['speedup']:.2f}x")
+    print(f"  urban  where an iteration goes (us, instrumented {b['instrumented_total']:.0f} "
+          f"against {c['time_per_iteration_us']:.0f} plain): steps {b['steps']:.0f}, "
+          f"widening {b['widening']:.0f}, rollout policy {b['rollout_policy']:.0f}, "
+          f"leaf values {b['leaf']:.0f}, node creation {b['nodes']:.0f}, "
+          f"descent/selection/backup {b['descent_and_backup']:.0f}")
     print(f"  urban  ctaf goal options (the shipped urban planner) "
           f"{g['iterations_per_s']:.0f} it/s ({g['primitive_steps_per_iteration']:.1f} "
           f"primitive steps/it, {depth} goals deep)")
