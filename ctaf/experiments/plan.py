@@ -73,14 +73,12 @@ def _episodes(jobs: list[tuple[Scenario, int]], options: dict, workers: int, bar
     """Run (scenario, seed) jobs on ``workers`` processes, in order; ticks ``bar``."""
     from joblib import Parallel, delayed
     if workers <= 1:
-        out = []
-        for sc, seed in jobs:
-            out.append(_run(sc, seed, options))
-            bar.update(1)
-        return out
+        results = (_run(sc, seed, options) for sc, seed in jobs)
+    else:
+        results = Parallel(n_jobs=workers, return_as="generator")(
+            delayed(_run)(sc, seed, options) for sc, seed in jobs)
     out = []
-    for result in Parallel(n_jobs=workers, return_as="generator")(
-            delayed(_run)(sc, seed, options) for sc, seed in jobs):
+    for result in results:
         out.append(result)
         bar.update(1)
     return out
