@@ -19,7 +19,7 @@ from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
-from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_order
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_choices
 
 _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
 
@@ -311,18 +311,13 @@ class JointActionSampler:
             joint[i] = a
             if a.kind == GUIDED:
                 guided += 1
-        order, draws = robot_order(rng, n)
-        for i in order:
-            opt = options[i]
-            if opt is None:
-                continue
-            actions, cum = opt
+        for i, actions, cum, u in robot_choices(options, rng):
             if len(actions) == 1:
                 joint[i] = actions[0]
                 continue
             if guided >= capacity:
                 actions, cum = keep_weighted(actions, cum, _not_guided)
-            a = pick_weighted(actions, cum, draws[n + i])
+            a = pick_weighted(actions, cum, u)
             if a.kind == GUIDED:
                 guided += 1
             joint[i] = a

@@ -29,7 +29,7 @@ from ctaf.mission.model import MissionModel, StepInfo
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.routes import routes
-from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_order
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_choices
 
 GOTO = 10  # option kinds (distinct from the primitive action kinds)
 HOLD = 11
@@ -316,18 +316,13 @@ class GoalSampler:
             joint[i] = g
             if g.kind == GOTO:
                 claimed |= 1 << g.target
-        order, draws = robot_order(rng, n)
-        for i in order:
-            opt = options[i]
-            if opt is None:
-                continue
-            goals, cum = opt
+        for i, goals, cum, u in robot_choices(options, rng):
             if len(goals) > 1:
                 free, weights = keep_weighted(
                     goals, cum, lambda g: g.kind != GOTO or not claimed >> g.target & 1)
                 if free:
                     goals, cum = free, weights
-            g = goals[0] if len(goals) == 1 else pick_weighted(goals, cum, draws[n + i])
+            g = goals[0] if len(goals) == 1 else pick_weighted(goals, cum, u)
             if g.kind == GOTO:
                 claimed |= 1 << g.target
             joint[i] = g

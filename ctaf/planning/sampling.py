@@ -46,10 +46,17 @@ def pick_weighted(items, cum, u: float):
     return items[k]
 
 
-def robot_order(rng, n: int):
-    """A random order of ``n`` robots and one more uniform draw per robot.
+def robot_choices(options, rng):
+    """Each free robot's choices, in a random robot order, with one uniform draw each.
 
-    Returns ``(order, draws)``; robot ``i``'s own draw is ``draws[n + i]``.
+    ``options[i]`` is (items, cumulative weights), or None for a robot whose choice
+    is fixed. Yields ``(i, items, cum, u)``; the order and the draws come from one
+    ``rng.random(2 n)`` call, so a sampler using it is reproducible from ``rng``.
     """
+    n = len(options)
     draws = rng.random(2 * n).tolist()
-    return (sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)), draws
+    order = sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)
+    for i in order:
+        opt = options[i]
+        if opt is not None:
+            yield i, opt[0], opt[1], draws[n + i]
