@@ -62,7 +62,7 @@ class Rules:
         # Random draws made by the rule functions so far. A step during which it did
         # not move drew nothing, so that (state, action) pair is deterministic.
         self.draws = 0
-        self._frontier_routes: dict[tuple, tuple[int, int] | None] = {}  # memo, see below
+        self._frontier_routes: dict[tuple, list[tuple[int, int]]] = {}  # memo, see below
         self.map = MissionMap(scenario)
         self.comms = CommsModel(scenario)
         self.n_sectors = len(scenario.sectors)
@@ -121,30 +121,45 @@ class Rules:
     # -- movement ----------------------------------------------------------
     def frontier_target(self, state: MissionState, i: int,
                         rng: np.random.Generator) -> tuple[int, int] | None:
-        """The robot's autonomous coverage policy: the next (sector, passage), or None."""
+        """The robot's autonomous coverage policy: the next (sector, passage), or None.
+
+        One of :meth:`frontier_moves`, drawn uniformly when there are several.
+        """
+        moves = self.frontier_moves(state, i)
+        if len(moves) > 1:
+            self.draws += 1
+            return moves[int(rng.random() * len(moves))]
+        return moves[0] if moves else None
+
+    def frontier_moves(self, state: MissionState, i: int) -> list[tuple[int, int]]:
+        """The (sector, passage) moves the coverage policy may make now, without drawing.
+
+        Every open passage to an unvisited neighbour (the policy picks one at random);
+        if there is none, the first step of the shortest known route to a sector
+        still to cover (or, carrying artifacts, to radio contact); else nothing.
+        The list may be memoized: do not modify it.
+        """
         robot = state.robots[i]
         loc = robot.location
         collapsed = state.collapsed
-        open_nbrs = [(j, e) for j, e in self.adjacency[loc] if not collapsed >> e & 1]
-        fresh = [(j, e) for j, e in open_nbrs if not state.visited >> j & 1]
+        fresh = [(j, e) for j, e in self.adjacency[loc]
+                 if not collapsed >> e & 1 and not state.visited >> j & 1]
         if fresh:
-            if len(fresh) == 1:
-                return fresh[0]
-            self.draws += 1
-            return fresh[int(rng.random() * len(fresh))]
-        # No draw from here on: the route depends on these fields only (memoized; a
-        # view with another map must start with an empty memo, see planning.belief).
+            return fresh
+        # The route depends on these fields only (memoized; a view with another map
+        # must start with an empty memo, see planning.belief).
         perceiving = robot.status & PERCEIVING
         carrying = robot.unreported > 0
         key = (loc, state.visited, collapsed, state.coverage if perceiving else None,
                state.comms if carrying else -1)
         routes = self._frontier_routes
-        if key in routes:
-            return routes[key]
-        if len(routes) > 200_000:
-            routes.clear()
-        step = routes[key] = self._known_route(state, loc, perceiving, carrying)
-        return step
+        moves = routes.get(key)
+        if moves is None:
+            if len(routes) > 200_000:
+                routes.clear()
+            step = self._known_route(state, loc, perceiving, carrying)
+            moves = routes[key] = [] if step is None else [step]
+        return moves
 
     def _known_route(self, state: MissionState, loc: int, perceiving: int,
                      carrying: bool) -> tuple[int, int] | None:
@@ -166,11 +181,7 @@ class Rules:
 
     def has_frontier_target(self, state: MissionState, i: int) -> bool:
         """Whether frontier-seeking would move robot i (no randomness involved)."""
-        loc = state.robots[i].location
-        for j, e in self.adjacency[loc]:
-            if not state.collapsed >> e & 1 and not state.visited >> j & 1:
-                return True
-        return self.frontier_target(state, i, _NO_DRAW) is not None
+        return bool(self.frontier_moves(state, i))
 
     def move_time(self, i: int, passage: int, guided: bool) -> float:
         """Seconds robot i needs for a move over ``passage``.
@@ -487,16 +498,6 @@ def belief_view(rules: Rules, state: MissionState) -> MissionState:
     remaining = tuple(UNKNOWN if hidden and c < 2 else r for hidden, c, r in
                       zip(rules.hidden_counts, state.coverage, state.remaining))
     return state._replace(remaining=remaining)
-
-
-class _NoDraw:
-    """Stands in for a Generator where a rule must not need randomness."""
-
-    def random(self):  # pragma: no cover - only reached on a logic error
-        raise RuntimeError("this rule query must not draw random numbers")
-
-
-_NO_DRAW = _NoDraw()
 
 
 def collapse(state: MissionState, passage: int) -> MissionState:

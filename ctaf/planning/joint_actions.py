@@ -89,9 +89,6 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     return min(cap, sum(ways))
 
 
-_PROBE = np.random.default_rng(0)
-
-
 def _not_guided(action: Action) -> bool:
     return action.kind != GUIDED
 
@@ -101,11 +98,9 @@ def risky(model: MissionModel, state: MissionState, i: int, action: Action,
           min_success: float, min_autonomous: float | None = None) -> bool:
     """Whether ``action`` may send robot ``i`` over a passage it crosses with p < min_success.
 
-    Guided: the supervised crossing to its target. Frontier-seeking: the rules'
-    coverage policy first picks among unvisited open neighbours (checked with the
-    unsupervised probability), else it follows a known route whose first step the
-    rules' own ``frontier_target`` gives (probed with a throwaway generator).
-    Frontier-seeking is held to ``max(min_success, min_autonomous)``.
+    Guided: the supervised crossing to its target. Frontier-seeking: every move the
+    rules' coverage policy may make (``frontier_moves``), with the unsupervised
+    probability, held to ``max(min_success, min_autonomous)``.
     """
     if action.kind not in (FRONTIER, GUIDED):
         return False
@@ -119,12 +114,8 @@ def risky(model: MissionModel, state: MissionState, i: int, action: Action,
     if action.kind == GUIDED:
         e = rules.passage_between[(loc, action.target)]
         return p_cross[e][1] < min_success
-    fresh = [e for j, e in rules.adjacency[loc]
-             if not state.collapsed >> e & 1 and not state.visited >> j & 1]
-    if fresh:
-        return min(p_cross[e][0] for e in fresh) < min_success
-    move = rules.frontier_target(state, i, _PROBE)
-    return move is not None and p_cross[move[1]][0] < min_success
+    moves = rules.frontier_moves(state, i)
+    return bool(moves) and min(p_cross[e][0] for _, e in moves) < min_success
 
 
 class JointActionSampler:

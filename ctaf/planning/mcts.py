@@ -699,7 +699,7 @@ class MCTSPolicy(Policy):
             if robot.status & PERCEIVING and state.coverage[robot.location] < 2:
                 busy = True
                 break
-            if view.rules.frontier_target(state, i, np.random.default_rng(0)) is not None \
+            if view.rules.has_frontier_target(state, i) \
                     or self._supervision.supervision_choice(view, state, i)[0] != STAY_ACTION:
                 busy = True
                 break

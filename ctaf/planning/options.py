@@ -33,7 +33,6 @@ from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robo
 
 GOTO = 10  # option kinds (distinct from the primitive action kinds)
 HOLD = 11
-_PROBE = np.random.default_rng(0)
 
 
 class Goal(NamedTuple):
@@ -150,14 +149,8 @@ class OptionModel:
 
     def _frontier_goes(self, state: MissionState, i: int, hop: int) -> bool:
         """Whether the robot's own coverage policy surely moves to ``hop`` now."""
-        rules = self.rules
-        loc = state.robots[i].location
-        fresh = [j for j, e in rules.adjacency[loc]
-                 if not state.collapsed >> e & 1 and not state.visited >> j & 1]
-        if fresh:
-            return fresh == [hop]
-        move = rules.frontier_target(state, i, _PROBE)
-        return move is not None and move[0] == hop
+        moves = self.rules.frontier_moves(state, i)
+        return len(moves) == 1 and moves[0][0] == hop
 
     def joint(self, state: MissionState, goals) -> JointAction:
         """Primitive joint action for the idle robots (supervisor capacity kept)."""
