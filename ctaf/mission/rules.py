@@ -106,6 +106,14 @@ class Rules:
             (float(s.artifacts), True) if s.artifacts is not None
             else (float(s.artifact_probability), False) for s in scenario.sectors)
         self.hidden_counts = tuple(not is_count for _, is_count in self.artifact_prior)
+        # detection[i] = (per artifact when passing through, when searching)
+        self.detection = tuple((self.pass_detection * q, self.search_detection * q)
+                               for q in self.perception)
+        # P(artifact) of a probabilistic sector before and after a pass (Bayes)
+        mean_pass = self.pass_detection * (sum(self.perception) / len(self.perception))
+        self._prior_table = tuple(
+            (p, p * (1 - mean_pass) / (1 - p * mean_pass) if p * mean_pass < 1 else 0.0)
+            for p, _ in self.artifact_prior)
 
     # -- robot predicates ----------------------------------------------------
     def is_active(self, state: MissionState, i: int) -> bool:
@@ -231,8 +239,7 @@ class Rules:
         found = 0
         if remaining > 0:
             self.draws += 1
-            q = (self.search_detection if level == 2 else self.pass_detection) \
-                * self.perception[i]
+            q = self.detection[i][level == 2]
             found = int(rng.binomial(remaining, q)) if remaining > 1 else int(rng.random() < q)
         robots = state.robots
         if found:
@@ -259,11 +266,7 @@ class Rules:
 
     def prior_probability(self, coverage: int, sector: int) -> float:
         """P(artifact) of a probabilistic sector at ``coverage`` (the prior's Bayes update)."""
-        p = self.artifact_prior[sector][0]
-        if coverage >= 1:
-            q = self.pass_detection * (sum(self.perception) / len(self.perception))
-            p = p * (1 - q) / (1 - p * q) if p * q < 1 else 0.0
-        return p
+        return self._prior_table[sector][coverage >= 1]
 
     def expected_hidden(self, state: MissionState, sector: int) -> float:
         """Expected artifacts still hidden in ``sector`` (UNKNOWN counts from the prior)."""

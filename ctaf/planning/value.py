@@ -22,10 +22,8 @@ mission rules' own tables.
 
 from __future__ import annotations
 
-import weakref
-
 from ctaf.mission.model import MissionModel
-from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, UNKNOWN, MissionState
+from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, MissionState
 from ctaf.planning.routes import reach_probabilities
 
 
@@ -43,9 +41,8 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     rules = model.rules
     if rules.is_terminal(state):
         return 0.0
-    detect, prior = _tables(rules)
     coverage = state.coverage
-    remaining = state.remaining
+    detection = rules.detection
     miss: dict[int, float] = {}
     beyond: dict[int, float] = {}
     carried = 0.0
@@ -59,7 +56,7 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
             carried += r.unreported * home
         if not r.status & PERCEIVING:
             continue
-        q = detect[i]
+        q = detection[i][1]  # a search's
         for k, p in reach.items():
             if coverage[k] < 2:
                 miss[k] = miss.get(k, 1.0) * (1.0 - p * q)
@@ -68,25 +65,10 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
                 if frontier >> k & 1:
                     beyond[k] = beyond.get(k, 1.0) * (1.0 - p * q)
     total = carried
+    expected_hidden = rules.expected_hidden
     for k, m in miss.items():
-        hidden = remaining[k]  # rules.expected_hidden, from tables
-        total += (1.0 - m) * (float(hidden) if hidden != UNKNOWN
-                              else prior[k][coverage[k] >= 1])
+        total += (1.0 - m) * expected_hidden(state, k)
     for m in beyond.values():
         total += (1.0 - m) * frontier_value
     return total
 
-
-_TABLES_MEMO: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
-def _tables(rules):
-    """Per robot search detection, and per sector the prior P(artifact) before and
-    after a pass (the rules' own ``prior_probability``), cached per rules object."""
-    hit = _TABLES_MEMO.get(rules)
-    if hit is None:
-        detect = tuple(rules.search_detection * p for p in rules.perception)
-        prior = tuple((rules.prior_probability(0, k), rules.prior_probability(1, k))
-                      for k in range(rules.n_sectors))
-        hit = _TABLES_MEMO[rules] = (detect, prior)
-    return hit
