@@ -188,8 +188,7 @@ def goal_option_rate(model, states, iterations: int, depth: int) -> dict:
             steps[0] += 1
             return _orig(state, joint, rng)
         view.step = counting
-        options = OptionModel(view, cfg.autonomous_threshold(view.n_robots, view.capacity),
-                              cfg.min_success)
+        options = OptionModel.for_config(view, cfg)
         planner = DPWPlanner(options, cfg, GoalSampler(cfg.prior_weight))
         t0 = time.perf_counter()
         planner.plan(s, np.random.default_rng(k))

@@ -8,6 +8,9 @@ from dataclasses import dataclass, replace
 ROLLOUTS = ("naive", "supervision", "hybrid", "random", "none")
 LEAF_VALUES = ("potential", "none")
 GOAL_OPTIONS = ("off", "on", "small-teams")
+# Unsupervised success at which the heuristics and the goal options trust autonomy
+# when no ``min_autonomous_success`` is set.
+AUTONOMY_FALLBACK = 0.9
 
 
 @dataclass(frozen=True)

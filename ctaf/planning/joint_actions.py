@@ -19,6 +19,7 @@ from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
+from ctaf.planning.config import AUTONOMY_FALLBACK
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_choices
 
 _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
@@ -228,7 +229,7 @@ class JointActionSampler:
         0.9 when unset); else the full-supervision choice while the supervisor has
         capacity, otherwise stay. Memoized per state when nothing is fixed (rollouts).
         """
-        threshold = self.min_autonomous or 0.9
+        threshold = self.min_autonomous or AUTONOMY_FALLBACK
         if fixed:
             return self._supervised_joint(model, state, fixed_at(model, state, fixed),
                                           threshold)

@@ -624,8 +624,7 @@ class MCTSPolicy(Policy):
         cfg = self.config
         if view is not self.last_view:
             if self.goal_options:
-                autonomy = cfg.autonomous_threshold(view.n_robots, view.capacity) or 0.9
-                self.option_model = OptionModel(view, autonomy, cfg.min_success)
+                self.option_model = OptionModel.for_config(view, cfg)
                 planner.model = self.option_model
             else:
                 planner.model = view

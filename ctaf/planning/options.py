@@ -28,6 +28,7 @@ from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION
 from ctaf.mission.model import MissionModel, StepInfo
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
+from ctaf.planning.config import AUTONOMY_FALLBACK, DPWConfig
 from ctaf.planning.routes import routes
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_choices
 
@@ -68,6 +69,12 @@ class OptionModel:
         self.autonomy = autonomy
         self.min_success = min_success
         self.max_steps = max_steps
+
+    @classmethod
+    def for_config(cls, model: MissionModel, config: DPWConfig) -> "OptionModel":
+        """The option model a planner with ``config`` uses on ``model``."""
+        autonomy = config.autonomous_threshold(model.n_robots, model.capacity)
+        return cls(model, autonomy or AUTONOMY_FALLBACK, config.min_success)
 
     def is_terminal(self, state: MissionState) -> bool:
         return self.base.is_terminal(state)
