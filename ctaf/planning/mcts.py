@@ -334,10 +334,7 @@ class DPWPlanner:
         step = self.model.step
         # The rules count their random draws: a step that made none is deterministic
         # and is not sampled again (its one outcome is reused, counted as a draw of it).
-        rules = getattr(self.model, "rules", None) \
-            if repeat_state and cfg.reuse_deterministic else None
-        if rules is not None and not hasattr(rules, "draws"):
-            rules = None
+        rules = self.model.rules if repeat_state and cfg.reuse_deterministic else None
         wa, ws, inv_sqrt = self._wa, self._ws, self._inv_sqrt
         log = math.log
         sqrt = math.sqrt
