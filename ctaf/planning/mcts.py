@@ -48,8 +48,6 @@ from ctaf.planning.policy import Policy, fixed_actions
 from ctaf.planning.value import potential
 
 _INF = math.inf
-
-
 _TABLES: dict[tuple, tuple[list, list, list]] = {}  # widening thresholds per (k, alpha)
 
 
