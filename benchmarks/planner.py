@@ -10,7 +10,11 @@ Measures, in one run:
   same depth, naive rollout to the horizon, discount 1);
 * where an iteration's time goes (steps, widening, rollout policy, leaf, nodes, the rest);
 * the tree overhead: time per iteration / (generative steps per iteration x the
-  time of one raw ``step`` on the same (state, action) pairs);
+  time of one raw ``step`` on the same (state, action) pairs). ``tree_overhead``
+  counts the model's ``step`` calls only; a fresh draw answered by a draw trie
+  (exact replay, ``ctaf.planning.transitions``) is not a step, and its cost counts
+  as tree work. ``tree_overhead_per_transition`` counts every transition sampled
+  (stepped or replayed) instead, i.e. against what plain stepping would cost;
 * decision quality at equal time: mean urban reward over N episodes when each
   planner is the policy in the same SimPy world with the same per-decision budget.
 
@@ -72,7 +76,7 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
     """Iterations/s, steps/iteration, and the raw step time on the same pairs."""
     views = BeliefModels(model)
     cfg = (config or DPWConfig()).with_options(depth=depth, n_iterations=iterations)
-    total_t = total_it = total_steps = total_reused = 0
+    total_t = total_it = total_steps = total_replayed = 0
     pairs = []
     for k, s in enumerate(states):
         view = views(s.visited)
@@ -82,7 +86,7 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
         total_t += time.perf_counter() - t0
         total_it += planner.last_info["iterations"]
         total_steps += planner.last_info["steps"]
-        total_reused += planner.last_info["reused_transitions"]
+        total_replayed += planner.last_info["replayed_transitions"]
         # record the (state, action) pairs the same search feeds to step
         rec = []
         orig = view.step
@@ -101,23 +105,27 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
     raw = (time.perf_counter() - t0) / max(1, len(pairs))
     per_it = total_t / total_it
     steps_per_it = total_steps / total_it
+    replayed_per_it = total_replayed / total_it
     return {"iterations_per_s": total_it / total_t, "steps_per_iteration": steps_per_it,
-            "reused_transitions_per_iteration": total_reused / total_it,
+            "replayed_transitions_per_iteration": replayed_per_it,
             "raw_step_us": raw * 1e6, "time_per_iteration_us": per_it * 1e6,
-            "tree_overhead": per_it / (steps_per_it * raw)}
+            "tree_overhead": per_it / (steps_per_it * raw),
+            "tree_overhead_per_transition": per_it / ((steps_per_it + replayed_per_it) * raw)}
 
 
 def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
     """Where an iteration's time goes (us per iteration), from timers around the parts.
 
-    Parts: generative steps (in the tree and in rollouts), action widening, the
+    Parts: generative steps (in the tree and in rollouts), draw-trie replays
+    (fresh draws answered without a step), action widening, the
     rollout policy (rollout time less its steps), leaf values, node creation, and
     the rest (descent, selection, state widening, backup). Timers add a little.
     """
     views = BeliefModels(model)
     cfg = DPWConfig().with_options(depth=depth, n_iterations=iterations)
+    import ctaf.planning.mcts as mcts_module
     spent = dict.fromkeys(("steps", "rollout_steps", "widening", "rollout", "leaf",
-                           "nodes"), 0.0)
+                           "nodes", "replay"), 0.0)
     clock = time.perf_counter
     total = its = 0
 
@@ -146,10 +154,10 @@ def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
                 if in_rollout[0]:
                     spent["rollout_steps"] += dt
 
-        def rollout(state, steps, rng, _rollout=planner.rollout):
+        def rollout(state, steps, rng, seed_node=None, _rollout=planner.rollout):
             in_rollout[0] = True
             try:
-                return _rollout(state, steps, rng)
+                return _rollout(state, steps, rng, seed_node)
             finally:
                 in_rollout[0] = False
 
@@ -158,17 +166,23 @@ def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
         planner._widen_actions = timed(planner._widen_actions, "widening")
         planner.leaf = timed(planner.leaf, "leaf")
         planner._add_state = timed(planner._add_state, "nodes")
-        t0 = clock()
-        planner.plan(s, np.random.default_rng(k))
-        total += clock() - t0
+        plain_replay = mcts_module.replay
+        mcts_module.replay = timed(plain_replay, "replay")
+        try:
+            t0 = clock()
+            planner.plan(s, np.random.default_rng(k))
+            total += clock() - t0
+        finally:
+            mcts_module.replay = plain_replay
         its += planner.last_info["iterations"]
         del view.step
     us = {key: v / its * 1e6 for key, v in spent.items()}
-    out = {"steps": us["steps"], "widening": us["widening"],
+    out = {"steps": us["steps"], "replay": us["replay"], "widening": us["widening"],
            "rollout_policy": us["rollout"] - us["rollout_steps"], "leaf": us["leaf"],
            "nodes": us["nodes"], "instrumented_total": total / its * 1e6}
     out["descent_and_backup"] = out["instrumented_total"] - sum(
-        out[key] for key in ("steps", "widening", "rollout_policy", "leaf", "nodes"))
+        out[key] for key in ("steps", "replay", "widening", "rollout_policy", "leaf",
+                             "nodes"))
     return out
 
 
@@ -271,6 +285,7 @@ def main(argv=None) -> int:
     res["pomdp_py_iterations_per_s"] = p["iterations_per_s"]
     res["speedup"] = c["iterations_per_s"] / p["iterations_per_s"]
     res["tree_overhead"] = c["tree_overhead"]
+    res["tree_overhead_per_transition"] = c["tree_overhead_per_transition"]
     b = iteration_breakdown(urban, states, args.iterations, depth)
     res["urban_iteration_breakdown_us"] = b
     g = goal_option_rate(urban, states, args.iterations, depth)
@@ -290,12 +305,15 @@ def main(argv=None) -> int:
     print(f"depth {depth}, {args.iterations} iterations per plan, {len(states)} urban roots")
     print(f"  urban  ctaf     {c['iterations_per_s']:9.0f} it/s  "
           f"({c['steps_per_iteration']:.2f} steps/it + "
-          f"{c['reused_transitions_per_iteration']:.2f} reused deterministic transitions/it, "
-          f"raw step {c['raw_step_us']:.1f} us, tree overhead {c['tree_overhead']:.2f})")
+          f"{c['replayed_transitions_per_iteration']:.2f} replayed transitions/it, "
+          f"raw step {c['raw_step_us']:.1f} us)")
+    print(f"  urban  tree overhead {c['tree_overhead']:.2f} per model step, "
+          f"{c['tree_overhead_per_transition']:.2f} per sampled transition")
     print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
           f"({p['steps_per_iteration']:.2f} steps/it)   speed-up {res['speedup']:.2f}x")
     print(f"  urban  where an iteration goes (us, instrumented {b['instrumented_total']:.0f} "
           f"against {c['time_per_iteration_us']:.0f} plain): steps {b['steps']:.0f}, "
+          f"draw-trie replays {b['replay']:.0f}, "
           f"widening {b['widening']:.0f}, rollout policy {b['rollout_policy']:.0f}, "
           f"leaf values {b['leaf']:.0f}, node creation {b['nodes']:.0f}, "
           f"descent/selection/backup {b['descent_and_backup']:.0f}")
@@ -304,7 +322,8 @@ def main(argv=None) -> int:
           f"primitive steps/it, {depth} goals deep)")
     if big is not None:
         print(f"  {name} ({big.n_robots} robots, {big.rules.n_sectors} sectors): ctaf "
-              f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f}), "
+              f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f} per step, "
+              f"{cb['tree_overhead_per_transition']:.2f} per transition), "
               f"pomdp_py {pb['iterations_per_s']:.0f} it/s")
     else:
         print(f"  SubT: {name}")

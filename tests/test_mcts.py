@@ -157,25 +157,33 @@ def test_same_seed_same_decision(urban):
 
 
 @pytest.mark.parametrize("team", ["urban", "big"])
-def test_reusing_deterministic_transitions_is_exact(team, request):
-    """Reuse on or off: the same tree, draw for draw, with fewer generative steps."""
+@pytest.mark.parametrize("keep_tree", [False, True])
+def test_replaying_transitions_is_exact(team, keep_tree, request):
+    """Replay on or off: the same tree, draw for draw, with fewer generative steps."""
     model = request.getfixturevalue(team)
     rng = np.random.default_rng(5)
-    reused = 0
+    replayed = 0
     for k in range(4):
         state = model.belief(model.initial_state(rng))
         for _ in range(k):
             state, _, _ = model.step(state, naive_joint(model, state), rng)
-        on = DPWPlanner(model, DPWConfig(n_iterations=150, depth=5))
-        off = DPWPlanner(model, DPWConfig(n_iterations=150, depth=5, reuse_deterministic=False))
-        assert on.plan(state, np.random.default_rng(k)) == off.plan(state, np.random.default_rng(k))
-        assert on.root_summary()["children"] == off.root_summary()["children"]
-        assert on.a_out_n == off.a_out_n and on.n_state_nodes == off.n_state_nodes
-        assert on.last_info["steps"] + on.last_info["reused_transitions"] \
-            == off.last_info["steps"]
-        assert off.last_info["reused_transitions"] == 0
-        reused += on.last_info["reused_transitions"]
-    assert reused > 0
+        cfg = DPWConfig(n_iterations=150, depth=5, keep_tree=keep_tree)
+        on = DPWPlanner(model, cfg)
+        off = DPWPlanner(model, cfg.with_options(replay_transitions=False))
+        rng_on, rng_off = np.random.default_rng(k), np.random.default_rng(k)
+        for _ in range(2 if keep_tree else 1):  # with keep_tree: replan in the kept subtree
+            j_on, j_off = on.plan(state, rng_on), off.plan(state, rng_off)
+            assert j_on == j_off
+            assert on.root_summary()["children"] == off.root_summary()["children"]
+            assert on.a_out_n == off.a_out_n and on.n_state_nodes == off.n_state_nodes
+            assert on.last_info["steps"] + on.last_info["replayed_transitions"] \
+                == off.last_info["steps"]
+            assert off.last_info["replayed_transitions"] == 0
+            replayed += on.last_info["replayed_transitions"]
+            state, _, _ = model.step(state, j_on, np.random.default_rng(k))
+            if model.is_terminal(state):
+                break
+    assert replayed > 0
 
 
 def test_terminal_root_answers_all_stay(urban):

@@ -53,14 +53,33 @@ def test_mdp_invariants_over_random_episodes(urban_model, policy):
         assert s.failures <= urban_model.n_robots
 
 
-@pytest.mark.parametrize("policy", ["random", "naive"])
-def test_rules_count_every_random_draw(urban_model, policy):
-    """A step that leaves ``rules.draws`` unchanged drew nothing and is deterministic.
+class _CountingGenerator:
+    """Counts the draws made from a numpy Generator (the rules use these two)."""
 
-    The planner reuses such a transition's outcome instead of stepping again, so an
-    uncounted draw would freeze a random outcome: this fails if a draw site is missed.
+    def __init__(self, rng):
+        self.rng, self.calls = rng, 0
+
+    def random(self):
+        self.calls += 1
+        return self.rng.random()
+
+    def binomial(self, n, q):
+        self.calls += 1
+        return self.rng.binomial(n, q)
+
+
+@pytest.mark.parametrize("policy", ["random", "naive"])
+def test_rules_record_every_random_draw(urban_model, policy):
+    """``Rules.trace`` records each draw a step makes, and the record decides the step.
+
+    The planner replays transitions from these records, so an unrecorded draw would
+    freeze or skew a random outcome: this fails if a draw bypasses the helpers, and
+    replaying the recorded raw values must give the very same step.
     """
+    from ctaf.planning.transitions import Replay
+
     model = urban_model
+    rules = model.rules
     rng = np.random.default_rng(11)
     pol = BASELINES[policy]()
     pol.reset(model, rng)
@@ -73,17 +92,23 @@ def test_rules_count_every_random_draw(urban_model, policy):
             s = s._replace(collapsed=1 << int(rng.integers(len(model.scenario.passages))))
         while not model.is_terminal(s):
             joint = joint_action(pol, model, model.belief(s), rng)
-            step_rng = np.random.default_rng(int(rng.integers(2 ** 32)))
-            before_state = step_rng.bit_generator.state
-            before = model.rules.draws
-            s2, r, info = model.step(s, joint, step_rng)
-            if model.rules.draws == before:
+            counting = _CountingGenerator(np.random.default_rng(int(rng.integers(2 ** 32))))
+            before_state = counting.rng.bit_generator.state
+            trace = rules.trace = []
+            try:
+                s2, r, info = model.step(s, joint, counting)
+            finally:
+                rules.trace = None
+            assert len(trace) == counting.calls
+            if not trace:
                 silent += 1
-                assert step_rng.bit_generator.state == before_state
-                again = model.step(s, joint, np.random.default_rng(episode))
-                assert again == (s2, r, info)
+                assert counting.rng.bit_generator.state == before_state
             else:
                 drawing += 1
+            unused = np.random.default_rng(episode)  # would give other numbers
+            again = model.step(s, joint, Replay([v for _, _, v in trace], unused))
+            assert again == (s2, r, info)
+            assert unused.bit_generator.state == np.random.default_rng(episode).bit_generator.state
             s = s2
     assert silent > 50 and drawing > 50
 

@@ -240,7 +240,7 @@ def test_store_is_not_reused_for_another_scenario(urban, tmp_path):
     (["--mcts", "bogus=1"], "unknown mcts option 'bogus'"),
     (["--mcts", "min_success=abc"], "min_success must be a number"),
     (["--mcts", "min_success=true"], "min_success must be a number"),
-    (["--mcts", "reuse_deterministic=maybe"], "reuse_deterministic must be true or false"),
+    (["--mcts", "replay_transitions=maybe"], "replay_transitions must be true or false"),
     (["--mcts", "keep_tree=1"], "keep_tree must be true or false"),
     (["--mcts", "half_life_s=abc"], "half_life_s must be a number"),
     (["--mcts", "depth=2.5"], "depth must be an integer"),

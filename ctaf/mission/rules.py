@@ -33,6 +33,12 @@ Rules in brief:
 * **Termination.** Time limit; no robot left that is, or will be, mobile; or the
   map is explored (every known sector searched, no unvisited sector known) and no
   operational robot holds unreported artifacts.
+
+Every random draw goes through three helpers (``_below``, ``_choice``,
+``_binomial``), so a step is a deterministic function of its draws' discrete
+results. With ``Rules.trace`` set to a list, each draw is recorded as (kind,
+parameter, raw value); the planner replays steps from these records
+(:mod:`ctaf.planning.transitions`).
 """
 
 from __future__ import annotations
@@ -52,6 +58,10 @@ from ctaf.world.scenario import Scenario
 
 _TERRAIN_RISK_ORDER = {"tunnel": 0, "urban": 1, "cave": 2}
 
+# Kinds of random draw. BELOW: u = rng.random(), result u < p. CHOICE: u =
+# rng.random(), result int(u * n). BINOMIAL: result rng.binomial(n, q).
+BELOW, CHOICE, BINOMIAL = 0, 1, 2
+
 
 class Rules:
     """Precomputed tables of a scenario and the rule functions over them."""
@@ -59,9 +69,8 @@ class Rules:
     def __init__(self, scenario: Scenario, capability: CapabilityModel):
         self.scenario = scenario
         self.capability = capability
-        # Random draws made by the rule functions so far. A step during which it did
-        # not move drew nothing, so that (state, action) pair is deterministic.
-        self.draws = 0
+        # None, or a list that records every draw as (kind, parameter, raw value).
+        self.trace: list[tuple] | None = None
         self._frontier_routes: dict[tuple, list[tuple[int, int]]] = {}  # memo, see below
         self.map = MissionMap(scenario)
         self.comms = CommsModel(scenario)
@@ -115,6 +124,28 @@ class Rules:
             (p, p * (1 - mean_pass) / (1 - p * mean_pass) if p * mean_pass < 1 else 0.0)
             for p, _ in self.artifact_prior)
 
+    # -- random draws (the only places the rules touch a generator) ------------
+    def _below(self, rng, p: float) -> bool:
+        """A Bernoulli(p) draw: ``rng.random() < p``."""
+        u = rng.random()
+        if self.trace is not None:
+            self.trace.append((BELOW, p, u))
+        return u < p
+
+    def _choice(self, rng, n: int) -> int:
+        """A uniform index in range(n): ``int(rng.random() * n)``."""
+        u = rng.random()
+        if self.trace is not None:
+            self.trace.append((CHOICE, n, u))
+        return int(u * n)
+
+    def _binomial(self, rng, n: int, q: float) -> int:
+        """A Binomial(n, q) draw."""
+        k = int(rng.binomial(n, q))
+        if self.trace is not None:
+            self.trace.append((BINOMIAL, (n, q), k))
+        return k
+
     # -- robot predicates ----------------------------------------------------
     def is_active(self, state: MissionState, i: int) -> bool:
         """Robot i is deployed and can move."""
@@ -135,8 +166,7 @@ class Rules:
         """
         moves = self.frontier_moves(state, i)
         if len(moves) > 1:
-            self.draws += 1
-            return moves[int(rng.random() * len(moves))]
+            return moves[self._choice(rng, len(moves))]
         return moves[0] if moves else None
 
     def frontier_moves(self, state: MissionState, i: int) -> list[tuple[int, int]]:
@@ -207,8 +237,7 @@ class Rules:
         robots = state.robots
         robot = robots[i]
         p = self.p_cross[i][passage][1 if supervised else 0]
-        self.draws += 1  # (also counted when the passage collapsed: no draw is made then)
-        if state.collapsed >> passage & 1 or rng.random() >= p:
+        if state.collapsed >> passage & 1 or not self._below(rng, p):
             robots = robots[:i] + (RobotState(
                 robot.location, (robot.status & ~MOBILE) | FAILED, 0),) + robots[i + 1:]
             return MissionState(state.time_s, robots, state.visited, state.coverage,
@@ -238,9 +267,9 @@ class Rules:
             remaining = self.draw_prior_artifacts(state.coverage[sector], sector, rng)
         found = 0
         if remaining > 0:
-            self.draws += 1
             q = self.detection[i][level == 2]
-            found = int(rng.binomial(remaining, q)) if remaining > 1 else int(rng.random() < q)
+            found = self._binomial(rng, remaining, q) if remaining > 1 \
+                else int(self._below(rng, q))
         robots = state.robots
         if found:
             robots = robots[:i] + (RobotState(
@@ -261,8 +290,7 @@ class Rules:
         value, is_count = self.artifact_prior[sector]
         if is_count:
             return int(value)
-        self.draws += 1
-        return int(rng.random() < self.prior_probability(coverage, sector))
+        return int(self._below(rng, self.prior_probability(coverage, sector)))
 
     def prior_probability(self, coverage: int, sector: int) -> float:
         """P(artifact) of a probabilistic sector at ``coverage`` (the prior's Bayes update)."""

@@ -33,10 +33,11 @@ class DPWConfig:
         keep_tree: reuse the subtree under the new root between decisions.
         check_repeat_state: merge identical states through one dictionary.
         check_repeat_action: never add the same joint action twice under a node.
-        reuse_deterministic: with ``check_repeat_state``, an action node whose first
-            step drew no random number (the rules count their draws) has one outcome;
-            later widenings reuse it instead of stepping again. Exact: the search is
-            the same draw for draw, only faster. Off: step every time.
+        replay_transitions: with ``check_repeat_state``, a fresh outcome of an action
+            node is drawn down its draw trie (:mod:`ctaf.planning.transitions`): the
+            same random draws ``step`` would make, answered from the steps sampled
+            there before, and ``step`` runs only when they lead somewhere new. Exact:
+            the search is the same draw for draw, only faster. Off: step every time.
         rollout: leaf estimate policy, one of ``ROLLOUTS`` (``none`` = value 0).
         rollout_depth: steps of the leaf rollout. ``None`` (default) rolls out to the
             end of the horizon, i.e. ``depth - tree depth of the leaf``; an integer
@@ -96,7 +97,7 @@ class DPWConfig:
     keep_tree: bool = False
     check_repeat_state: bool = True
     check_repeat_action: bool = True
-    reuse_deterministic: bool = True
+    replay_transitions: bool = True
     rollout: str = "naive"
     rollout_depth: int | None = None
     leaf_value: str = "potential"

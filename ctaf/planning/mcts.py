@@ -12,8 +12,9 @@ Search, per iteration, from the root down to ``depth``:
 * selection: UCB q + c sqrt(log N(s) / n(s,a));
 * state widening: a fresh (s', r) while #outcomes <= k_s n(s,a)^alpha_s, else a
   stored one, weighted by how often it was seen; identical states share one node;
-  a transition whose step drew no random number is deterministic, and a fresh
-  draw of it reuses its one outcome without stepping (``reuse_deterministic``);
+  a fresh draw follows the action node's draw trie (:mod:`ctaf.planning.transitions`)
+  and steps the model only when its draws leave the paths sampled so far
+  (``replay_transitions``: the same search, draw for draw);
 * leaf estimate: a rollout (naive by default) to the end of the horizon, or for
   ``rollout_depth`` steps when set;
 * backup q(s,a) += (q - q(s,a)) / n(s,a).
@@ -45,6 +46,7 @@ from ctaf.planning.config import DPWConfig
 from ctaf.planning.joint_actions import JointActionSampler, count_joint_actions
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
 from ctaf.planning.policy import Policy, fixed_actions
+from ctaf.planning.transitions import Replay, insert, replay
 from ctaf.planning.value import potential
 
 _INF = math.inf
@@ -80,7 +82,7 @@ class DPWPlanner:
         self._grow_tables(256)
         self.last_info: dict = {}
         self._steps = 0  # generative steps of the current search
-        self._reused = 0  # deterministic transitions reused instead of stepped again
+        self._replayed = 0  # fresh draws answered by a draw trie instead of a step
         self._new_tree()
 
     # -- tree storage ------------------------------------------------------------
@@ -93,6 +95,7 @@ class DPWPlanner:
         self.s_space: list[int] = []           # feasible joint actions (capped count)
         self.s_stage: list[int] = []           # 0: naive next, 1: supervision next, 2: sample
         self.s_terminal: list[bool] = []
+        self.s_seed: list = []                 # (joint, draw trie) of its rollout's first step
         self.a_joint: list[JointAction] = []
         self.a_N: list[int] = []
         self.a_Q: list[float] = []
@@ -100,7 +103,7 @@ class DPWPlanner:
         self.a_out_r: list[list[float]] = []   # their rewards
         self.a_out_n: list[list[int]] = []     # how often each was drawn
         self.a_out_index: list[dict] = []      # state node -> position in a_out
-        self.a_deterministic: list[bool] = []  # its step drew nothing: one outcome
+        self.a_trie: list = []                 # draw trie of its sampled steps
         self.lookup: dict[MissionState, int] = {}
         self.root = -1
         self.root_fixed: dict[int, Action] = {}
@@ -117,6 +120,7 @@ class DPWPlanner:
         self.s_space.append(-1)
         self.s_stage.append(0)
         self.s_terminal.append(self.model.is_terminal(state))
+        self.s_seed.append(None)
         if self.config.check_repeat_state:
             self.lookup[state] = node
         return node
@@ -130,7 +134,8 @@ class DPWPlanner:
         self.a_out_r.append([])
         self.a_out_n.append([])
         self.a_out_index.append({})
-        self.a_deterministic.append(False)
+        seed = self.s_seed[snode]  # the rollout from this state sampled this action once
+        self.a_trie.append(seed[1] if seed is not None and seed[0] == joint else None)
         self.s_children[snode].append(node)
         return node
 
@@ -167,7 +172,7 @@ class DPWPlanner:
             self.last_info = {"terminal": True, "iterations": 0, "time_s": 0.0,
                               "steps": 0, "best_q": 0.0, "tree_states": self.n_state_nodes}
             return joint
-        self._steps = self._reused = 0
+        self._steps = self._replayed = 0
         forced = self._forced_root()
         if forced is not None:
             self.last_info = {"terminal": False, "iterations": 0, "time_s": 0.0, "steps": 0,
@@ -187,7 +192,7 @@ class DPWPlanner:
                 break
         best = self.best_action_node()
         self.last_info = {"terminal": False, "iterations": n, "time_s": clock() - t0,
-                          "steps": self._steps, "reused_transitions": self._reused,
+                          "steps": self._steps, "replayed_transitions": self._replayed,
                           "best_q": self.a_Q[best],
                           "tree_states": self.n_state_nodes}
         return self.a_joint[best]
@@ -326,13 +331,10 @@ class DPWPlanner:
         s_space, s_tried = self.s_space, self.s_tried
         a_N, a_Q, a_out, a_out_r, a_out_n = (self.a_N, self.a_Q, self.a_out, self.a_out_r,
                                              self.a_out_n)
-        a_out_index, a_joint = self.a_out_index, self.a_joint
-        a_deterministic = self.a_deterministic
-        lookup = self.lookup
+        a_joint, a_trie = self.a_joint, self.a_trie
         step = self.model.step
-        # The rules count their random draws: a step that made none is deterministic
-        # and is not sampled again (its one outcome is reused, counted as a draw of it).
-        rules = self.model.rules if repeat_state and cfg.reuse_deterministic else None
+        # Fresh draws follow the action node's draw trie (exact; needs shared state nodes).
+        rules = self.model.rules if repeat_state and cfg.replay_transitions else None
         wa, ws, inv_sqrt = self._wa, self._ws, self._inv_sqrt
         log = math.log
         sqrt = math.sqrt
@@ -373,31 +375,27 @@ class DPWPlanner:
             a = best
             # state widening
             outs = a_out[a]
-            if len(outs) <= ws[a_N[a]] and a_deterministic[a]:
-                new_node = False  # what a new step would give: the same state node
-                spnode = outs[0]
-                r = a_out_r[a][0]
-                a_out_n[a][0] += 1
-                self._reused += 1
-            elif len(outs) <= ws[a_N[a]]:
-                draws = rules.draws if rules is not None else -1
-                sp, r, _ = step(s_state[snode], a_joint[a], rng)
-                self._steps += 1
-                if rules is not None and rules.draws == draws:
-                    a_deterministic[a] = True
-                spnode = lookup.get(sp, -1) if repeat_state else -1
-                new_node = spnode < 0
-                if new_node:
-                    spnode = self._add_state(sp)
-                index = a_out_index[a]
-                pos = index.get(spnode)
-                if pos is None:
-                    index[spnode] = len(outs)
-                    outs.append(spnode)
-                    a_out_r[a].append(r)
-                    a_out_n[a].append(1)
+            if len(outs) <= ws[a_N[a]]:
+                if rules is not None:
+                    found, drawn = replay(a_trie[a], rng)
+                    if found is not None:  # a path sampled before: no step needed
+                        pos, r = found[0], found[1]
+                        self._replayed += 1
+                        if pos >= 0:
+                            spnode = outs[pos]
+                            a_out_n[a][pos] += 1
+                            new_node = False
+                        else:  # sampled by the leaf's rollout, not yet an outcome here
+                            spnode, new_node, found[0] = self._record_outcome(a, found[2], r)
+                    else:
+                        sp, r, trace = self._traced_step(s_state[snode], a_joint[a], drawn,
+                                                         rng)
+                        spnode, new_node, pos = self._record_outcome(a, sp, r)
+                        a_trie[a] = insert(a_trie[a], trace, [pos, r, sp])
                 else:
-                    a_out_n[a][pos] += 1
+                    sp, r, _ = step(s_state[snode], a_joint[a], rng)
+                    self._steps += 1
+                    spnode, new_node, _ = self._record_outcome(a, sp, r)
             else:
                 new_node = False
                 counts = a_out_n[a]
@@ -434,6 +432,35 @@ class DPWPlanner:
             s_N[path_s[k]] += 1
         return q
 
+    def _traced_step(self, state: MissionState, joint: JointAction, drawn: list,
+                     rng: np.random.Generator) -> tuple[MissionState, float, list]:
+        """``step`` with the raw values ``drawn`` served first; also its draws' record."""
+        rules = self.model.rules
+        trace = rules.trace = []
+        try:
+            sp, r, _ = self.model.step(state, joint, Replay(drawn, rng) if drawn else rng)
+        finally:
+            rules.trace = None
+        self._steps += 1
+        return sp, r, trace
+
+    def _record_outcome(self, a: int, sp: MissionState, r: float) -> tuple[int, bool, int]:
+        """Count the stepped outcome ``sp`` of action node ``a``: (node, is new, position)."""
+        spnode = self.lookup.get(sp, -1) if self.config.check_repeat_state else -1
+        new_node = spnode < 0
+        if new_node:
+            spnode = self._add_state(sp)
+        index = self.a_out_index[a]
+        pos = index.get(spnode)
+        if pos is None:
+            pos = index[spnode] = len(self.a_out[a])
+            self.a_out[a].append(spnode)
+            self.a_out_r[a].append(r)
+            self.a_out_n[a].append(1)
+        else:
+            self.a_out_n[a][pos] += 1
+        return spnode, new_node, pos
+
     # -- leaf estimate ---------------------------------------------------------------
     def _estimate(self, snode: int, remaining: int, rng: np.random.Generator) -> float:
         cfg = self.config
@@ -443,12 +470,17 @@ class DPWPlanner:
         if cfg.rollout == "none":
             return self.leaf(state)
         steps = remaining if cfg.rollout_depth is None else cfg.rollout_depth
-        total, disc, last = self.rollout(state, steps, rng)
+        seeding = cfg.replay_transitions and cfg.check_repeat_state
+        total, disc, last = self.rollout(state, steps, rng, snode if seeding else None)
         return total + disc * self.leaf(last)
 
-    def rollout(self, state: MissionState, steps: int,
-                rng: np.random.Generator) -> tuple[float, float, MissionState]:
+    def rollout(self, state: MissionState, steps: int, rng: np.random.Generator,
+                seed_node: int | None = None) -> tuple[float, float, MissionState]:
         """Run the rollout policy for ``steps`` steps from ``state``.
+
+        With ``seed_node`` (the tree node of ``state``), the first step's draws are
+        recorded there: if that joint action becomes the node's child, its draw trie
+        starts from this sample (exact, see :mod:`ctaf.planning.transitions`).
 
         Returns:
             (discounted return, discount reached, last state); a terminal last state
@@ -467,8 +499,13 @@ class DPWPlanner:
                 break
             joint = rollout_joint(model, state, kind, rng)
             before = state.time_s
-            state, r, _ = model.step(state, joint, rng)
-            self._steps += 1
+            if seed_node is None:
+                state, r, _ = model.step(state, joint, rng)
+                self._steps += 1
+            else:
+                nxt, r, trace = self._traced_step(state, joint, [], rng)
+                self.s_seed[seed_node] = (joint, insert(None, trace, [-1, r, nxt]))
+                state, seed_node = nxt, None
             if half_life is not None:
                 disc *= 0.5 ** ((state.time_s - before) / half_life)
             total += disc * r
@@ -480,10 +517,10 @@ class DPWPlanner:
         """Keep only the subtree under ``new_root`` (pruned, renumbered)."""
         s_space, s_stage = self.s_space, self.s_stage
         old = (self.s_state, self.s_N, self.s_children, self.s_tried, self.s_options,
-               self.s_terminal, self.a_joint, self.a_N, self.a_Q, self.a_out, self.a_out_r,
-               self.a_out_n, self.a_deterministic)
-        (s_state, s_N, s_children, s_tried, s_options, s_terminal, a_joint, a_N, a_Q,
-         a_out, a_out_r, a_out_n, a_deterministic) = old
+               self.s_terminal, self.s_seed, self.a_joint, self.a_N, self.a_Q, self.a_out,
+               self.a_out_r, self.a_out_n, self.a_trie)
+        (s_state, s_N, s_children, s_tried, s_options, s_terminal, s_seed, a_joint, a_N,
+         a_Q, a_out, a_out_r, a_out_n, a_trie) = old
         smap = {new_root: 0}
         order = [new_root]
         amap: dict[int, int] = {}
@@ -513,6 +550,7 @@ class DPWPlanner:
             self.s_space.append(s_space[s] if s != new_root else -1)
             self.s_stage.append(s_stage[s] if s != new_root else 0)
             self.s_terminal.append(s_terminal[s])
+            self.s_seed.append(s_seed[s])
             if self.config.check_repeat_state:
                 self.lookup[s_state[s]] = node
         for a in aorder:
@@ -524,7 +562,7 @@ class DPWPlanner:
             self.a_out_r.append(list(a_out_r[a]))
             self.a_out_n.append(list(a_out_n[a]))
             self.a_out_index.append({sp: k for k, sp in enumerate(outs)})
-            self.a_deterministic.append(a_deterministic[a])
+            self.a_trie.append(a_trie[a])  # its leaves hold positions in a_out: unchanged
         root_children = self.s_children[0]
         if root_children:
             self.s_N[0] = sum(self.a_N[a] for a in root_children)
