@@ -494,8 +494,11 @@ class DPWPlanner:
         disc = 1.0
         kind = cfg.rollout
         rollout_joint = self.sampler.rollout_joint
+        live = seed_node is not None  # a tree node's state, known not to be terminal
         for _ in range(steps):
-            if model.is_terminal(state):
+            if live:
+                live = False
+            elif model.is_terminal(state):
                 break
             joint = rollout_joint(model, state, kind, rng)
             before = state.time_s
