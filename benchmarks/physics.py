@@ -54,6 +54,62 @@ def step_rates(proxy: str, hazard: str, trials: int) -> dict:
             "wall_per_trial_s": wall / trials}
 
 
+def flyer_call_floor(hazard: str, calls: int = 3000) -> dict:
+    """The ratio ceiling any flyer controller has in pybullet, measured.
+
+    In the flyer's own scene (same terrain, body and substeps, hovering 0.8 m above
+    the start so nothing touches), one control period
+    needs at least a state read (pose, velocity) and the wrench it applies (force,
+    torque): the four pybullet calls of a controller that does no arithmetic at
+    all. Times those calls beside the stepSimulation call they go with; the ratio
+    stepSim / (stepSim + calls) bounds what any Python controller can reach.
+    """
+    import math
+
+    from ctaf.physics.pb import p
+    from ctaf.physics.quiet import quiet
+    from ctaf.physics.registry import make_proxy
+    from ctaf.physics.trial import DT, build_world, trial_rng
+    from ctaf.terrain import generate
+
+    rng = trial_rng(12345, 0)
+    terrain = generate(hazard, levels(hazard, 5)[2], int(rng.integers(0, 2**31 - 1)))
+    robot = make_proxy("flying")
+    with quiet():
+        client = p.connect(p.DIRECT)
+    try:
+        build_world(client, terrain, 0.9)
+        body = robot.spawn(client, terrain.course, rng)
+        sub = robot.substeps
+        p.setPhysicsEngineParameter(fixedTimeStep=DT * sub, numSubSteps=sub,
+                                    physicsClientId=client)
+        # Hold it in the air, clear of the terrain (no contacts), as in flight.
+        x, y, z = terrain.course.start_xyz
+        p.resetBasePositionAndOrientation(body, (x, y, z + 0.8), (0.0, 0.0, 0.0, 1.0),
+                                          physicsClientId=client)
+        hover = (0.0, 0.0, robot.mass * 9.81)
+        clock = time.perf_counter
+        step_s = call_s = 0.0
+        for _ in range(calls):
+            t0 = clock()
+            p.getBasePositionAndOrientation(body, physicsClientId=client)
+            p.getBaseVelocity(body, physicsClientId=client)
+            p.applyExternalForce(body, -1, hover, (0.0, 0.0, 0.0), p.LINK_FRAME,
+                                 physicsClientId=client)
+            p.applyExternalTorque(body, -1, (0.0, 0.0, 0.0), p.WORLD_FRAME,
+                                  physicsClientId=client)
+            t1 = clock()
+            p.stepSimulation(physicsClientId=client)
+            t2 = clock()
+            call_s += t1 - t0
+            step_s += t2 - t1
+    finally:
+        p.disconnect(client)
+    return {"hazard": hazard, "substeps": sub, "stepsim_us_per_call": step_s / calls * 1e6,
+            "four_calls_us": call_s / calls * 1e6,
+            "ratio_ceiling": step_s / (step_s + call_s) if math.isfinite(step_s) else None}
+
+
 def throughput(proxies: list[str], workers: int, n: int) -> float:
     """Trials/s of a fixed batch (n trials per proxy on the reference stairs and a shaft)."""
     entries = plan(proxies, ["stairs", "shaft"], 1, n, 777)
@@ -94,6 +150,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{proxy:8s} {hazard:8s} {r['substeps']:3d} {r['proxy_steps_per_s']:13.0f} "
                   f"{r['stepsim_steps_per_s']:15.0f} {r['ratio']:6.2f} "
                   f"{r['bare_scene_steps_per_s']:10.0f} {r['wall_per_trial_s']:8.3f}")
+    floors = []
+    if "flying" in proxies:
+        print("flyer ceiling: the four pybullet calls every control period needs (pose and "
+              "velocity read, force, torque) beside its stepSimulation call:")
+        for hazard in HAZARDS:
+            f = flyer_call_floor(hazard)
+            floors.append(f)
+            print(f"  flying   {hazard:8s} stepSimulation {f['stepsim_us_per_call']:5.1f} us, "
+                  f"four calls {f['four_calls_us']:4.1f} us -> ratio at most "
+                  f"{f['ratio_ceiling']:.2f} with no controller arithmetic at all")
     tput = {w: throughput(proxies, w, args.throughput_trials) for w in (1, 2)}
     print(f"trials/s: 1 worker {tput[1]:.2f}, 2 workers {tput[2]:.2f} "
           f"(speed-up {tput[2] / tput[1]:.2f}x)")
@@ -109,7 +175,8 @@ def main(argv: list[str] | None = None) -> int:
           f"estimate from the measured per-trial times above)")
     if args.json:
         Path(args.json).write_text(json.dumps({
-            "step_rates": rows, "trials_per_s": tput, "calibration_estimate_s": est,
+            "step_rates": rows, "flyer_ceiling": floors, "trials_per_s": tput,
+            "calibration_estimate_s": est,
             "calibration_trials": n_trials, "proxies": proxies,
             "load_average": os.getloadavg()[0]}, indent=1, default=str))
     return 0
