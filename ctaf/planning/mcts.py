@@ -135,7 +135,11 @@ class DPWPlanner:
         self.a_out_n.append([])
         self.a_out_index.append({})
         seed = self.s_seed[snode]  # the rollout from this state sampled this action once
-        self.a_trie.append(seed[1] if seed is not None and seed[0] == joint else None)
+        if seed is not None and seed[0] == joint:
+            self.a_trie.append(seed[1])
+            self.s_seed[snode] = None  # a trie belongs to one action node
+        else:
+            self.a_trie.append(None)
         self.s_children[snode].append(node)
         return node
 
@@ -553,7 +557,7 @@ class DPWPlanner:
             self.s_space.append(s_space[s] if s != new_root else -1)
             self.s_stage.append(s_stage[s] if s != new_root else 0)
             self.s_terminal.append(s_terminal[s])
-            self.s_seed.append(s_seed[s])
+            self.s_seed.append(s_seed[s] if s != new_root else None)
             if self.config.check_repeat_state:
                 self.lookup[s_state[s]] = node
         for a in aorder:
