@@ -301,7 +301,7 @@ def test_planner_map_stops_at_the_frontier(urban):
 
 
 def test_planner_view_keeps_its_own_route_memo():
-    """The coverage policy's route memo is per map: the truth's answers never leak in."""
+    """The rules' memos (coverage routes, idle actions) are per map: the truth's never leak in."""
     model = _model(load_scenario("urban"))
     view = restricted_model(model, 0b1)  # planning from the base: nothing else known
     s0 = model.belief(model.initial_state())
@@ -312,6 +312,12 @@ def test_planner_view_keeps_its_own_route_memo():
     fresh_view = restricted_model(model, 0b1)
     assert fresh_view.rules.frontier_target(state, 0, rng) is None
     assert model.rules.frontier_target(state, 0, rng) == (1, 0)
+    # the idle robots' action memo too: at m1 the truth knows m1's far side, the view not
+    at_m1 = state._replace(robots=(state.robots[0]._replace(location=1),) + state.robots[1:])
+    truth = {a.target for a in model.rules.robot_actions(at_m1, 0) if a.kind == GUIDED}
+    seen = {a.target for a in view.rules.robot_actions(at_m1, 0) if a.kind == GUIDED}
+    assert seen == {0} and truth > seen
+    assert {a.target for a in model.rules.robot_actions(at_m1, 0) if a.kind == GUIDED} == truth
 
 
 def test_policy_keeps_committed_robots_and_answers_idle_only(urban):

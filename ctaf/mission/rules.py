@@ -72,6 +72,7 @@ class Rules:
         # None, or a list that records every draw as (kind, parameter, raw value).
         self.trace: list[tuple] | None = None
         self._frontier_routes: dict[tuple, list[tuple[int, int]]] = {}  # memo, see below
+        self._actions: dict[tuple, list[Action]] = {}  # robot_actions of an idle robot
         self.map = MissionMap(scenario)
         self.comms = CommsModel(scenario)
         self.n_sectors = len(scenario.sectors)
@@ -485,9 +486,18 @@ class Rules:
             return [task_action(task)]
         if not self.is_active(state, i):
             return [STAY_ACTION]
-        actions = [FRONTIER_ACTION]
-        actions += [Action(GUIDED, j) for j in self.guided_targets(state, i)]
-        actions += [SEARCH_ACTION, STAY_ACTION]
+        # An idle robot's actions depend on its sector and the collapsed passages only
+        # (memoized; a view with another map must start with an empty memo, see
+        # planning.belief). The list may be shared: do not modify it.
+        key = (i, state.robots[i].location, state.collapsed)
+        actions = self._actions.get(key)
+        if actions is None:
+            if len(self._actions) > 100_000:
+                self._actions.clear()
+            actions = [FRONTIER_ACTION]
+            actions += [Action(GUIDED, j) for j in self.guided_targets(state, i)]
+            actions += [SEARCH_ACTION, STAY_ACTION]
+            self._actions[key] = actions
         return actions
 
 
