@@ -72,18 +72,26 @@ def root_states(model: MissionModel, n: int, seed: int = 0) -> list:
     return out
 
 
-def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | None = None):
-    """Iterations/s, steps/iteration, and the raw step time on the same pairs."""
+def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | None = None,
+              repeats: int = 1):
+    """Iterations/s, steps/iteration, and the raw step time on the same pairs.
+
+    Each root's search is timed ``repeats`` times (the same search: iteration-limited,
+    same seed) and the fastest counts, which damps noise from the machine.
+    """
     views = BeliefModels(model)
     cfg = (config or DPWConfig()).with_options(depth=depth, n_iterations=iterations)
     total_t = total_it = total_steps = total_replayed = 0
     pairs = []
     for k, s in enumerate(states):
         view = views(s.visited)
-        planner = DPWPlanner(view, cfg)
-        t0 = time.perf_counter()
-        planner.plan(s, np.random.default_rng(k))
-        total_t += time.perf_counter() - t0
+        best = math.inf
+        for _ in range(repeats):
+            planner = DPWPlanner(view, cfg)
+            t0 = time.perf_counter()
+            planner.plan(s, np.random.default_rng(k))
+            best = min(best, time.perf_counter() - t0)
+        total_t += best
         total_it += planner.last_info["iterations"]
         total_steps += planner.last_info["steps"]
         total_replayed += planner.last_info["replayed_transitions"]
@@ -213,12 +221,15 @@ def goal_option_rate(model, states, iterations: int, depth: int) -> dict:
             "primitive_steps_per_iteration": steps[0] / total_it}
 
 
-def pouct_rate(model, states, sims: int, depth: int):
+def pouct_rate(model, states, sims: int, depth: int, repeats: int = 1):
+    """POUCT simulations/s and steps/simulation; the fastest of ``repeats`` per root."""
     from ctaf.planning.pomdp_adapter import time_pouct
     views = BeliefModels(model)
     t = n = steps = 0
     for k, s in enumerate(states):
-        r = time_pouct(views(s.visited), s, depth, sims, np.random.default_rng(k))
+        runs = [time_pouct(views(s.visited), s, depth, sims, np.random.default_rng(k))
+                for _ in range(repeats)]
+        r = min(runs, key=lambda run: run["time_s"] / run["sims"])
         t += r["time_s"]
         n += r["sims"]
         steps += r["steps"]
@@ -271,6 +282,8 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=300)
     ap.add_argument("--states", type=int, default=20)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="time each root's search this many times, keep the fastest")
     ap.add_argument("--quick", action="store_true", help="few states, 20 episodes")
     args = ap.parse_args(argv)
     if args.quick:
@@ -278,9 +291,10 @@ def main(argv=None) -> int:
     depth = 5
     urban = MissionModel(load_scenario("urban"), load_model())
     states = root_states(urban, args.states)
-    res: dict = {"depth": depth, "iterations_per_plan": args.iterations}
-    c = ctaf_rate(urban, states, args.iterations, depth)
-    p = pouct_rate(urban, states, args.iterations, depth)
+    res: dict = {"depth": depth, "iterations_per_plan": args.iterations,
+                 "repeats": args.repeats}
+    c = ctaf_rate(urban, states, args.iterations, depth, repeats=args.repeats)
+    p = pouct_rate(urban, states, args.iterations, depth, repeats=args.repeats)
     res["ctaf_iterations_per_s"] = c["iterations_per_s"]
     res["pomdp_py_iterations_per_s"] = p["iterations_per_s"]
     res["speedup"] = c["iterations_per_s"] / p["iterations_per_s"]
@@ -293,8 +307,8 @@ def main(argv=None) -> int:
     big, name = subt_model()
     if big is not None:
         bstates = root_states(big, max(3, args.states // 4))
-        cb = ctaf_rate(big, bstates, args.iterations, depth)
-        pb = pouct_rate(big, bstates, args.iterations, depth)
+        cb = ctaf_rate(big, bstates, args.iterations, depth, repeats=args.repeats)
+        pb = pouct_rate(big, bstates, args.iterations, depth, repeats=args.repeats)
         res["subt7"] = {"world": name, "robots": big.n_robots,
                         "sectors": big.rules.n_sectors, "ctaf": cb, "pomdp_py": pb,
                         "note": "pomdp_py is offered a fixed sample of 64 joint actions "
@@ -302,7 +316,8 @@ def main(argv=None) -> int:
     else:
         res["subt7"] = {"world": None, "note": name}
     res["equal_time_reward"] = equal_time(args.episodes, args.budget, args.workers)
-    print(f"depth {depth}, {args.iterations} iterations per plan, {len(states)} urban roots")
+    print(f"depth {depth}, {args.iterations} iterations per plan, {len(states)} urban roots, "
+          f"each search timed {args.repeats}x (fastest kept, both planners)")
     print(f"  urban  ctaf     {c['iterations_per_s']:9.0f} it/s  "
           f"({c['steps_per_iteration']:.2f} steps/it + "
           f"{c['replayed_transitions_per_iteration']:.2f} replayed transitions/it, "

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
+import operator
+
 import numpy as np
 
 
@@ -29,3 +32,85 @@ def episode_sequence(seed: int, index: int) -> np.random.SeedSequence:
 def episode_rng(seed: int, index: int) -> np.random.Generator:
     """The Generator of episode ``index`` of a run seeded with ``seed``."""
     return np.random.default_rng(episode_sequence(seed, index))
+
+
+_TWO_TO_MINUS_53 = 1.0 / 9007199254740992.0
+_BLOCK_DOUBLE_GENERATORS = ("PCG64", "PCG64DXSM")  # next double = (next uint64 >> 11) * 2^-53
+
+
+class BlockUniforms:
+    """A Generator's uniform doubles drawn in blocks, served one by one, exactly.
+
+    numpy makes ``Generator.random()`` from one 64-bit output of the bit generator
+    (its top 53 bits), so a block of raw outputs converted the same way is the very
+    sequence one-by-one calls would give, at a fraction of the per-call cost.
+    ``random()`` takes no size here; :func:`uniform_list` draws several. Any other
+    draw (``binomial``, ``integers``, ...) first puts the bit generator back where
+    one-by-one draws would have left it, and :meth:`sync` does so at the end: the
+    caller's generator ends exactly as if it had been used directly. Use
+    :meth:`wrap`, which returns the generator itself for bit generators whose
+    doubles are made otherwise.
+    """
+
+    __slots__ = ("rng", "random", "stream", "_bits", "_anchor", "_blocks", "_block")
+    BLOCK = 64
+
+    def __init__(self, rng: np.random.Generator):
+        self.rng = rng
+        self._bits = rng.bit_generator
+        self._start()
+
+    @classmethod
+    def wrap(cls, rng):
+        """``BlockUniforms(rng)``, or ``rng`` itself if its doubles are not made by blocks."""
+        if type(rng) is np.random.Generator \
+                and type(rng.bit_generator).__name__ in _BLOCK_DOUBLE_GENERATORS:
+            return cls(rng)
+        return rng
+
+    def _start(self) -> None:
+        self._anchor = self._bits.state  # where the doubles served so far began
+        self._blocks = 0
+        self._block = iter(())
+        self.stream = self._doubles()  # the doubles, as an endless iterator
+        self.random = self.stream.__next__
+
+    def _doubles(self):
+        bits, block = self._bits, self.BLOCK
+        while True:
+            raw = bits.random_raw(block)
+            self._block = iter(((raw >> np.uint64(11)) * _TWO_TO_MINUS_53).tolist())
+            self._blocks += 1
+            yield from self._block
+
+    def served(self) -> int:
+        """Doubles handed out since the last synchronisation."""
+        return self._blocks * self.BLOCK - operator.length_hint(self._block)
+
+    def sync(self) -> None:
+        """Put the bit generator where one-by-one draws would have left it."""
+        if self._blocks:
+            served = self.served()
+            self._bits.state = self._anchor
+            if served:
+                self._bits.random_raw(served)
+        self._start()
+
+    def __getattr__(self, name: str):
+        """Any other draw of the generator, made at the one-by-one position."""
+        method = getattr(self.rng, name)
+
+        def draw(*args, **kwargs):
+            self.sync()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                self._start()
+        return draw
+
+
+def uniform_list(rng, n: int) -> list[float]:
+    """``rng.random(n).tolist()`` for a Generator or a :class:`BlockUniforms`."""
+    if type(rng) is BlockUniforms:
+        return list(itertools.islice(rng.stream, n))
+    return rng.random(n).tolist()

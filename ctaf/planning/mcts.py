@@ -48,6 +48,7 @@ from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
 from ctaf.planning.policy import Policy, fixed_actions
 from ctaf.planning.transitions import Replay, insert, replay
 from ctaf.planning.value import potential
+from ctaf.seeding import BlockUniforms
 
 _INF = math.inf
 _TABLES: dict[tuple, tuple[list, list, list]] = {}  # widening thresholds per (k, alpha)
@@ -167,6 +168,15 @@ class DPWPlanner:
         """
         cfg = self.config
         rng = rng if rng is not None else np.random.default_rng(cfg.seed)
+        draws = BlockUniforms.wrap(rng)  # the same draws, cheaper; rng ends as if used directly
+        try:
+            return self._plan(state, draws, fixed)
+        finally:
+            if draws is not rng:
+                draws.sync()
+
+    def _plan(self, state: MissionState, rng, fixed: Mapping[int, Action] | None) -> JointAction:
+        cfg = self.config
         fixed = dict(fixed or {})
         t0 = time.perf_counter()
         self._set_root(state, fixed)

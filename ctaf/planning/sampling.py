@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from ctaf.seeding import uniform_list
+
 
 class ModelMemo:
     """Results memoized per model: the cache is dropped when the model changes or
@@ -54,7 +56,7 @@ def robot_choices(options, rng):
     ``rng.random(2 n)`` call, so a sampler using it is reproducible from ``rng``.
     """
     n = len(options)
-    draws = rng.random(2 * n).tolist()
+    draws = uniform_list(rng, 2 * n)
     order = sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)
     for i in order:
         opt = options[i]
