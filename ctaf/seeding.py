@@ -83,14 +83,14 @@ class BlockUniforms:
             self._blocks += 1
             yield from self._block
 
-    def served(self) -> int:
+    def _served(self) -> int:
         """Doubles handed out since the last synchronisation."""
         return self._blocks * self.BLOCK - operator.length_hint(self._block)
 
     def sync(self) -> None:
         """Put the bit generator where one-by-one draws would have left it."""
         if self._blocks:
-            served = self.served()
+            served = self._served()
             self._bits.state = self._anchor
             if served:
                 self._bits.random_raw(served)

@@ -175,7 +175,8 @@ class DPWPlanner:
             if draws is not rng:
                 draws.sync()
 
-    def _plan(self, state: MissionState, rng, fixed: Mapping[int, Action] | None) -> JointAction:
+    def _plan(self, state: MissionState, rng: np.random.Generator | BlockUniforms,
+              fixed: Mapping[int, Action] | None) -> JointAction:
         cfg = self.config
         fixed = dict(fixed or {})
         t0 = time.perf_counter()

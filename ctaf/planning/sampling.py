@@ -52,8 +52,9 @@ def robot_choices(options, rng):
     """Each free robot's choices, in a random robot order, with one uniform draw each.
 
     ``options[i]`` is (items, cumulative weights), or None for a robot whose choice
-    is fixed. Yields ``(i, items, cum, u)``; the order and the draws come from one
-    ``rng.random(2 n)`` call, so a sampler using it is reproducible from ``rng``.
+    is fixed. Yields ``(i, items, cum, u)``; the order and the draws come from 2 n
+    uniforms of ``rng`` (a Generator or a ``BlockUniforms``, the same values either
+    way), so a sampler using it is reproducible from ``rng``.
     """
     n = len(options)
     draws = uniform_list(rng, 2 * n)
