@@ -186,6 +186,27 @@ def test_replaying_transitions_is_exact(team, keep_tree, request):
     assert replayed > 0
 
 
+def test_models_that_draw_elsewhere_are_stepped_not_replayed(urban):
+    """Replay needs a model whose draws all go through its rules; others just step."""
+    class OwnDraws:  # the same model, not declaring where its draws come from
+        def __init__(self, model):
+            self._model = model
+
+        def __getattr__(self, name):
+            if name == "draws_through_rules":
+                raise AttributeError(name)
+            return getattr(self._model, name)
+
+    state = urban.belief(urban.initial_state())
+    cfg = DPWConfig(n_iterations=100, depth=5)
+    plain = DPWPlanner(OwnDraws(urban), cfg)
+    replaying = DPWPlanner(urban, cfg)
+    assert plain.plan(state, np.random.default_rng(1)) == \
+        replaying.plan(state, np.random.default_rng(1))
+    assert plain.last_info["replayed_transitions"] == 0
+    assert replaying.last_info["replayed_transitions"] > 0
+
+
 def test_terminal_root_answers_all_stay(urban):
     state = urban.belief(urban.initial_state())._replace(time_s=1e9)
     planner = DPWPlanner(urban, DPWConfig(n_iterations=10))

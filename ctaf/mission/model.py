@@ -32,6 +32,10 @@ class StepInfo(NamedTuple):
 class MissionModel:
     """The generative mission model the planner samples and the baselines use."""
 
+    # Every random draw of ``step`` goes through ``self.rules``' recording helpers
+    # (so a planner may replay transitions from their records).
+    draws_through_rules = True
+
     def __init__(self, scenario: Scenario, capability: CapabilityModel):
         self.scenario = scenario
         self.rules = Rules(scenario, capability)

@@ -33,7 +33,8 @@ class DPWConfig:
         keep_tree: reuse the subtree under the new root between decisions.
         check_repeat_state: merge identical states through one dictionary.
         check_repeat_action: never add the same joint action twice under a node.
-        replay_transitions: with ``check_repeat_state``, a fresh outcome of an action
+        replay_transitions: with ``check_repeat_state`` and a model whose draws all go
+            through its rules (``draws_through_rules``), a fresh outcome of an action
             node is drawn down its draw trie (:mod:`ctaf.planning.transitions`): the
             same random draws ``step`` would make, answered from the steps sampled
             there before, and ``step`` runs only when they lead somewhere new. Exact:

@@ -82,6 +82,10 @@ class DPWPlanner:
         self._wa, self._ws, self._inv_sqrt = tables
         self._grow_tables(256)
         self.last_info: dict = {}
+        # Replaying transitions needs shared state nodes and a model whose every draw
+        # goes through its rules' recording helpers (it says so); other models step.
+        self._replay = (self.config.replay_transitions and self.config.check_repeat_state
+                        and getattr(model, "draws_through_rules", False))
         self._steps = 0  # generative steps of the current search
         self._replayed = 0  # fresh draws answered by a draw trie instead of a step
         self._new_tree()
@@ -339,7 +343,6 @@ class DPWPlanner:
         cfg = self.config
         c = cfg.exploration_constant
         gamma = cfg.discount
-        repeat_state = cfg.check_repeat_state
         robot_value = cfg.robot_value
         s_terminal, s_children, s_N, s_state = (self.s_terminal, self.s_children, self.s_N,
                                                 self.s_state)
@@ -348,8 +351,8 @@ class DPWPlanner:
                                              self.a_out_n)
         a_joint, a_trie = self.a_joint, self.a_trie
         step = self.model.step
-        # Fresh draws follow the action node's draw trie (exact; needs shared state nodes).
-        rules = self.model.rules if repeat_state and cfg.replay_transitions else None
+        # Fresh draws follow the action node's draw trie (exact, see __init__).
+        rules = self.model.rules if self._replay else None
         wa, ws, inv_sqrt = self._wa, self._ws, self._inv_sqrt
         log = math.log
         sqrt = math.sqrt
@@ -485,8 +488,7 @@ class DPWPlanner:
         if cfg.rollout == "none":
             return self.leaf(state)
         steps = remaining if cfg.rollout_depth is None else cfg.rollout_depth
-        seeding = cfg.replay_transitions and cfg.check_repeat_state
-        total, disc, last = self.rollout(state, steps, rng, snode if seeding else None)
+        total, disc, last = self.rollout(state, steps, rng, snode if self._replay else None)
         return total + disc * self.leaf(last)
 
     def rollout(self, state: MissionState, steps: int, rng: np.random.Generator,

@@ -59,6 +59,8 @@ class OptionModel:
         max_steps: cap on the primitive steps of one option step.
     """
 
+    draws_through_rules = True  # its steps are the base model's steps, nothing else drawn
+
     def __init__(self, model: MissionModel, autonomy: float, min_success: float,
                  max_steps: int = 32):
         self.base = model
