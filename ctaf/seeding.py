@@ -52,7 +52,7 @@ class BlockUniforms:
     doubles are made otherwise.
     """
 
-    __slots__ = ("rng", "random", "stream", "_bits", "_anchor", "_blocks", "_block")
+    __slots__ = ("rng", "random", "stream", "_bits", "_anchor", "_progress")
     BLOCK = 64
 
     def __init__(self, rng: np.random.Generator):
@@ -70,26 +70,18 @@ class BlockUniforms:
 
     def _start(self) -> None:
         self._anchor = self._bits.state  # where the doubles served so far began
-        self._blocks = 0
-        self._block = iter(())
-        self.stream = self._doubles()  # the doubles, as an endless iterator
+        self._progress = [0, iter(())]   # blocks drawn, the current block's iterator
+        self.stream = _doubles(self._bits, self.BLOCK, self._progress)  # endless
         self.random = self.stream.__next__
-
-    def _doubles(self):
-        bits, block = self._bits, self.BLOCK
-        while True:
-            raw = bits.random_raw(block)
-            self._block = iter(((raw >> np.uint64(11)) * _TWO_TO_MINUS_53).tolist())
-            self._blocks += 1
-            yield from self._block
 
     def _served(self) -> int:
         """Doubles handed out since the last synchronisation."""
-        return self._blocks * self.BLOCK - operator.length_hint(self._block)
+        blocks, block = self._progress
+        return blocks * self.BLOCK - operator.length_hint(block)
 
     def sync(self) -> None:
         """Put the bit generator where one-by-one draws would have left it."""
-        if self._blocks:
+        if self._progress[0]:
             served = self._served()
             self._bits.state = self._anchor
             if served:
@@ -98,15 +90,27 @@ class BlockUniforms:
 
     def __getattr__(self, name: str):
         """Any other draw of the generator, made at the one-by-one position."""
-        method = getattr(self.rng, name)
+        self.sync()
+        attr = getattr(self.rng, name)
+        if not callable(attr):
+            return attr
 
         def draw(*args, **kwargs):
             self.sync()
             try:
-                return method(*args, **kwargs)
+                return attr(*args, **kwargs)
             finally:
                 self._start()
         return draw
+
+
+def _doubles(bits, block: int, progress: list):
+    """Doubles from blocks of ``bits``' raw outputs; ``progress`` tracks how many."""
+    while True:
+        raw = bits.random_raw(block)
+        progress[1] = current = iter(((raw >> np.uint64(11)) * _TWO_TO_MINUS_53).tolist())
+        progress[0] += 1
+        yield from current
 
 
 def uniform_list(rng, n: int) -> list[float]:

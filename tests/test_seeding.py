@@ -28,6 +28,7 @@ def test_block_uniforms_match_one_by_one_draws_and_leave_the_generator_alike(see
             assert blocks.integers(2 ** 32) == plain.integers(2 ** 32)
     blocks.sync()
     assert wrapped_rng.bit_generator.state == plain.bit_generator.state
+    assert blocks.bit_generator is wrapped_rng.bit_generator  # plain attributes pass through
     assert wrapped_rng.integers(2 ** 32) == plain.integers(2 ** 32)  # 32-bit cache kept
 
 
