@@ -53,7 +53,7 @@ class BlockUniforms:
     """
 
     __slots__ = ("rng", "random", "stream", "_bits", "_anchor", "_progress")
-    BLOCK = 64
+    BLOCK = 1024
 
     def __init__(self, rng: np.random.Generator):
         self.rng = rng

@@ -8,14 +8,17 @@ import pytest
 from ctaf.seeding import BlockUniforms, episode_rng, uniform_list
 
 
-@pytest.mark.parametrize("seed", range(12))
-def test_block_uniforms_match_one_by_one_draws_and_leave_the_generator_alike(seed):
+@pytest.mark.parametrize("block", [8, 64, BlockUniforms.BLOCK])
+@pytest.mark.parametrize("seed", range(6))
+def test_block_uniforms_match_one_by_one_draws_and_leave_the_generator_alike(
+        seed, block, monkeypatch):
+    monkeypatch.setattr(BlockUniforms, "BLOCK", block)  # small blocks: many refills
     plain = np.random.default_rng(seed)
     wrapped_rng = np.random.default_rng(seed)
     blocks = BlockUniforms.wrap(wrapped_rng)
     assert isinstance(blocks, BlockUniforms)
     ops = np.random.default_rng(1000 + seed)
-    for _ in range(500):  # more than a few blocks, with other draws in between
+    for _ in range(3000):  # several blocks even at the default size, other draws between
         op = int(ops.integers(6))
         if op <= 2:
             assert blocks.random() == plain.random()
