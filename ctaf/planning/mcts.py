@@ -51,7 +51,7 @@ from ctaf.planning.value import potential
 from ctaf.seeding import BlockUniforms
 
 _INF = math.inf
-_TABLES: dict[tuple, tuple[list, list, list]] = {}  # widening thresholds per (k, alpha)
+_TABLES: dict[tuple, tuple[list, ...]] = {}  # widening and UCB tables per (k, alpha, c)
 
 
 class DPWPlanner:
@@ -75,11 +75,11 @@ class DPWPlanner:
             self.config.prior_weight, self.config.min_success, self.config.prune_dominated,
             self.config.autonomous_threshold(model.n_robots, model.capacity))
         key = (self.config.k_action, self.config.alpha_action, self.config.k_state,
-               self.config.alpha_state)
+               self.config.alpha_state, self.config.exploration_constant)
         tables = _TABLES.get(key)
         if tables is None:
-            tables = _TABLES[key] = ([], [], [])
-        self._wa, self._ws, self._inv_sqrt = tables
+            tables = _TABLES[key] = ([], [], [], [])
+        self._wa, self._ws, self._inv_sqrt, self._c_log = tables
         self._grow_tables(256)
         self.last_info: dict = {}
         # Replaying transitions needs shared state nodes and a model whose every draw
@@ -323,8 +323,9 @@ class DPWPlanner:
                                                    cfg.frontier_value)
 
     def _grow_tables(self, n: int) -> None:
-        """Widening thresholds k N^alpha and 1/sqrt(n), tabulated up to ``n``."""
+        """Widening thresholds k N^alpha, 1/sqrt(n) and c sqrt(log N), up to ``n``."""
         cfg = self.config
+        c = cfg.exploration_constant
         size = max(2 * n, 256)
         if len(self._wa) >= size:
             return
@@ -333,6 +334,7 @@ class DPWPlanner:
             self._wa.append(cfg.k_action * v ** cfg.alpha_action)
             self._ws.append(cfg.k_state * v ** cfg.alpha_state)
             self._inv_sqrt.append(1.0 / math.sqrt(v) if v else _INF)
+            self._c_log.append(c * math.sqrt(math.log(v)) if v > 1 else 0.0)
 
     def _simulate(self, snode: int, depth: int, rng: np.random.Generator) -> float:
         """One simulation from ``snode`` down ``depth`` steps; returns its return.
@@ -341,7 +343,6 @@ class DPWPlanner:
         terminal state or the horizon; estimate the leaf; back the return up.
         """
         cfg = self.config
-        c = cfg.exploration_constant
         gamma = cfg.discount
         robot_value = cfg.robot_value
         s_terminal, s_children, s_N, s_state = (self.s_terminal, self.s_children, self.s_N,
@@ -353,9 +354,7 @@ class DPWPlanner:
         step = self.model.step
         # Fresh draws follow the action node's draw trie (exact, see __init__).
         rules = self.model.rules if self._replay else None
-        wa, ws, inv_sqrt = self._wa, self._ws, self._inv_sqrt
-        log = math.log
-        sqrt = math.sqrt
+        wa, ws, inv_sqrt, c_logs = self._wa, self._ws, self._inv_sqrt, self._c_log
         path_s: list[int] = []
         path_a: list[int] = []
         path_r: list[float] = []
@@ -378,7 +377,7 @@ class DPWPlanner:
                 if space < 0 or tried is None or len(tried) < space:
                     self._widen_actions(snode, rng)
             # UCB selection: q + c sqrt(log N / n)
-            c_log = c * sqrt(log(N)) if N > 1 else 0.0
+            c_log = c_logs[N]  # c sqrt(log N), 0 for N <= 1
             best = -1
             best_score = -_INF
             for a in children:
