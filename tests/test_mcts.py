@@ -322,7 +322,7 @@ def test_planner_map_stops_at_the_frontier(urban):
 
 
 def test_planner_view_keeps_its_own_route_memo():
-    """The rules' memos (coverage routes, idle actions) are per map: the truth's never leak in."""
+    """The rules' memos (coverage routes, idle actions, planner routes) are per map."""
     model = _model(load_scenario("urban"))
     view = restricted_model(model, 0b1)  # planning from the base: nothing else known
     s0 = model.belief(model.initial_state())
@@ -339,6 +339,11 @@ def test_planner_view_keeps_its_own_route_memo():
     seen = {a.target for a in view.rules.robot_actions(at_m1, 0) if a.kind == GUIDED}
     assert seen == {0} and truth > seen
     assert {a.target for a in model.rules.robot_actions(at_m1, 0) if a.kind == GUIDED} == truth
+    # and the planner's route memos (the leaf value's reach probabilities)
+    from ctaf.planning.routes import reach_probabilities
+    far = set(reach_probabilities(model, at_m1, 0))
+    near = set(reach_probabilities(view, at_m1, 0))
+    assert near < far and set(reach_probabilities(model, at_m1, 0)) == far
 
 
 def test_policy_keeps_committed_robots_and_answers_idle_only(urban):

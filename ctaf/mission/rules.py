@@ -71,8 +71,7 @@ class Rules:
         self.capability = capability
         # None, or a list that records every draw as (kind, parameter, raw value).
         self.trace: list[tuple] | None = None
-        self._frontier_routes: dict[tuple, list[tuple[int, int]]] = {}  # memo, see below
-        self._actions: dict[tuple, list[Action]] = {}  # robot_actions of an idle robot
+        self.fresh_memos()
         self.map = MissionMap(scenario)
         self.comms = CommsModel(scenario)
         self.n_sectors = len(scenario.sectors)
@@ -124,6 +123,17 @@ class Rules:
         self._prior_table = tuple(
             (p, p * (1 - mean_pass) / (1 - p * mean_pass) if p * mean_pass < 1 else 0.0)
             for p, _ in self.artifact_prior)
+
+    def fresh_memos(self) -> None:
+        """Empty every memo of results that depend on the map.
+
+        A view of these rules over another map (``planning.belief``) calls this so
+        that it never sees the truth's answers. ``memos`` holds such memos for other
+        modules by name (``planning.routes``).
+        """
+        self._frontier_routes: dict[tuple, list[tuple[int, int]]] = {}  # frontier_moves
+        self._actions: dict[tuple, list[Action]] = {}  # robot_actions of an idle robot
+        self.memos: dict[str, dict] = {}
 
     # -- random draws (the only places the rules touch a generator) ------------
     def _below(self, rng, p: float) -> bool:

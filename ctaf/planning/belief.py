@@ -44,8 +44,7 @@ def restricted_model(model: MissionModel, visited: int) -> MissionModel:
     rules.map.adjacency = adjacency
     rules.map.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in adjacency)
     rules.map._known_cache = {}  # never share the truth map's memos
-    rules._frontier_routes = {}
-    rules._actions = {}
+    rules.fresh_memos()
     rules.adjacency = adjacency
     view = copy.copy(model)
     view.rules = rules

@@ -7,12 +7,8 @@ the potential leaf value (which only needs its success probability).
 from __future__ import annotations
 
 import heapq
-import weakref
 
 from ctaf.mission.state import MissionState
-
-_ROUTES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-_REACH: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def routes(rules, i: int, start: int, visited: int, collapsed: int,
@@ -21,12 +17,12 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
 
     A max-product Dijkstra over known open passages whose supervised success is at
     least ``min_success``, expanding visited sectors only (as the rules do). Ties in
-    probability go to fewer hops. Memoized per rules object; callers must not modify
-    the returned dict.
+    probability go to fewer hops. Memoized in ``rules.memos`` (per map); callers must
+    not modify the returned dict.
     """
-    memo = _ROUTES.get(rules)
+    memo = rules.memos.get("routes")
     if memo is None or len(memo) > 100_000:
-        memo = _ROUTES[rules] = {}
+        memo = rules.memos["routes"] = {}
     key = (i, start, visited, collapsed, min_success)
     hit = memo.get(key)
     if hit is not None:
@@ -64,12 +60,12 @@ def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
     """Best supervised success probability from robot ``i``'s sector to each known
     sector it can reach with a positive one (:func:`routes` without a threshold).
 
-    Memoized per rules object; callers must not modify the returned dict.
+    Memoized in ``rules.memos`` (per map); callers must not modify the returned dict.
     """
     rules = model.rules
-    memo = _REACH.get(rules)
+    memo = rules.memos.get("reach")
     if memo is None or len(memo) > 100_000:
-        memo = _REACH[rules] = {}
+        memo = rules.memos["reach"] = {}
     key = (i, state.robots[i].location, state.visited, state.collapsed)
     hit = memo.get(key)
     if hit is None:
