@@ -54,3 +54,12 @@ def test_planner_leaves_its_generator_as_plain_draws_would(monkeypatch, urban_mo
     plain = DPWPlanner(urban_model, cfg).plan(state, plain_rng)
     assert fast == plain
     assert fast_rng.bit_generator.state == plain_rng.bit_generator.state
+
+
+def test_episode_generators_are_the_spawned_children():
+    """A worker derives episode i's generator alone; it is child i of the run's seed."""
+    from ctaf.seeding import spawn_generators
+
+    spawned = spawn_generators(7, 5)
+    for i, rng in enumerate(spawned):
+        assert rng.random() == episode_rng(7, i).random()

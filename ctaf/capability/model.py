@@ -11,7 +11,7 @@ never makes a physically impossible crossing possible.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Mapping, Protocol
+from typing import Protocol
 
 ROBOT_TYPES = ("wheeled", "legged", "flying")
 HAZARD_TYPES = ("none", "stairs", "rubble", "shaft", "passage", "slope")
@@ -164,7 +164,3 @@ class CapabilityModel:
         """
         p = self.source.physical_success(capability, hazard)
         return float(min(1.0, max(0.0, p * operational_factor(hazard, supervised, terrain))))
-
-
-def parse_params(raw: Mapping[str, float]) -> tuple[tuple[str, float], ...]:
-    return tuple(sorted((str(k), float(v)) for k, v in raw.items()))

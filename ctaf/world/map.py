@@ -42,10 +42,6 @@ class MissionMap:
                        hazard=p.hazard.type, hazard_params=p.hazard.as_dict())
         return g
 
-    def open_neighbors(self, sector: int, collapsed: int) -> list[tuple[int, int]]:
-        """(neighbour, passage) pairs out of ``sector`` that have not collapsed."""
-        return [(j, e) for j, e in self.adjacency[sector] if not collapsed >> e & 1]
-
     def known_mask(self, visited: int) -> int:
         """Bitmask of known sectors: visited ones and their neighbours (memoized)."""
         cache = self._known_cache
