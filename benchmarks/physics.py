@@ -58,14 +58,11 @@ def flyer_call_floor(hazard: str, calls: int = 3000) -> dict:
     """The ratio ceiling any flyer controller has in pybullet, measured.
 
     In the flyer's own scene (same terrain, body and substeps, hovering 0.8 m above
-    the start so nothing touches), one control period
-    needs at least a state read (pose, velocity) and the wrench it applies (force,
-    torque): the four pybullet calls of a controller that does no arithmetic at
-    all. Times those calls beside the stepSimulation call they go with; the ratio
+    the start so nothing touches), one control period needs at least a state read
+    (pose, velocity) and the wrench it applies (force, torque): the four pybullet
+    calls of a controller that does no arithmetic at all. Times those calls beside the stepSimulation call they go with; the ratio
     stepSim / (stepSim + calls) bounds what any Python controller can reach.
     """
-    import math
-
     from ctaf.physics.pb import p
     from ctaf.physics.quiet import quiet
     from ctaf.physics.registry import make_proxy
@@ -107,7 +104,7 @@ def flyer_call_floor(hazard: str, calls: int = 3000) -> dict:
         p.disconnect(client)
     return {"hazard": hazard, "substeps": sub, "stepsim_us_per_call": step_s / calls * 1e6,
             "four_calls_us": call_s / calls * 1e6,
-            "ratio_ceiling": step_s / (step_s + call_s) if math.isfinite(step_s) else None}
+            "ratio_ceiling": step_s / (step_s + call_s)}
 
 
 def throughput(proxies: list[str], workers: int, n: int) -> float:

@@ -63,6 +63,15 @@ _TERRAIN_RISK_ORDER = {"tunnel": 0, "urban": 1, "cave": 2}
 BELOW, CHOICE, BINOMIAL = 0, 1, 2
 
 
+def draw_result(kind: int, parameter, value):
+    """The discrete result of a draw of ``kind`` whose raw value is ``value``."""
+    if kind == BELOW:
+        return value < parameter
+    if kind == CHOICE:
+        return int(value * parameter)
+    return value
+
+
 class Rules:
     """Precomputed tables of a scenario and the rule functions over them."""
 
@@ -141,14 +150,14 @@ class Rules:
         u = rng.random()
         if self.trace is not None:
             self.trace.append((BELOW, p, u))
-        return u < p
+        return draw_result(BELOW, p, u)
 
     def _choice(self, rng, n: int) -> int:
         """A uniform index in range(n): ``int(rng.random() * n)``."""
         u = rng.random()
         if self.trace is not None:
             self.trace.append((CHOICE, n, u))
-        return int(u * n)
+        return draw_result(CHOICE, n, u)
 
     def _binomial(self, rng, n: int, q: float) -> int:
         """A Binomial(n, q) draw."""

@@ -22,7 +22,7 @@ internal node ``(kind, parameter, {result: child})``.
 
 from __future__ import annotations
 
-from ctaf.mission.rules import BELOW, BINOMIAL, CHOICE
+from ctaf.mission.rules import BINOMIAL, draw_result
 
 
 class Replay:
@@ -50,15 +50,6 @@ class Replay:
         return self.rng.binomial(n, q)
 
 
-def _result(kind: int, parameter, value):
-    """The discrete result a rule draws from a raw value (see ``ctaf.mission.rules``)."""
-    if kind == BELOW:
-        return value < parameter
-    if kind == CHOICE:
-        return int(value * parameter)
-    return value
-
-
 def replay(trie, rng) -> tuple[object | None, list]:
     """Draw down ``trie`` from ``rng`` as ``step`` would.
 
@@ -71,14 +62,9 @@ def replay(trie, rng) -> tuple[object | None, list]:
     node = trie
     while type(node) is tuple:
         kind, parameter, children = node
-        if kind == BINOMIAL:
-            value = int(rng.binomial(parameter[0], parameter[1]))
-            key = value
-        else:
-            value = rng.random()
-            key = value < parameter if kind == BELOW else int(value * parameter)
+        value = int(rng.binomial(*parameter)) if kind == BINOMIAL else rng.random()
         drawn.append(value)
-        node = children.get(key)
+        node = children.get(draw_result(kind, parameter, value))
     return node, drawn
 
 
@@ -101,7 +87,7 @@ def insert(trie, trace: list[tuple], outcome):
     for k, (kind, parameter, value) in enumerate(trace):
         if type(node) is not tuple or node[0] != kind or node[1] != parameter:
             raise RuntimeError("replayed draws are out of step with the rules")
-        key = _result(kind, parameter, value)
+        key = draw_result(kind, parameter, value)
         children = node[2]
         if k == last:
             children[key] = outcome
