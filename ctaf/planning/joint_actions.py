@@ -20,7 +20,7 @@ from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK
-from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_choices
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
 
 _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
 
@@ -303,13 +303,18 @@ class JointActionSampler:
             joint[i] = a
             if a.kind == GUIDED:
                 guided += 1
-        for i, actions, cum, u in robot_choices(options, rng):
+        draws, order = robot_draws(n, rng)
+        for i in order:
+            opt = options[i]
+            if opt is None:
+                continue
+            actions, cum = opt
             if len(actions) == 1:
                 joint[i] = actions[0]
                 continue
             if guided >= capacity:
                 actions, cum = keep_weighted(actions, cum, _not_guided)
-            a = pick_weighted(actions, cum, u)
+            a = pick_weighted(actions, cum, draws[n + i])
             if a.kind == GUIDED:
                 guided += 1
             joint[i] = a

@@ -30,7 +30,7 @@ from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK, DPWConfig
 from ctaf.planning.routes import routes
-from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_choices
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
 
 GOTO = 10  # option kinds (distinct from the primitive action kinds)
 HOLD = 11
@@ -318,13 +318,17 @@ class GoalSampler:
             joint[i] = g
             if g.kind == GOTO:
                 claimed |= 1 << g.target
-        for i, goals, cum, u in robot_choices(options, rng):
+        draws, order = robot_draws(n, rng)
+        for i in order:
+            if options[i] is None:
+                continue
+            goals, cum = options[i]
             if len(goals) > 1:
                 free, weights = keep_weighted(
                     goals, cum, lambda g: g.kind != GOTO or not claimed >> g.target & 1)
                 if free:
                     goals, cum = free, weights
-            g = goals[0] if len(goals) == 1 else pick_weighted(goals, cum, u)
+            g = goals[0] if len(goals) == 1 else pick_weighted(goals, cum, draws[n + i])
             if g.kind == GOTO:
                 claimed |= 1 << g.target
             joint[i] = g

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from bisect import bisect_right
+
 from ctaf.seeding import uniform_list
 
 
@@ -41,25 +43,16 @@ def keep_weighted(items, cum, keep):
 
 def pick_weighted(items, cum, u: float):
     """The item whose cumulative-weight interval holds ``u * total``, for u in [0, 1)."""
-    x = u * cum[-1]
-    k = 0
-    while cum[k] <= x:
-        k += 1
-    return items[k]
+    return items[bisect_right(cum, u * cum[-1])]  # the first k with cum[k] > u * total
 
 
-def robot_choices(options, rng):
-    """Each free robot's choices, in a random robot order, with one uniform draw each.
+def robot_draws(n: int, rng) -> tuple[list[float], list[int] | range]:
+    """The draws of one robot-by-robot sample of ``n`` robots: (uniforms, robot order).
 
-    ``options[i]`` is (items, cumulative weights), or None for a robot whose choice
-    is fixed. Yields ``(i, items, cum, u)``; the order and the draws come from 2 n
-    uniforms of ``rng`` (a Generator or a ``BlockUniforms``, the same values either
-    way), so a sampler using it is reproducible from ``rng``.
+    Robots are visited in a random order, robot ``i`` choosing with the uniform
+    ``uniforms[n + i]``. All 2 n uniforms come from ``rng`` (a Generator or a
+    ``BlockUniforms``, the same values either way), so a sampler using it is
+    reproducible from ``rng``.
     """
-    n = len(options)
     draws = uniform_list(rng, 2 * n)
-    order = sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)
-    for i in order:
-        opt = options[i]
-        if opt is not None:
-            yield i, opt[0], opt[1], draws[n + i]
+    return draws, sorted(range(n), key=draws.__getitem__) if n > 1 else range(n)

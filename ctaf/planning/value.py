@@ -42,28 +42,30 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     if rules.is_terminal(state):
         return 0.0
     coverage = state.coverage
-    detection = rules.detection
     miss: dict[int, float] = {}
     beyond: dict[int, float] = {}
     carried = 0.0
-    base_mask = rules.comms.tables(state.comms)[1]
     for i, r in enumerate(state.robots):
-        if not r.status & MOBILE or r.status & FAILED:
+        status = r.status
+        if not status & MOBILE or status & FAILED:
             continue
-        reach = reach_probabilities(model, state, i)
         if r.unreported:
+            base_mask = rules.comms.tables(state.comms)[1]
+            reach = reach_probabilities(model, state, i)
             home = max((p for k, p in reach.items() if base_mask >> k & 1), default=0.0)
             carried += r.unreported * home
-        if not r.status & PERCEIVING:
+        if not status & PERCEIVING:
             continue
-        q = detection[i][1]  # a search's
-        for k, p in reach.items():
+        terms = _search_misses(model, state, i)
+        for k, keep in terms:
             if coverage[k] < 2:
-                miss[k] = miss.get(k, 1.0) * (1.0 - p * q)
-        if frontier:
-            for k, p in reach.items():
+                m = miss.get(k)
+                miss[k] = keep if m is None else m * keep
+        if frontier and frontier_value:  # a zero value adds exactly 0.0
+            for k, keep in terms:
                 if frontier >> k & 1:
-                    beyond[k] = beyond.get(k, 1.0) * (1.0 - p * q)
+                    m = beyond.get(k)
+                    beyond[k] = keep if m is None else m * keep
     total = carried
     expected_hidden = rules.expected_hidden
     for k, m in miss.items():
@@ -72,3 +74,18 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
         total += (1.0 - m) * frontier_value
     return total
 
+
+def _search_misses(model: MissionModel, state: MissionState, i: int) -> list[tuple[int, float]]:
+    """``[(k, 1 - P_i(reach k) d_i)]`` over the sectors robot ``i`` can reach, in the
+    order of :func:`reach_probabilities` (memoized with it, per map)."""
+    rules = model.rules
+    memo = rules.memos.get("search_misses")
+    if memo is None or len(memo) > 100_000:
+        memo = rules.memos["search_misses"] = {}
+    key = (i, state.robots[i].location, state.visited, state.collapsed)
+    terms = memo.get(key)
+    if terms is None:
+        q = rules.detection[i][1]  # a search's
+        terms = memo[key] = [(k, 1.0 - p * q)
+                             for k, p in reach_probabilities(model, state, i).items()]
+    return terms
