@@ -152,12 +152,22 @@ class JointActionSampler:
 
     def _supervision_choice(self, model: MissionModel, state: MissionState, i: int,
                             claimed: int) -> tuple[Action, int]:
-        sup = self._supervision
-        sup.model = model
         robot = state.robots[i]
         if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
                 and not claimed >> robot.location & 1:
             return SEARCH_ACTION, robot.location
+        if robot.unreported:  # the way home depends on the team's radio relays
+            return self._supervision_target(model, state, i, claimed)
+        # Otherwise the baseline's choice reads only this robot, the map, the
+        # coverage and what is left: many states share it.
+        key = ("target", i, robot, state.visited, state.collapsed, state.coverage,
+               state.remaining, claimed)
+        return self._memo(model, key, self._supervision_target, model, state, i, claimed)
+
+    def _supervision_target(self, model: MissionModel, state: MissionState, i: int,
+                            claimed: int) -> tuple[Action, int]:
+        sup = self._supervision
+        sup.model = model
         taken = {s for s in range(model.rules.n_sectors) if claimed >> s & 1}
         target = sup.choose_target(state, i, taken)
         return (STAY_ACTION, -1) if target is None else (Action(GUIDED, target[0]), target[1])
