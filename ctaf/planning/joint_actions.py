@@ -212,23 +212,24 @@ class JointActionSampler:
         return out
 
     def heuristic(self, model: MissionModel, state: MissionState,
-                  fixed: Mapping[int, Action], kind: str) -> JointAction:
+                  held: Mapping[int, Action], kind: str) -> JointAction:
         """The naive, the (capacity-trimmed) supervision or the hybrid joint action.
 
-        With ``min_success`` set, a robot whose heuristic action is risky stays.
-        Robots in ``fixed`` and robots with a task in progress keep their action.
+        ``held`` are the actions held fixed, tasks in progress included
+        (:func:`fixed_at`): those robots keep them. With ``min_success`` set, a
+        robot whose heuristic action is risky stays.
         """
         if kind == "hybrid":
-            return self.hybrid_joint(model, state, fixed)
+            return self._supervised_joint(model, state, held,
+                                          self.min_autonomous or AUTONOMY_FALLBACK)
         if kind == "naive":
-            fixed = fixed_at(model, state, fixed)
-            joint = naive_joint(model, state, fixed)
+            joint = naive_joint(model, state, held)
             if self.min_success > 0 or self.min_autonomous > 0:
-                joint = tuple(STAY_ACTION if i not in fixed and risky(
+                joint = tuple(STAY_ACTION if i not in held and risky(
                     model, state, i, a, self.min_success, self.min_autonomous) else a
                     for i, a in enumerate(joint))
             return joint
-        return self._supervised_joint(model, state, fixed_at(model, state, fixed), None)
+        return self._supervised_joint(model, state, held, None)
 
     def hybrid_joint(self, model: MissionModel, state: MissionState,
                      fixed: Mapping[int, Action]) -> JointAction:
@@ -295,8 +296,10 @@ class JointActionSampler:
         """The joint action a rollout of ``kind`` plays (random: uniform per robot)."""
         if kind == "naive":
             return naive_joint(model, state)
-        if kind == "supervision" or kind == "hybrid":
-            return self.heuristic(model, state, {}, kind)
+        if kind == "hybrid":
+            return self.hybrid_joint(model, state, {})
+        if kind == "supervision":
+            return self.heuristic(model, state, fixed_at(model, state, None), kind)
         busy = fixed_at(model, state, None)
         options = self.options(model, state, busy)
         options = [None if o is None else (o[0], list(range(1, len(o[0]) + 1)))

@@ -101,6 +101,7 @@ class DPWPlanner:
         self.s_stage: list[int] = []           # 0: naive next, 1: supervision next, 2: sample
         self.s_terminal: list[bool] = []
         self.s_seed: list = []                 # (joint, draw trie) of its rollout's first step
+        self.s_held: list = []                 # actions held fixed there (sampler.fixed_at)
         self.a_joint: list[JointAction] = []
         self.a_N: list[int] = []
         self.a_Q: list[float] = []
@@ -126,6 +127,7 @@ class DPWPlanner:
         self.s_stage.append(0)
         self.s_terminal.append(self.model.is_terminal(state))
         self.s_seed.append(None)
+        self.s_held.append(None)
         if self.config.check_repeat_state:
             self.lookup[state] = node
         return node
@@ -269,7 +271,10 @@ class DPWPlanner:
             return  # every joint action the prior can produce is a child already
         model = self.model
         state = self.s_state[snode]
-        fixed = self.root_fixed if snode == self.root else {}
+        held = self.s_held[snode]
+        if held is None:
+            held = self.s_held[snode] = self.sampler.fixed_at(
+                model, state, self.root_fixed if snode == self.root else {})
         repeat = self.config.check_repeat_action
         if tried is None:
             tried = self.s_tried[snode] = set()
@@ -278,22 +283,21 @@ class DPWPlanner:
         stages = self.sampler.stages
         while stage < len(stages) and joint is None:
             kind = stages[stage]
-            cand = self.sampler.heuristic(model, state, fixed, kind)
+            cand = self.sampler.heuristic(model, state, held, kind)
             stage += 1
             if not repeat or cand not in tried:
                 joint = cand
         self.s_stage[snode] = stage
         if joint is None:
             options = self.s_options[snode]
-            fixed = self.sampler.fixed_at(model, state, fixed)
             if options is None:
-                options = self.s_options[snode] = self.sampler.options(model, state, fixed)
-                space = self.s_space[snode] = count_joint_actions(options, fixed,
+                options = self.s_options[snode] = self.sampler.options(model, state, held)
+                space = self.s_space[snode] = count_joint_actions(options, held,
                                                                   model.capacity)
                 if repeat and len(tried) >= space:
                     return
             for _ in range(4):
-                cand = self.sampler.sample(options, fixed, model.capacity, rng)
+                cand = self.sampler.sample(options, held, model.capacity, rng)
                 if not repeat or cand not in tried:
                     joint = cand
                     break
@@ -536,10 +540,10 @@ class DPWPlanner:
         """Keep only the subtree under ``new_root`` (pruned, renumbered)."""
         s_space, s_stage = self.s_space, self.s_stage
         old = (self.s_state, self.s_N, self.s_children, self.s_tried, self.s_options,
-               self.s_terminal, self.s_seed, self.a_joint, self.a_N, self.a_Q, self.a_out,
-               self.a_out_r, self.a_out_n, self.a_trie)
-        (s_state, s_N, s_children, s_tried, s_options, s_terminal, s_seed, a_joint, a_N,
-         a_Q, a_out, a_out_r, a_out_n, a_trie) = old
+               self.s_terminal, self.s_seed, self.s_held, self.a_joint, self.a_N, self.a_Q,
+               self.a_out, self.a_out_r, self.a_out_n, self.a_trie)
+        (s_state, s_N, s_children, s_tried, s_options, s_terminal, s_seed, s_held, a_joint,
+         a_N, a_Q, a_out, a_out_r, a_out_n, a_trie) = old
         smap = {new_root: 0}
         order = [new_root]
         amap: dict[int, int] = {}
@@ -570,6 +574,7 @@ class DPWPlanner:
             self.s_stage.append(s_stage[s] if s != new_root else 0)
             self.s_terminal.append(s_terminal[s])
             self.s_seed.append(s_seed[s] if s != new_root else None)
+            self.s_held.append(s_held[s] if s != new_root else None)
             if self.config.check_repeat_state:
                 self.lookup[s_state[s]] = node
         for a in aorder:
