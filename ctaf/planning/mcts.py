@@ -359,9 +359,7 @@ class DPWPlanner:
         # Fresh draws follow the action node's draw trie (exact, see __init__).
         rules = self.model.rules if self._replay else None
         wa, ws, inv_sqrt, c_logs = self._wa, self._ws, self._inv_sqrt, self._c_log
-        path_s: list[int] = []
-        path_a: list[int] = []
-        path_r: list[float] = []
+        path: list[tuple[int, int, float]] = []  # (state node, action node, reward)
         leaf = 0.0
         while True:
             if s_terminal[snode]:
@@ -429,9 +427,7 @@ class DPWPlanner:
                 spnode = outs[pos]
                 r = a_out_r[a][pos]
                 counts[pos] += 1
-            path_s.append(snode)
-            path_a.append(a)
-            path_r.append(r)
+            path.append((snode, a, r))
             snode = spnode
             depth -= 1
             if new_node:
@@ -439,18 +435,23 @@ class DPWPlanner:
                 break
         q = leaf
         half_life = cfg.half_life_s
-        for k in range(len(path_s) - 1, -1, -1):
-            if half_life is None:
-                q = path_r[k] + gamma * q
-            else:
-                child = path_s[k + 1] if k + 1 < len(path_s) else snode
-                fade = 0.5 ** ((s_state[child].time_s - s_state[path_s[k]].time_s) / half_life)
-                q = fade * (path_r[k] + gamma * q)
-            a = path_a[k]
-            n = a_N[a] + 1
-            a_N[a] = n
-            a_Q[a] += (q - a_Q[a]) / n
-            s_N[path_s[k]] += 1
+        if half_life is None:
+            for s, a, r in reversed(path):
+                q = r + gamma * q
+                n = a_N[a] + 1
+                a_N[a] = n
+                a_Q[a] += (q - a_Q[a]) / n
+                s_N[s] += 1
+        else:
+            child = snode
+            for s, a, r in reversed(path):
+                fade = 0.5 ** ((s_state[child].time_s - s_state[s].time_s) / half_life)
+                q = fade * (r + gamma * q)
+                n = a_N[a] + 1
+                a_N[a] = n
+                a_Q[a] += (q - a_Q[a]) / n
+                s_N[s] += 1
+                child = s
         return q
 
     def _traced_step(self, state: MissionState, joint: JointAction, drawn: list,
