@@ -15,6 +15,8 @@ Measures, in one run:
   (exact replay, ``ctaf.planning.transitions``) is not a step, and its cost counts
   as tree work. ``tree_overhead_per_transition`` counts every transition sampled
   (stepped or replayed) instead, i.e. against what plain stepping would cost;
+  ``tree_overhead_replay_off`` is the same tree with replay off (every transition
+  a ``step``): the tree's own bookkeeping against the model it drives;
 * decision quality at equal time: mean urban reward over N episodes when each
   planner is the policy in the same SimPy world with the same per-decision budget.
 
@@ -300,17 +302,22 @@ def main(argv=None) -> int:
     res["speedup"] = c["iterations_per_s"] / p["iterations_per_s"]
     res["tree_overhead"] = c["tree_overhead"]
     res["tree_overhead_per_transition"] = c["tree_overhead_per_transition"]
+    off = DPWConfig(replay_transitions=False)
+    c_off = ctaf_rate(urban, states, args.iterations, depth, off, repeats=args.repeats)
+    res["tree_overhead_replay_off"] = c_off["tree_overhead"]
     b = iteration_breakdown(urban, states, args.iterations, depth)
     res["urban_iteration_breakdown_us"] = b
     g = goal_option_rate(urban, states, args.iterations, depth)
-    res["urban"] = {"ctaf": c, "pomdp_py": p, "ctaf_goal_options": g}
+    res["urban"] = {"ctaf": c, "pomdp_py": p, "ctaf_goal_options": g, "ctaf_replay_off": c_off}
     big, name = subt_model()
     if big is not None:
         bstates = root_states(big, max(3, args.states // 4))
         cb = ctaf_rate(big, bstates, args.iterations, depth, repeats=args.repeats)
         pb = pouct_rate(big, bstates, args.iterations, depth, repeats=args.repeats)
+        cb_off = ctaf_rate(big, bstates, args.iterations, depth, off, repeats=args.repeats)
         res["subt7"] = {"world": name, "robots": big.n_robots,
                         "sectors": big.rules.n_sectors, "ctaf": cb, "pomdp_py": pb,
+                        "ctaf_replay_off": cb_off,
                         "note": "pomdp_py is offered a fixed sample of 64 joint actions "
                                 "per node (it has no action widening)"}
     else:
@@ -323,7 +330,9 @@ def main(argv=None) -> int:
           f"{c['replayed_transitions_per_iteration']:.2f} replayed transitions/it, "
           f"raw step {c['raw_step_us']:.1f} us)")
     print(f"  urban  tree overhead {c['tree_overhead']:.2f} per model step, "
-          f"{c['tree_overhead_per_transition']:.2f} per sampled transition")
+          f"{c['tree_overhead_per_transition']:.2f} per sampled transition; "
+          f"{c_off['tree_overhead']:.2f} with replay off (every transition a step, "
+          f"{c_off['iterations_per_s']:.0f} it/s)")
     print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
           f"({p['steps_per_iteration']:.2f} steps/it)   speed-up {res['speedup']:.2f}x")
     print(f"  urban  where an iteration goes (us, instrumented {b['instrumented_total']:.0f} "
@@ -338,7 +347,8 @@ def main(argv=None) -> int:
     if big is not None:
         print(f"  {name} ({big.n_robots} robots, {big.rules.n_sectors} sectors): ctaf "
               f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f} per step, "
-              f"{cb['tree_overhead_per_transition']:.2f} per transition), "
+              f"{cb['tree_overhead_per_transition']:.2f} per transition, "
+              f"{cb_off['tree_overhead']:.2f} with replay off), "
               f"pomdp_py {pb['iterations_per_s']:.0f} it/s")
     else:
         print(f"  SubT: {name}")
