@@ -520,11 +520,18 @@ class Rules:
         return actions
 
 
+_KIND_ACTIONS = (FRONTIER_ACTION, None, SEARCH_ACTION, STAY_ACTION)  # by kind, but guided
+_GUIDED_ACTIONS: dict[int, Action] = {}  # target -> Action(GUIDED, target), made once
+
+
 def task_action(task: Task) -> Action:
     """The action a task carries out (a guided move keeps its target)."""
     if task.kind == GUIDED:
-        return Action(GUIDED, task.target)
-    return (FRONTIER_ACTION, None, SEARCH_ACTION, STAY_ACTION)[task.kind]
+        action = _GUIDED_ACTIONS.get(task.target)
+        if action is None:
+            action = _GUIDED_ACTIONS[task.target] = Action(GUIDED, task.target)
+        return action
+    return _KIND_ACTIONS[task.kind]
 
 
 def _replace_robot(robots: tuple[RobotState, ...], i: int, new: RobotState):
