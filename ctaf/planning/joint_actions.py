@@ -26,11 +26,15 @@ _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in
 
 
 def naive_joint(model: MissionModel, state: MissionState,
-                fixed: Mapping[int, Action] | None = None) -> JointAction:
+                fixed: Mapping[int, Action] | None = None,
+                carrying_on: Action | None = None) -> JointAction:
     """The naive-autonomy joint action: search an unsearched sector, else seek a frontier.
 
     A frontier-seeking robot with nowhere to go stays (the model's ``step`` does
-    that), so this matches :class:`NaiveAutonomy` inside the MDP.
+    that), so this matches :class:`NaiveAutonomy` inside the MDP. A robot with a
+    task in progress gets its task's action, or ``carrying_on`` when given: the
+    model's ``step`` ignores those entries, so a joint that only goes to ``step``
+    may skip them.
     """
     rules = model.rules
     start = rules.start_time
@@ -39,8 +43,8 @@ def naive_joint(model: MissionModel, state: MissionState,
     tasks = state.tasks
     joint = []
     for i, r in enumerate(state.robots):
-        if tasks[i] is not None:
-            joint.append(task_action(tasks[i]))  # mid-action: it carries on
+        if tasks[i] is not None:  # mid-action: it carries on
+            joint.append(task_action(tasks[i]) if carrying_on is None else carrying_on)
         elif fixed and i in fixed:
             joint.append(fixed[i])
         elif not r.status & MOBILE or now < start[i]:
@@ -292,10 +296,14 @@ class JointActionSampler:
     fixed_at = staticmethod(fixed_at)
 
     def rollout_joint(self, model: MissionModel, state: MissionState, kind: str,
-                      rng: np.random.Generator) -> JointAction:
-        """The joint action a rollout of ``kind`` plays (random: uniform per robot)."""
+                      rng: np.random.Generator, step_only: bool = False) -> JointAction:
+        """The joint action a rollout of ``kind`` plays (random: uniform per robot).
+
+        ``step_only``: the joint only goes to ``step``, so the naive rollout may give
+        robots with a task in progress a stay placeholder (``step`` ignores them).
+        """
         if kind == "naive":
-            return naive_joint(model, state)
+            return naive_joint(model, state, None, STAY_ACTION if step_only else None)
         if kind == "hybrid":
             return self.hybrid_joint(model, state, {})
         if kind == "supervision":

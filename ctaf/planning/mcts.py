@@ -521,7 +521,9 @@ class DPWPlanner:
                 live = False
             elif model.is_terminal(state):
                 break
-            joint = rollout_joint(model, state, kind, rng)
+            # the first step's joint may become a child (it must be whole); the rest
+            # only go to step
+            joint = rollout_joint(model, state, kind, rng, seed_node is None)
             before = state.time_s
             if seed_node is None:
                 state, r, _ = model.step(state, joint, rng)

@@ -302,8 +302,8 @@ class GoalSampler:
                 joint.append(best)
         return tuple(joint)
 
-    def rollout_joint(self, model, state, kind, rng):
-        """The joint goal a rollout of ``kind`` plays."""
+    def rollout_joint(self, model, state, kind, rng, step_only=False):
+        """The joint goal a rollout of ``kind`` plays (``step_only`` changes nothing here)."""
         return self.heuristic(model, state, {}, kind)
 
     def sample(self, options, fixed, capacity, rng) -> tuple:
