@@ -98,6 +98,11 @@ def _not_guided(action: Action) -> bool:
     return action.kind != GUIDED
 
 
+def _choice_entry(actions: list[Action], cum: list) -> tuple:
+    """(actions, cumulative weights, the pair without the guided actions)."""
+    return actions, cum, keep_weighted(actions, cum, _not_guided)
+
+
 
 def risky(model: MissionModel, state: MissionState, i: int, action: Action,
           min_success: float, min_autonomous: float | None = None) -> bool:
@@ -177,8 +182,9 @@ class JointActionSampler:
         return (STAY_ACTION, -1) if target is None else (Action(GUIDED, target[0]), target[1])
 
     def options(self, model: MissionModel, state: MissionState,
-                fixed: Mapping[int, Action]) -> list[tuple[list[Action], list[float]] | None]:
-        """Per robot: (actions, cumulative weights), or None for a fixed robot.
+                fixed: Mapping[int, Action]) -> list[tuple | None]:
+        """Per robot: (actions, cumulative weights, the same two without the guided
+        actions, or None for a single action), or None for a fixed robot.
 
         ``fixed`` must already hold the tasks in progress (:func:`fixed_at`).
         """
@@ -199,7 +205,7 @@ class JointActionSampler:
                     # a search that cannot raise coverage only takes longer than stay
                     actions = [a for a in actions if a.kind != SEARCH]
             if len(actions) == 1:
-                out.append((actions, [1.0]))
+                out.append((actions, [1.0], None))
                 continue
             sup = self.supervision_choice(model, state, i)[0]
             weights = []
@@ -212,7 +218,7 @@ class JointActionSampler:
                     w += self.prior_weight
                 total += w
                 weights.append(total)
-            out.append((actions, weights))
+            out.append(_choice_entry(actions, weights))
         return out
 
     def heuristic(self, model: MissionModel, state: MissionState,
@@ -310,7 +316,7 @@ class JointActionSampler:
             return self.heuristic(model, state, fixed_at(model, state, None), kind)
         busy = fixed_at(model, state, None)
         options = self.options(model, state, busy)
-        options = [None if o is None else (o[0], list(range(1, len(o[0]) + 1)))
+        options = [None if o is None else _choice_entry(o[0], list(range(1, len(o[0]) + 1)))
                    for o in options]
         return self.sample(options, busy, model.capacity, rng)
 
@@ -329,12 +335,12 @@ class JointActionSampler:
             opt = options[i]
             if opt is None:
                 continue
-            actions, cum = opt
+            actions, cum, unguided = opt
             if len(actions) == 1:
                 joint[i] = actions[0]
                 continue
             if guided >= capacity:
-                actions, cum = keep_weighted(actions, cum, _not_guided)
+                actions, cum = unguided
             a = pick_weighted(actions, cum, draws[n + i])
             if a.kind == GUIDED:
                 guided += 1
