@@ -175,7 +175,7 @@ def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
         planner.rollout = timed(rollout, "rollout")
         planner._widen_actions = timed(planner._widen_actions, "widening")
         planner.leaf = timed(planner.leaf, "leaf")
-        planner._add_state = timed(planner._add_state, "nodes")
+        planner._new_state_node = timed(planner._new_state_node, "nodes")
         plain_replay = mcts_module.replay
         mcts_module.replay = timed(plain_replay, "replay")
         try:

@@ -171,12 +171,6 @@ class Rules:
         """Robot i is deployed and can move."""
         return bool(state.robots[i].status & MOBILE) and state.time_s >= self.start_time[i]
 
-    def can_act_later(self, state: MissionState) -> bool:
-        for r in state.robots:
-            if r.status & MOBILE:
-                return True
-        return False
-
     # -- movement ----------------------------------------------------------
     def frontier_target(self, state: MissionState, i: int,
                         rng: np.random.Generator) -> tuple[int, int] | None:
@@ -466,8 +460,11 @@ class Rules:
         """Time limit, no mobile robot left, or map explored with nothing to report."""
         if state.time_s >= self.time_limit:
             return True
-        if not self.can_act_later(state):
-            return True
+        for r in state.robots:
+            if r.status & MOBILE:
+                break
+        else:
+            return True  # no robot can move again
         if self.explored(state):
             return not any(r.unreported and r.status & MOBILE for r in state.robots)
         return False

@@ -117,6 +117,13 @@ class DPWPlanner:
         self._leaf_values: dict[MissionState, float] = {}
 
     def _add_state(self, state: MissionState) -> int:
+        node = self._new_state_node(state)
+        if self.config.check_repeat_state:
+            self.lookup[state] = node
+        return node
+
+    def _new_state_node(self, state: MissionState) -> int:
+        """Append a node for ``state`` (not entered in ``lookup``)."""
         node = len(self.s_state)
         self.s_state.append(state)
         self.s_N.append(0)
@@ -128,8 +135,6 @@ class DPWPlanner:
         self.s_terminal.append(self.model.is_terminal(state))
         self.s_seed.append(None)
         self.s_held.append(None)
-        if self.config.check_repeat_state:
-            self.lookup[state] = node
         return node
 
     def _add_action(self, snode: int, joint: JointAction) -> int:
@@ -468,15 +473,20 @@ class DPWPlanner:
 
     def _record_outcome(self, a: int, sp: MissionState, r: float) -> tuple[int, bool, int]:
         """Count the stepped outcome ``sp`` of action node ``a``: (node, is new, position)."""
-        spnode = self.lookup.get(sp, -1) if self.config.check_repeat_state else -1
-        new_node = spnode < 0
-        if new_node:
-            spnode = self._add_state(sp)
+        if self.config.check_repeat_state:
+            fresh = len(self.s_state)
+            spnode = self.lookup.setdefault(sp, fresh)  # one hash of sp
+            new_node = spnode == fresh
+            if new_node:
+                self._new_state_node(sp)
+        else:
+            spnode, new_node = self._new_state_node(sp), True
         index = self.a_out_index[a]
-        pos = index.get(spnode)
+        pos = None if new_node else index.get(spnode)  # a new node is no outcome yet
         if pos is None:
-            pos = index[spnode] = len(self.a_out[a])
-            self.a_out[a].append(spnode)
+            outs = self.a_out[a]
+            pos = index[spnode] = len(outs)
+            outs.append(spnode)
             self.a_out_r[a].append(r)
             self.a_out_n[a].append(1)
         else:

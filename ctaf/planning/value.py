@@ -41,7 +41,8 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     rules = model.rules
     if rules.is_terminal(state):
         return 0.0
-    coverage = state.coverage
+    coverage, visited, collapsed = state.coverage, state.visited, state.collapsed
+    memo = _search_memo(rules)
     miss: dict[int, float] = {}
     beyond: dict[int, float] = {}
     carried = 0.0
@@ -56,7 +57,10 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
             carried += r.unreported * home
         if not status & PERCEIVING:
             continue
-        terms = _search_misses(model, state, i)
+        key = (i, r.location, visited, collapsed)
+        terms = memo.get(key)
+        if terms is None:
+            terms = memo[key] = _search_misses(model, state, i)
         for k, keep in terms:
             if coverage[k] < 2:
                 m = miss.get(k)
@@ -75,17 +79,16 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     return total
 
 
-def _search_misses(model: MissionModel, state: MissionState, i: int) -> list[tuple[int, float]]:
-    """``[(k, 1 - P_i(reach k) d_i)]`` over the sectors robot ``i`` can reach, in the
-    order of :func:`reach_probabilities` (memoized with it, per map)."""
-    rules = model.rules
+def _search_memo(rules) -> dict:
+    """The per-map memo of :func:`_search_misses`, keyed (robot, sector, visited, collapsed)."""
     memo = rules.memos.get("search_misses")
     if memo is None or len(memo) > 100_000:
         memo = rules.memos["search_misses"] = {}
-    key = (i, state.robots[i].location, state.visited, state.collapsed)
-    terms = memo.get(key)
-    if terms is None:
-        q = rules.detection[i][1]  # a search's
-        terms = memo[key] = [(k, 1.0 - p * q)
-                             for k, p in reach_probabilities(model, state, i).items()]
-    return terms
+    return memo
+
+
+def _search_misses(model: MissionModel, state: MissionState, i: int) -> list[tuple[int, float]]:
+    """``[(k, 1 - P_i(reach k) d_i)]`` over the sectors robot ``i`` can reach, in the
+    order of :func:`reach_probabilities`."""
+    q = model.rules.detection[i][1]  # a search's
+    return [(k, 1.0 - p * q) for k, p in reach_probabilities(model, state, i).items()]
