@@ -149,15 +149,28 @@ class JointActionSampler:
         self._memo = ModelMemo().get
 
     def supervision_choice(self, model: MissionModel, state: MissionState, i: int,
-                           claimed: int = 0) -> tuple[Action, int]:
+                           claimed: int = 0, choices: dict | None = None) -> tuple[Action, int]:
         """The full-supervision baseline's (action, goal sector) for robot ``i``, memoized.
 
         ``claimed`` is a bit mask of sectors teammates are already heading to or
         searching; the supervisor sends robot ``i`` elsewhere (as the baseline does).
-        The goal is -1 for a stay.
+        The goal is -1 for a stay. ``choices``: this state's memo
+        (:meth:`_choices_at`), for callers that ask for several robots.
         """
-        return self._memo(model, (state, i, claimed), self._supervision_choice, model, state,
-                          i, claimed)
+        if choices is None:
+            choices = self._choices_at(model, state)
+        hit = choices.get((i, claimed))
+        if hit is None:
+            hit = choices[(i, claimed)] = self._supervision_choice(model, state, i, claimed)
+        return hit
+
+    def _choices_at(self, model: MissionModel, state: MissionState) -> dict:
+        """The memo of ``state``'s supervision choices, keyed (robot, claimed).
+
+        One dictionary per state, so that a caller asking for several robots
+        hashes the state once.
+        """
+        return self._memo(model, ("choices", state), dict)
 
     def _supervision_choice(self, model: MissionModel, state: MissionState, i: int,
                             claimed: int) -> tuple[Action, int]:
@@ -190,6 +203,7 @@ class JointActionSampler:
         """
         rules = model.rules
         naive = naive_joint(model, state, fixed)
+        choices = None
         out: list = []
         for i in range(model.n_robots):
             if i in fixed:
@@ -207,7 +221,9 @@ class JointActionSampler:
             if len(actions) == 1:
                 out.append((actions, [1.0], None))
                 continue
-            sup = self.supervision_choice(model, state, i)[0]
+            if choices is None:
+                choices = self._choices_at(model, state)
+            sup = self.supervision_choice(model, state, i, 0, choices)[0]
             weights = []
             total = 0.0
             for a in actions:
@@ -265,6 +281,7 @@ class JointActionSampler:
         instead when no move it may make is below that unsupervised success.
         """
         rules = model.rules
+        choices = None  # this state's memo of supervision choices, fetched once
         guided = 0
         claimed = 0  # sectors a teammate is heading to or searching
         for j, a in fixed.items():
@@ -288,7 +305,9 @@ class JointActionSampler:
                         model, state, i, FRONTIER_ACTION, autonomy, autonomy):
                     joint.append(FRONTIER_ACTION)
                     continue
-            a, goal = self.supervision_choice(model, state, i, claimed)
+            if choices is None:
+                choices = self._choices_at(model, state)
+            a, goal = self.supervision_choice(model, state, i, claimed, choices)
             if a.kind == GUIDED:
                 if guided >= model.capacity:
                     a = STAY_ACTION
