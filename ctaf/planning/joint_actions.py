@@ -21,6 +21,7 @@ from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
+from ctaf.seeding import uniform_list
 
 _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
 
@@ -96,6 +97,15 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
 
 def _not_guided(action: Action) -> bool:
     return action.kind != GUIDED
+
+
+class RobotChoices(list):
+    """What :meth:`JointActionSampler.options` returns: per robot (actions, cumulative
+    weights, the pair without guided actions), or None for a held robot; plus, for
+    the ``held`` actions it was built with, the robots that choose (``free``), the
+    joint with the held actions in place (``base``) and how many are guided."""
+
+    __slots__ = ("held", "free", "base", "guided")
 
 
 def _choice_entry(actions: list[Action], cum: list) -> tuple:
@@ -204,7 +214,7 @@ class JointActionSampler:
         rules = model.rules
         naive = naive_joint(model, state, fixed)
         choices = None
-        out: list = []
+        out = RobotChoices()
         for i in range(model.n_robots):
             if i in fixed:
                 out.append(None)
@@ -235,6 +245,10 @@ class JointActionSampler:
                 total += w
                 weights.append(total)
             out.append(_choice_entry(actions, weights))
+        out.held = fixed
+        out.free = [i for i, o in enumerate(out) if o is not None]
+        out.base = tuple(fixed.get(i, STAY_ACTION) for i in range(len(out)))
+        out.guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
         return out
 
     def heuristic(self, model: MissionModel, state: MissionState,
@@ -343,6 +357,22 @@ class JointActionSampler:
                rng: np.random.Generator) -> JointAction:
         """One joint action drawn robot by robot, respecting the supervisor capacity."""
         n = len(options)
+        if type(options) is RobotChoices and options.held is fixed and len(options.free) < 2:
+            # At most one robot chooses (the others are held): the robot order does
+            # not matter, only its uniform does. The same draws and result as below.
+            draws = uniform_list(rng, 2 * n)
+            base = options.base
+            if not options.free:
+                return base
+            i = options.free[0]
+            actions, cum, unguided = options[i]
+            if len(actions) == 1:
+                a = actions[0]
+            else:
+                if options.guided >= capacity:
+                    actions, cum = unguided
+                a = pick_weighted(actions, cum, draws[n + i])
+            return base[:i] + (a,) + base[i + 1:]
         joint: list[Action] = [STAY_ACTION] * n
         guided = 0
         for i, a in fixed.items():
