@@ -292,6 +292,26 @@ def test_supervisor_constraint_never_broken(big, capacity):
         model.capacity = 1
 
 
+@pytest.mark.parametrize("held_robots", [(), (0,), (0, 1)])
+def test_sampling_shortcut_draws_what_the_general_sampler_draws(urban, held_robots):
+    """With at most one robot choosing, sample() skips the robot order: same draws,
+    same joints, generator left at the same place as the robot-by-robot path."""
+    sampler = JointActionSampler()
+    state = urban.belief(urban.initial_state())._replace(
+        visited=0b11, robots=(RobotState(1, 3, 0), RobotState(1, 3, 0)))
+    guided = Action(GUIDED, urban.rules.guided_targets(state, 0)[0])
+    held = {i: (guided if i == 0 else SEARCH_ACTION) for i in held_robots}
+    options = sampler.options(urban, state, held)
+    assert len(options.free) == 2 - len(held_robots)
+    general = list(options)  # a plain list takes the robot-by-robot path
+    fast_rng, slow_rng = np.random.default_rng(3), np.random.default_rng(3)
+    fast = [sampler.sample(options, held, 1, fast_rng) for _ in range(200)]
+    slow = [sampler.sample(general, held, 1, slow_rng) for _ in range(200)]
+    assert fast == slow
+    assert fast_rng.random() == slow_rng.random()
+    assert len(set(fast)) > 1 or len(held_robots) == 2
+
+
 def test_count_joint_actions_matches_enumeration(urban):
     import itertools
     state = urban.belief(urban.initial_state())._replace(
