@@ -99,6 +99,7 @@ class DPWPlanner:
         self.s_options: list = []
         self.s_space: list[int] = []           # feasible joint actions (capped count)
         self.s_stage: list[int] = []           # 0: naive next, 1: supervision next, 2: sample
+        self.s_open: list[bool] = []           # another joint action may still be added
         self.s_terminal: list[bool] = []
         self.s_seed: list = []                 # (joint, draw trie) of its rollout's first step
         self.s_held: list = []                 # actions held fixed there (sampler.fixed_at)
@@ -132,6 +133,7 @@ class DPWPlanner:
         self.s_options.append(None)
         self.s_space.append(-1)
         self.s_stage.append(0)
+        self.s_open.append(True)
         self.s_terminal.append(self.model.is_terminal(state))
         self.s_seed.append(None)
         self.s_held.append(None)
@@ -269,7 +271,13 @@ class DPWPlanner:
                                             tuple((-x.kind, -x.target) for x in self.a_joint[a])))
 
     def _widen_actions(self, snode: int, rng: np.random.Generator) -> None:
-        """Add one new joint action: the naive, supervision and hybrid ones, then samples."""
+        """Add one new joint action; note whether another one may follow."""
+        self._add_joint_action(snode, rng)
+        space = self.s_space[snode]
+        self.s_open[snode] = space < 0 or len(self.s_tried[snode]) < space
+
+    def _add_joint_action(self, snode: int, rng: np.random.Generator) -> None:
+        """The naive, supervision and hybrid joint actions first, then samples."""
         space = self.s_space[snode]
         tried = self.s_tried[snode]
         if space >= 0 and tried is not None and len(tried) >= space:
@@ -356,7 +364,7 @@ class DPWPlanner:
         robot_value = cfg.robot_value
         s_terminal, s_children, s_N, s_state = (self.s_terminal, self.s_children, self.s_N,
                                                 self.s_state)
-        s_space, s_tried = self.s_space, self.s_tried
+        s_open = self.s_open
         a_N, a_Q, a_out, a_out_r, a_out_n = (self.a_N, self.a_Q, self.a_out, self.a_out_r,
                                              self.a_out_n)
         a_joint, a_trie = self.a_joint, self.a_trie
@@ -378,11 +386,8 @@ class DPWPlanner:
             N = s_N[snode]
             if N >= len(wa):
                 self._grow_tables(N)
-            if len(children) <= wa[N]:
-                space = s_space[snode]
-                tried = s_tried[snode]
-                if space < 0 or tried is None or len(tried) < space:
-                    self._widen_actions(snode, rng)
+            if len(children) <= wa[N] and s_open[snode]:
+                self._widen_actions(snode, rng)
             # UCB selection: q + c sqrt(log N / n)
             c_log = c_logs[N]  # c sqrt(log N), 0 for N <= 1
             best = -1
@@ -551,7 +556,7 @@ class DPWPlanner:
     # -- tree reuse ------------------------------------------------------------------
     def _reroot(self, new_root: int, fixed: dict[int, Action]) -> None:
         """Keep only the subtree under ``new_root`` (pruned, renumbered)."""
-        s_space, s_stage = self.s_space, self.s_stage
+        s_space, s_stage, s_open = self.s_space, self.s_stage, self.s_open
         old = (self.s_state, self.s_N, self.s_children, self.s_tried, self.s_options,
                self.s_terminal, self.s_seed, self.s_held, self.a_joint, self.a_N, self.a_Q,
                self.a_out, self.a_out_r, self.a_out_n, self.a_trie)
@@ -585,6 +590,7 @@ class DPWPlanner:
             self.s_options.append(s_options[s] if s != new_root else None)
             self.s_space.append(s_space[s] if s != new_root else -1)
             self.s_stage.append(s_stage[s] if s != new_root else 0)
+            self.s_open.append(s_open[s] if s != new_root else True)
             self.s_terminal.append(s_terminal[s])
             self.s_seed.append(s_seed[s] if s != new_root else None)
             self.s_held.append(s_held[s] if s != new_root else None)
