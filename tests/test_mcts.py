@@ -63,7 +63,6 @@ def urban():
 def big():
     """Urban with a 7-robot team (capacity 1)."""
     from ctaf.world.team import parse_team
-    from ctaf.world.scenario import parse_robot  # noqa: F401  (validates the import path)
     sc = load_scenario("urban")
     import tomllib
     from ctaf.world.scenario import resolve

@@ -113,7 +113,6 @@ def _choice_entry(actions: list[Action], cum: list) -> tuple:
     return actions, cum, keep_weighted(actions, cum, _not_guided)
 
 
-
 def risky(model: MissionModel, state: MissionState, i: int, action: Action,
           min_success: float, min_autonomous: float | None = None) -> bool:
     """Whether ``action`` may send robot ``i`` over a passage it crosses with p < min_success.
