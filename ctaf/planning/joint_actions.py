@@ -20,7 +20,7 @@ from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK
-from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
+from ctaf.planning.sampling import ModelMemo, pick_weighted, robot_draws
 from ctaf.seeding import uniform_list
 
 _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
@@ -74,7 +74,10 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     A small dynamic programme over robots on the number of guided robots, capped at
     ``cap`` so that it stays cheap for large teams.
     """
-    used = sum(1 for a in fixed.values() if a.kind == GUIDED)
+    if type(options) is RobotChoices and options.held is fixed:
+        used = options.guided
+    else:
+        used = sum(1 for a in fixed.values() if a.kind == GUIDED)
     ways = [0] * (capacity + 1)
     if used > capacity:
         return 0
@@ -82,7 +85,10 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     for opt in options:
         if opt is None:
             continue
-        guided = sum(1 for a in opt[0] if a.kind == GUIDED)
+        if len(opt) > 2 and opt[2] is not None:  # a choice entry: its unguided part
+            guided = len(opt[0]) - len(opt[2][0])
+        else:
+            guided = sum(1 for a in opt[0] if a.kind == GUIDED)
         other = len(opt[0]) - guided
         new = [0] * (capacity + 1)
         for g, w in enumerate(ways):
@@ -95,10 +101,6 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     return min(cap, sum(ways))
 
 
-def _not_guided(action: Action) -> bool:
-    return action.kind != GUIDED
-
-
 class RobotChoices(list):
     """What :meth:`JointActionSampler.options` returns: per robot (actions, cumulative
     weights, the pair without guided actions), or None for a held robot; plus, for
@@ -109,8 +111,20 @@ class RobotChoices(list):
 
 
 def _choice_entry(actions: list[Action], cum: list) -> tuple:
-    """(actions, cumulative weights, the pair without the guided actions)."""
-    return actions, cum, keep_weighted(actions, cum, _not_guided)
+    """(actions, cumulative weights, the pair without the guided actions).
+
+    The pair is :func:`ctaf.planning.sampling.keep_weighted` with "not guided" as the
+    test, written inline.
+    """
+    kept, weights = [], []
+    total = prev = 0.0
+    for a, c in zip(actions, cum):
+        if a.kind != GUIDED:
+            total += c - prev
+            kept.append(a)
+            weights.append(total)
+        prev = c
+    return actions, cum, (kept, weights)
 
 
 def risky(model: MissionModel, state: MissionState, i: int, action: Action,
@@ -246,8 +260,12 @@ class JointActionSampler:
             out.append(_choice_entry(actions, weights))
         out.held = fixed
         out.free = [i for i, o in enumerate(out) if o is not None]
-        out.base = tuple(fixed.get(i, STAY_ACTION) for i in range(len(out)))
-        out.guided = sum(1 for a in fixed.values() if a.kind == GUIDED)
+        out.base = tuple([fixed.get(i, STAY_ACTION) for i in range(len(out))])
+        guided = 0
+        for a in fixed.values():
+            if a.kind == GUIDED:
+                guided += 1
+        out.guided = guided
         return out
 
     def heuristic(self, model: MissionModel, state: MissionState,
