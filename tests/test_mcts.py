@@ -545,3 +545,23 @@ def test_mcts_beats_naive_on_an_imported_subt_world_with_seven_robots():
     diffs = np.array(diffs, dtype=float)
     half_width = 1.96 * diffs.std(ddof=1) / math.sqrt(len(diffs))
     assert diffs.mean() - half_width > 0, (diffs.mean(), half_width)
+
+
+@pytest.mark.parametrize("team", ["urban", "big"])
+def test_leaf_memo_key_holds_everything_the_potential_reads(team, request):
+    """States with one potential_key have one potential; the key drops the clock,
+    tasks and score, so states that differ only there share a memo entry."""
+    from ctaf.planning.value import potential, potential_key
+    model = request.getfixturevalue(team)
+    planner = DPWPlanner(model, DPWConfig(n_iterations=300, depth=5))
+    root = model.belief(model.initial_state())
+    planner.plan(root, np.random.default_rng(1))
+    groups: dict = {}
+    for state in planner.s_state:
+        groups.setdefault(potential_key(model, state), []).append(state)
+    shared = 0
+    for key, states in groups.items():
+        values = {potential(model, s, 0b1110, 0.7) for s in states}
+        assert len(values) == 1, key
+        shared += len({(s.time_s, s.tasks, s.reported) for s in states}) > 1
+    assert shared > 0  # some states differing in clock, tasks or score share a key

@@ -47,7 +47,7 @@ from ctaf.planning.joint_actions import JointActionSampler, count_joint_actions
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
 from ctaf.planning.policy import Policy, fixed_actions
 from ctaf.planning.transitions import Replay, insert, replay
-from ctaf.planning.value import potential
+from ctaf.planning.value import potential, potential_key
 from ctaf.seeding import BlockUniforms
 
 _INF = math.inf
@@ -115,7 +115,7 @@ class DPWPlanner:
         self.root = -1
         self.root_fixed: dict[int, Action] = {}
         self.root_frontier = 0
-        self._leaf_values: dict[MissionState, float] = {}
+        self._leaf_values: dict[tuple, float] = {}
 
     def _add_state(self, state: MissionState) -> int:
         node = self._new_state_node(state)
@@ -321,10 +321,15 @@ class DPWPlanner:
         self._add_action(snode, joint)
 
     def leaf(self, state: MissionState) -> float:
-        """The weighted leaf value of a state where the search stops (memoized per root)."""
-        value = self._leaf_values.get(state)
+        """The weighted leaf value of a state where the search stops.
+
+        Memoized per root on what it reads (``potential_key``: many leaves differ only
+        in their clock, tasks or score).
+        """
+        key = potential_key(self.model, state)
+        value = self._leaf_values.get(key)
         if value is None:
-            value = self._leaf_values[state] = self._leaf_value(state)
+            value = self._leaf_values[key] = self._leaf_value(state)
         return value
 
     def _leaf_value(self, state: MissionState) -> float:

@@ -79,6 +79,17 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     return total
 
 
+def potential_key(model: MissionModel, state: MissionState) -> tuple:
+    """What :func:`potential` reads of ``state``: states with equal keys have equal
+    potential (for one map and frontier), whatever their clock, tasks or score.
+
+    The robots (location, health, cargo), the visited and collapsed masks, coverage,
+    the remaining artifacts, the comms condition, and whether time is up.
+    """
+    return (state.robots, state.visited, state.collapsed, state.coverage, state.remaining,
+            state.comms, state.time_s >= model.rules.time_limit)
+
+
 def _search_memo(rules) -> dict:
     """The per-map memo of :func:`_search_misses`, keyed (robot, sector, visited, collapsed)."""
     memo = rules.memos.get("search_misses")
