@@ -89,12 +89,11 @@ def flyer_call_floor(hazard: str, calls: int = 3000) -> dict:
         step_s = call_s = 0.0
         for _ in range(calls):
             t0 = clock()
-            p.getBasePositionAndOrientation(body, physicsClientId=client)
-            p.getBaseVelocity(body, physicsClientId=client)
-            p.applyExternalForce(body, -1, hover, (0.0, 0.0, 0.0), p.LINK_FRAME,
-                                 physicsClientId=client)
-            p.applyExternalTorque(body, -1, (0.0, 0.0, 0.0), p.WORLD_FRAME,
-                                  physicsClientId=client)
+            # the cheapest form of each call: the client id by position, not keyword
+            p.getBasePositionAndOrientation(body, client)
+            p.getBaseVelocity(body, client)
+            p.applyExternalForce(body, -1, hover, (0.0, 0.0, 0.0), p.LINK_FRAME, client)
+            p.applyExternalTorque(body, -1, (0.0, 0.0, 0.0), p.WORLD_FRAME, client)
             t1 = clock()
             p.stepSimulation(physicsClientId=client)
             t2 = clock()
