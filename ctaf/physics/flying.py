@@ -143,10 +143,9 @@ class FlyingProxy(Proxy):
         if self._step % self.control_every == 0:
             self._update(client)
         self._step += 1
-        p.applyExternalForce(self.body, -1, self._force, _ORIGIN, _LINK_FRAME,
-                             physicsClientId=client)
-        p.applyExternalTorque(self.body, -1, self._torque, _WORLD_FRAME,
-                              physicsClientId=client)
+        # physicsClientId passed by position: pybullet parses keywords ~0.4 us slower
+        p.applyExternalForce(self.body, -1, self._force, _ORIGIN, _LINK_FRAME, client)
+        p.applyExternalTorque(self.body, -1, self._torque, _WORLD_FRAME, client)
 
     def _noise(self) -> list[float]:
         if not self._normals:  # draw in blocks: same sequence whatever the block size
@@ -185,8 +184,8 @@ class FlyingProxy(Proxy):
     def _update(self, client: int) -> None:
         """One controller update: scalar math only (no numpy in the hot loop)."""
         body = self.body
-        (px, py, pz), orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
-        (ux, uy, uz), (o0, o1, o2) = p.getBaseVelocity(body, physicsClientId=client)
+        (px, py, pz), orn = p.getBasePositionAndOrientation(body, client)
+        (ux, uy, uz), (o0, o1, o2) = p.getBaseVelocity(body, client)
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = p.getMatrixFromQuaternion(orn)
         n = self._noise()
         m, sqrt, dtc = self.mass, math.sqrt, self._dtc
