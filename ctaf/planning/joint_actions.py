@@ -20,7 +20,7 @@ from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK
-from ctaf.planning.sampling import ModelMemo, pick_weighted, robot_draws
+from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
 from ctaf.seeding import uniform_list
 
 _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
@@ -74,10 +74,7 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     A small dynamic programme over robots on the number of guided robots, capped at
     ``cap`` so that it stays cheap for large teams.
     """
-    if type(options) is RobotChoices and options.held is fixed:
-        used = options.guided
-    else:
-        used = sum(1 for a in fixed.values() if a.kind == GUIDED)
+    used = sum(1 for a in fixed.values() if a.kind == GUIDED)
     ways = [0] * (capacity + 1)
     if used > capacity:
         return 0
@@ -85,10 +82,7 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     for opt in options:
         if opt is None:
             continue
-        if len(opt) > 2 and opt[2] is not None:  # a choice entry: its unguided part
-            guided = len(opt[0]) - len(opt[2][0])
-        else:
-            guided = sum(1 for a in opt[0] if a.kind == GUIDED)
+        guided = sum(1 for a in opt[0] if a.kind == GUIDED)
         other = len(opt[0]) - guided
         new = [0] * (capacity + 1)
         for g, w in enumerate(ways):
@@ -110,21 +104,13 @@ class RobotChoices(list):
     __slots__ = ("held", "free", "base", "guided")
 
 
-def _choice_entry(actions: list[Action], cum: list) -> tuple:
-    """(actions, cumulative weights, the pair without the guided actions).
+def _not_guided(action: Action) -> bool:
+    return action.kind != GUIDED
 
-    The pair is :func:`ctaf.planning.sampling.keep_weighted` with "not guided" as the
-    test, written inline.
-    """
-    kept, weights = [], []
-    total = prev = 0.0
-    for a, c in zip(actions, cum):
-        if a.kind != GUIDED:
-            total += c - prev
-            kept.append(a)
-            weights.append(total)
-        prev = c
-    return actions, cum, (kept, weights)
+
+def _choice_entry(actions: list[Action], cum: list) -> tuple:
+    """(actions, cumulative weights, the pair without the guided actions)."""
+    return actions, cum, keep_weighted(actions, cum, _not_guided)
 
 
 def risky(model: MissionModel, state: MissionState, i: int, action: Action,

@@ -372,8 +372,7 @@ class DPWPlanner:
         s_open = self.s_open
         a_N, a_Q, a_out, a_out_r, a_out_n = (self.a_N, self.a_Q, self.a_out, self.a_out_r,
                                              self.a_out_n)
-        a_joint, a_trie, a_out_index = self.a_joint, self.a_trie, self.a_out_index
-        lookup = self.lookup if self.config.check_repeat_state else None
+        a_joint, a_trie = self.a_joint, self.a_trie
         step = self.model.step
         # Fresh draws follow the action node's draw trie (exact, see __init__).
         rules = self.model.rules if self._replay else None
@@ -427,28 +426,10 @@ class DPWPlanner:
                                                          rng)
                         spnode, new_node, pos = self._record_outcome(a, sp, r)
                         a_trie[a] = insert(a_trie[a], trace, [pos, r, sp])
-                elif lookup is None:
+                else:
                     sp, r, _ = step(s_state[snode], a_joint[a], rng)
                     self._steps += 1
                     spnode, new_node, _ = self._record_outcome(a, sp, r)
-                else:  # every transition stepped: _record_outcome inline (the hot path)
-                    sp, r, _ = step(s_state[snode], a_joint[a], rng)
-                    self._steps += 1
-                    fresh = len(s_state)
-                    spnode = lookup.setdefault(sp, fresh)
-                    new_node = spnode == fresh
-                    if new_node:
-                        self._new_state_node(sp)
-                        pos = None
-                    else:
-                        pos = a_out_index[a].get(spnode)
-                    if pos is None:
-                        a_out_index[a][spnode] = len(outs)
-                        outs.append(spnode)
-                        a_out_r[a].append(r)
-                        a_out_n[a].append(1)
-                    else:
-                        a_out_n[a][pos] += 1
             else:
                 new_node = False
                 counts = a_out_n[a]
