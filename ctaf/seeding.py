@@ -90,9 +90,9 @@ class BlockUniforms:
 
     def __getattr__(self, name: str):
         """Any other draw of the generator, made at the one-by-one position."""
-        self.sync()
         attr = getattr(self.rng, name)
         if not callable(attr):
+            self.sync()  # e.g. bit_generator: its state must be the one-by-one one
             return attr
 
         def draw(*args, **kwargs):

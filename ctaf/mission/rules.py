@@ -138,11 +138,18 @@ class Rules:
 
         A view of these rules over another map (``planning.belief``) calls this so
         that it never sees the truth's answers. ``memos`` holds such memos for other
-        modules by name (``planning.routes``).
+        modules by name (:meth:`memo`: the planner's routes and leaf terms).
         """
         self._frontier_routes: dict[tuple, list[tuple[int, int]]] = {}  # frontier_moves
         self._actions: dict[tuple, list[Action]] = {}  # robot_actions of an idle robot
         self.memos: dict[str, dict] = {}
+
+    def memo(self, name: str, limit: int = 100_000) -> dict:
+        """Another module's per-map memo ``name`` (in ``memos``), emptied past ``limit``."""
+        memo = self.memos.get(name)
+        if memo is None or len(memo) > limit:
+            memo = self.memos[name] = {}
+        return memo
 
     # -- random draws (the only places the rules touch a generator) ------------
     def _below(self, rng, p: float) -> bool:

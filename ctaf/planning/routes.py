@@ -17,12 +17,10 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
 
     A max-product Dijkstra over known open passages whose supervised success is at
     least ``min_success``, expanding visited sectors only (as the rules do). Ties in
-    probability go to fewer hops. Memoized in ``rules.memos`` (per map); callers must
+    probability go to fewer hops. Memoized in ``rules.memo`` (per map); callers must
     not modify the returned dict.
     """
-    memo = rules.memos.get("routes")
-    if memo is None or len(memo) > 100_000:
-        memo = rules.memos["routes"] = {}
+    memo = rules.memo("routes")
     key = (i, start, visited, collapsed, min_success)
     hit = memo.get(key)
     if hit is not None:
@@ -60,12 +58,10 @@ def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
     """Best supervised success probability from robot ``i``'s sector to each known
     sector it can reach with a positive one (:func:`routes` without a threshold).
 
-    Memoized in ``rules.memos`` (per map); callers must not modify the returned dict.
+    Memoized in ``rules.memo`` (per map); callers must not modify the returned dict.
     """
     rules = model.rules
-    memo = rules.memos.get("reach")
-    if memo is None or len(memo) > 100_000:
-        memo = rules.memos["reach"] = {}
+    memo = rules.memo("reach")
     key = (i, state.robots[i].location, state.visited, state.collapsed)
     hit = memo.get(key)
     if hit is None:

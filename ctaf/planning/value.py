@@ -42,7 +42,7 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     if rules.is_terminal(state):
         return 0.0
     coverage, visited, collapsed = state.coverage, state.visited, state.collapsed
-    memo = _search_memo(rules)
+    memo = rules.memo("search_misses")  # keyed (robot, sector, visited, collapsed)
     miss: dict[int, float] = {}
     beyond: dict[int, float] = {}
     carried = 0.0
@@ -88,14 +88,6 @@ def potential_key(model: MissionModel, state: MissionState) -> tuple:
     """
     return (state.robots, state.visited, state.collapsed, state.coverage, state.remaining,
             state.comms, state.time_s >= model.rules.time_limit)
-
-
-def _search_memo(rules) -> dict:
-    """The per-map memo of :func:`_search_misses`, keyed (robot, sector, visited, collapsed)."""
-    memo = rules.memos.get("search_misses")
-    if memo is None or len(memo) > 100_000:
-        memo = rules.memos["search_misses"] = {}
-    return memo
 
 
 def _search_misses(model: MissionModel, state: MissionState, i: int) -> list[tuple[int, float]]:
