@@ -147,3 +147,45 @@ def test_applied_wrench_holds_over_the_substeps_of_one_call():
     assert single[0] == pytest.approx(4 / 240)    # F = 1 N on 1 kg for 4/240 s
     assert run(4, 1, True) == pytest.approx(single)   # held over all 4 substeps
     assert run(4, 2, False) == pytest.approx(single)  # and cleared after the call
+
+
+def test_foothold_lattice_probes_rings_and_calf_line():
+    """Every candidate's probes are lattice points at the distances the score assumes."""
+    import numpy as np
+
+    from ctaf.physics.legged import _FOOTHOLD_LATTICE
+
+    units, cand, ring, back, back_d, near = _FOOTHOLD_LATTICE
+    assert len(cand) == 37 and len(units) == len(set(map(tuple, units.round(9))))
+    c = units[cand]
+    assert np.all(np.abs(c[:, 0]) <= 3.5) and np.all(np.abs(c[:, 1]) <= 2.0)
+    assert np.allclose(near, np.hypot(c[:, 0], c[:, 1])) and np.all(np.diff(near) >= 0)
+    radius = np.linalg.norm(units[ring] - c[:, None, :], axis=2)
+    assert np.allclose(radius, [0.0] + [1.0] * 6 + [2.0] * 6)
+    behind = units[back] - c[:, None, :]
+    assert np.allclose(behind[:, :, 1], 0.0) and np.allclose(-behind[:, :, 0], back_d)
+
+
+def test_foothold_picker_steps_off_a_block_edge():
+    """With the nominal foothold on the edge of a 10 cm block, the picker puts the foot
+    on flat ground at least a ring radius from the edge and reports that ground's height."""
+    from ctaf.physics.legged import LeggedProxy
+    from ctaf.physics.pb import p
+
+    c = p.connect(p.DIRECT)
+    try:
+        floor = p.createCollisionShape(p.GEOM_BOX, halfExtents=[2, 2, 0.05], physicsClientId=c)
+        block = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.5, 2, 0.05], physicsClientId=c)
+        p.createMultiBody(0, floor, -1, [0, 0, -0.05], physicsClientId=c)
+        p.createMultiBody(0, block, -1, [0.5, 0, 0.05], physicsClientId=c)
+        for yaw in (0.0, 0.3):
+            leg = LeggedProxy()
+            leg.client, leg.body, leg.scale, leg.max_z = c, -2, 1.0, 0.5
+            leg.yaw_des, leg._foothold_pattern = yaw, None
+            xy, h = leg._pick_foothold((0.0, 0.0), 0.0)
+            assert abs(xy[0]) >= 0.07 - 1e-9, xy
+            expected = 0.1 if xy[0] > 0 else 0.0
+            assert h == pytest.approx(expected, abs=1e-6)
+            assert h == pytest.approx(leg._scan([xy], 0.0)[0])
+    finally:
+        p.disconnect(c)
