@@ -70,10 +70,12 @@ def _closest_in_triangle(q: np.ndarray, tri: list[np.ndarray], margin: float) ->
     The triangle shrunk by ``margin`` is the triangle scaled about its incentre by
     (r - margin) / r (r the inradius); if it is empty, the incentre.
     """
+    # Element-wise vector arithmetic on plain floats (the same operations, in the
+    # same order, as on 2-vectors); dot products stay numpy dots of 2-vectors.
     (ax, ay), (bx, by), (dx, dy) = ((float(v[0]), float(v[1])) for v in tri)
-    la = math.hypot(bx - dx, by - dy)   # side lengths opposite a, b, d
-    lb = math.hypot(dx - ax, dy - ay)
-    ld = math.hypot(ax - bx, ay - by)
+    la = math.sqrt(_dot2(bx - dx, by - dy, bx - dx, by - dy))   # np.linalg.norm(b - d)
+    lb = math.sqrt(_dot2(dx - ax, dy - ay, dx - ax, dy - ay))
+    ld = math.sqrt(_dot2(ax - bx, ay - by, ax - bx, ay - by))
     per = la + lb + ld
     if per < 1e-9:
         return np.array((ax, ay))
@@ -91,52 +93,23 @@ def _closest_in_triangle(q: np.ndarray, tri: list[np.ndarray], margin: float) ->
     best, best_d = v[0], math.inf
     for (px, py), (p1x, p1y) in ((v[0], v[1]), (v[1], v[2]), (v[2], v[0])):
         ex, ey = p1x - px, p1y - py
-        s = min(1.0, max(0.0, ((qx - px) * ex + (qy - py) * ey) / max(1e-12, ex * ex + ey * ey)))
+        s = min(1.0, max(0.0, float(_dot2(qx - px, qy - py, ex, ey)
+                                    / max(1e-12, _dot2(ex, ey, ex, ey)))))
         cx, cy = px + s * ex, py + s * ey
-        dd = (qx - cx) ** 2 + (qy - cy) ** 2
+        dd = float(_dot2(qx - cx, qy - cy, qx - cx, qy - cy))
         if dd < best_d:
             best, best_d = (cx, cy), dd
     return np.array(best)
 
 
+def _dot2(ux: float, uy: float, vx: float, vy: float) -> np.float64:
+    """``np.dot`` of the 2-vectors (ux, uy) and (vx, vy), as numpy computes it."""
+    return np.array((ux, uy)).dot(np.array((vx, vy)))
+
+
 def _rotz(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _foothold_lattice() -> tuple[np.ndarray, ...]:
-    """The foothold scan lattice, in units of its spacing (x along the heading).
-
-    Candidates: the hexagonal lattice points within 3.5 spacings ahead or behind
-    and two rows to either side of the nominal foothold (37 points). Probes of a
-    candidate: itself and its two rings of six neighbours (flatness), and the
-    points one to four spacings straight behind it (calf room). Returns the
-    scanned points (105), the candidates, the ring and the calf probes as indices
-    into them, the calf probe distances and the candidates' distances from nominal.
-    """
-    hexes = ((1, 0), (0, 1), (-1, 1), (-1, 0), (0, -1), (1, -1))
-    ring = [(0, 0)] + list(hexes) + [(2 * di, 2 * dj) for di, dj in hexes]
-    back = [(-d, 0) for d in (1, 2, 3, 4)]
-
-    def xy(i: int, j: int) -> tuple[float, float]:
-        return i + 0.5 * j, 0.5 * math.sqrt(3.0) * j
-
-    cands = [(i, j) for j in range(-2, 3) for i in range(-6, 7) if abs(xy(i, j)[0]) <= 3.5]
-    cands.sort(key=lambda c: (math.hypot(*xy(*c)), c))   # nearest first: ties go to it
-    index: dict[tuple[int, int], int] = {}
-    for ci, cj in cands:
-        for di, dj in ring + back:
-            index.setdefault((ci + di, cj + dj), len(index))
-    units = np.array([xy(i, j) for i, j in index])
-
-    def probes(offsets: list[tuple[int, int]]) -> np.ndarray:
-        return np.array([[index[(ci + di, cj + dj)] for di, dj in offsets] for ci, cj in cands])
-
-    return (units, np.array([index[c] for c in cands]), probes(ring), probes(back),
-            np.array([1.0, 2.0, 3.0, 4.0]), np.array([math.hypot(*xy(*c)) for c in cands]))
-
-
-_FOOTHOLD_LATTICE = _foothold_lattice()
 
 
 def leg_ik(foot: np.ndarray, side: float, lateral: float, link: float) -> tuple[float, float, float]:
@@ -304,7 +277,6 @@ class LeggedProxy(Proxy):
     FILTER_S = 0.25          # time constant of the height/pitch filters
     FOOT_LOW_WEIGHT = 0.5    # foothold score per metre above the lowest scanned spot
     CALF_WEIGHT = 5.0        # foothold score per metre of ground above the calf line
-    FOOTHOLD_LATTICE_M = 0.035  # spacing of the foothold scan lattice
     TILT_HOLD = 0.12         # rad of roll (or pitch error) that holds the gait clock
     HOLD_MAX_S = 1.0         # ... for at most this long at a time
     REACH_MAX_M = 0.40       # highest hip above a stance foot (legs 0.5 m; keeps a bent knee)
@@ -417,7 +389,7 @@ class LeggedProxy(Proxy):
         self.gait_t = 0.0
         self.held = 0.0
         self.hold_run = 0.0
-        self.shift = (0.0, 0.0)    # COM correction added to the body position (x, y)
+        self.shift = np.zeros(2)   # COM correction added to the body position
         self._foothold_pattern = None
         self.wait_run = 0.0        # time the clock has waited for support at a swing start
         self.waited = 0.0
@@ -525,41 +497,51 @@ class LeggedProxy(Proxy):
                                  or (terrain is not None and hit[0] != terrain))
                          else hit[3][2] for hit in hits], dtype=float)
 
-    def _pick_foothold(self, nominal: np.ndarray, z_ref: float) -> tuple[np.ndarray, float | None]:
-        """The best scanned spot near ``nominal``, and its ground height.
+    def _pick_foothold(self, nominal: np.ndarray, z_ref: float) -> np.ndarray:
+        """The best scanned spot near ``nominal``.
 
-        One ray batch scans a hexagonal lattice around ``nominal`` (aligned with
-        the heading, spacing ``FOOTHOLD_LATTICE_M``); every candidate and every
-        probe that scores it is a lattice point, so neighbouring candidates share
-        their rays. Scores: flatness over the two rings of neighbours (radius one
-        and two spacings), height above the lowest spot, distance from nominal,
-        and room for the calf, which slants up and back from the foot to the knee
-        (the ground one to four spacings behind the foot must stay under that
-        line). Returns ``nominal`` and None if every candidate saw the robot.
+        Scores: flatness over a 7 cm ring, height above the lowest spot, distance
+        from nominal, and room for the calf, which slants up and back from the
+        foot to the knee (ground behind the foot must stay under that line).
         """
         k = self.scale
-        if self._foothold_pattern is None:   # depends on the scale only: once per trial
-            a = self.FOOTHOLD_LATTICE_M * k
-            units, cand, ring, back, back_d, near = _FOOTHOLD_LATTICE
-            self._foothold_pattern = (units * a, cand, ring, back, back_d * a, near * a * 0.3)
-        local, cand, ring, back, back_d, near = self._foothold_pattern
-        c, s = math.cos(self.yaw_des), math.sin(self.yaw_des)
-        pts = np.asarray(nominal, float)[None, :] + local @ np.array([[c, s], [-s, c]])
-        h = self._scan(pts, z_ref)
-        seen = ~np.isnan(h)
-        if not seen.any():
-            return np.asarray(nominal, float), None
-        low = float(h[seen].min())
-        ring_h, back_h, foot = h[ring], h[back], h[cand]
-        calf = np.maximum(0.0, back_h - (foot[:, None] + 0.8 * back_d - 0.01 * k)).sum(axis=1)
-        # Flat first, then low (the floor between debris is the safest), then near.
-        score = ((ring_h.max(axis=1) - ring_h.min(axis=1)) + self.FOOT_LOW_WEIGHT * (foot - low)
-                 + near + self.CALF_WEIGHT * calf)
-        score[np.isnan(score)] = np.inf   # a NaN: a ray hit the robot
-        best = int(np.argmin(score))
-        if not score[best] < np.inf:
-            return np.asarray(nominal, float), None
-        return pts[cand[best]], float(foot[best])
+        pattern = self._foothold_pattern
+        if pattern is None:   # depends on the scale only: once per trial
+            offsets = [(dx * k, dy * k) for dx in (0.0, -0.04, 0.04, -0.08, 0.08, -0.12, 0.12)
+                       for dy in (0.0, -0.03, 0.03, -0.06, 0.06)]
+            ring = [(0.0, 0.0)] + [(r * k * math.cos(a), r * k * math.sin(a))
+                                   for r in (0.035, 0.07)
+                                   for a in np.linspace(0.0, 2.0 * math.pi, 6, endpoint=False)]
+            back = (0.05 * k, 0.10 * k, 0.15 * k)
+            near = [0.3 * math.hypot(*o) for o in offsets]
+            pattern = self._foothold_pattern = (offsets, np.array(offsets)[:, None, :], ring,
+                                                back, near)
+        offsets, off_arr, ring, back, near = pattern
+        fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
+        probe = ring + [(-d * fx, -d * fy) for d in back]
+        pts = ((np.asarray(nominal, float)[None, None, :] + off_arr)
+               + np.array(probe)[None, :, :]).reshape(-1, 2)
+        h = self._scan(pts, z_ref).reshape(len(offsets), len(probe))
+        best, best_score = nominal, math.inf
+        low = float(np.nanmin(h)) if np.any(~np.isnan(h)) else 0.0
+        n_ring = len(ring)
+        kc = 0.01 * k
+        w_low, w_calf = self.FOOT_LOW_WEIGHT, self.CALF_WEIGHT
+        # Plain floats; max(ring) - min(ring) is np.ptp (the same two elements).
+        hit_robot = np.isnan(h).any(axis=1).tolist()   # a NaN: a ray hit the robot
+        for o, row, o_near, skip in zip(offsets, h.tolist(), near, hit_robot):
+            if skip:
+                continue
+            foot = row[0]
+            calf = sum(max(0.0, hb - (foot + 0.8 * d - kc))
+                       for hb, d in zip(row[n_ring:], back))
+            ring_h = row[:n_ring]
+            # Flat first, then low (the floor between debris is the safest), then near.
+            score = ((max(ring_h) - min(ring_h)) + w_low * (foot - low)
+                     + o_near + w_calf * calf)
+            if score < best_score:
+                best, best_score = nominal + np.array(o), score
+        return best
 
     def _toe_pos(self, leg: str) -> np.ndarray:
         st = p.getLinkState(self.body, self.toe[leg], physicsClientId=self.client)
@@ -634,20 +616,15 @@ class LeggedProxy(Proxy):
                     self.wait_run += dt
                     self.waited += dt
                     target = _closest_in_triangle(com[:2], tri, self.TARGET_M * self.scale)
-                    gain = self.SHIFT_K * dt
-                    sx = self.shift[0] + gain * float(target[0] - com[0])
-                    sy = self.shift[1] + gain * float(target[1] - com[1])
-                    n = math.hypot(sx, sy)
+                    self.shift += self.SHIFT_K * dt * (target - com[:2])
+                    n = float(np.linalg.norm(self.shift))
                     lim = self.SHIFT_MAX_M * self.scale
                     if n > lim:
-                        sx, sy = sx * lim / n, sy * lim / n
-                    self.shift = (sx, sy)
+                        self.shift *= lim / n
                 else:
                     self.wait_run = 0.0
             if not waiting and not self.swing:   # four feet down: let the correction fade
-                if self.shift[0] or self.shift[1]:
-                    fade = max(0.0, 1.0 - dt / self.SHIFT_FADE_S)
-                    self.shift = (self.shift[0] * fade, self.shift[1] * fade)
+                self.shift *= max(0.0, 1.0 - dt / self.SHIFT_FADE_S)
         if walking:
             self.gait_t += dt
         # Lane frame: from the start towards the goal centre; stop over the goal centre.
@@ -713,7 +690,7 @@ class LeggedProxy(Proxy):
         self.z_des += k * (z_t - self.z_des)
 
         sx, sy = -math.sin(self.yaw_des), math.cos(self.yaw_des)
-        sh0, sh1 = self.shift
+        sh0, sh1 = self.shift.tolist()
         base = (self.pos_des[0] + sway_y * sx + sh0,
                 self.pos_des[1] + sway_y * sy + sh1, self.z_des)
         # Attitude feedback: command the stance legs to roll the trunk past level by
@@ -746,8 +723,9 @@ class LeggedProxy(Proxy):
             over = self.terrain.max_height(float(start[0]), float(goal[0])) + toe_r
             clearance = cap["swing_clearance_m"] * self.scale
         else:  # unknown ground (rubble): scan it, pick a flat foothold near nominal
-            goal[:2], h = self._pick_foothold(goal[:2], start[2])
-            goal[2] = (start[2] - toe_r if h is None else h) + toe_r
+            goal[:2] = self._pick_foothold(goal[:2], start[2])
+            h = self._scan(np.array([goal[:2]]), start[2])[0]
+            goal[2] = (start[2] - toe_r if np.isnan(h) else h) + toe_r
             # Rows q + o for q on the path (f = 0..1), o in (0 * side, side, -side).
             path = (start[:2][None, :]
                     + np.linspace(0.0, 1.0, 7)[:, None] * (goal[:2] - start[:2])[None, :])
