@@ -6,6 +6,8 @@ import csv
 import subprocess
 import sys
 
+import pytest
+
 from ctaf.experiments.formations import run_formations, team_scenario
 from ctaf.experiments.metrics import mean_ci
 
@@ -40,7 +42,27 @@ def test_cli_compare_writes_tables(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "supervision" in proc.stdout and "random" in proc.stdout
     md = (tmp_path / "compare.md").read_text().splitlines()
-    assert md[0].startswith("| policy") and len(md) == 5
+    assert md[0].startswith("| policy") and md[4].startswith("| random") and md[5] == ""
+    assert "paired by episode" in proc.stdout
+    paired = list(csv.DictReader(open(tmp_path / "paired.csv")))
+    assert [(r["policy"], r["against"], r["episodes"]) for r in paired] == [
+        ("supervision", "naive", "40"), ("supervision", "random", "40")]
+
+
+def test_paired_differences_pair_episodes_by_index():
+    from ctaf.experiments.compare import paired_differences
+
+    def rows(rewards):
+        return [{"index": k, "reward": r, "robot_failures": 0, "mission_time_s": 10.0 * r}
+                for k, r in enumerate(rewards)]
+
+    same = paired_differences({"a": rows([1, 5, 2, 7]), "b": rows([1, 5, 2, 7])}, ["a", "b"])
+    assert same[0]["reward"] == {"mean": 0.0, "ci95": [0.0, 0.0]}
+    shifted = paired_differences({"a": rows([2, 6, 3, 8]), "b": rows([1, 5, 2, 7])}, ["a", "b"])
+    assert shifted[0]["reward"]["ci95"] == [1.0, 1.0]
+    assert shifted[0]["mission_time_s"]["mean"] == pytest.approx(10.0)
+    with pytest.raises(ValueError, match="do not pair"):
+        paired_differences({"a": rows([1, 2]), "b": rows([1, 2])[::-1]}, ["a", "b"])
 
 
 def test_cli_compare_rejects_unknown_policy():

@@ -1,34 +1,70 @@
-"""Compare policies on one scenario: a table of means with 95% CIs, as text, CSV and Markdown."""
+"""Compare policies on one scenario: a table of means with 95% CIs, as text, CSV and Markdown.
+
+Episode ``k`` of every policy uses the same seed (the run seed and ``k``), so the
+episodes are paired; the reward difference of the first policy to each other one is
+reported per episode pair (its interval is usually much narrower than the two CIs).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ctaf.experiments.metrics import METRICS, fmt_ci, format_table, summarize, write_csv
+from ctaf.experiments.metrics import METRICS, fmt_ci, format_table, mean_ci, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import Scenario
 
 HEADERS = ["policy", "reward", "robot_failures", "mission_time_s", "explored_fraction"]
+PAIRED_HEADERS = ["difference", "reward", "robot_failures", "mission_time_s", "episodes"]
+
+
+def paired_differences(rows: dict[str, list[dict]], policies: list[str]) -> list[dict]:
+    """Per-episode differences of ``policies[0]`` minus each other policy.
+
+    Args:
+        rows: result rows per policy, in episode order (episode k of each shares a seed).
+        policies: the policies, the first one being the reference.
+
+    Returns:
+        One ``{"policy", "against", "episodes", metric: {"mean", "ci95"}}`` per other policy.
+    """
+    first, out = policies[0], []
+    for name in policies[1:]:
+        pairs = list(zip(rows[first], rows[name]))
+        if len(rows[first]) != len(rows[name]) or any(a["index"] != b["index"] for a, b in pairs):
+            raise ValueError(f"episodes of {first} and {name} do not pair up")
+        diff = {m: mean_ci([a[m] - b[m] for a, b in pairs])
+                for m in ("reward", "robot_failures", "mission_time_s")}
+        out.append({"policy": first, "against": name, "episodes": len(pairs), **diff})
+    return out
 
 
 def compare_policies(scenario: Scenario, policies: list[str], episodes: int, seed: int,
                      workers: int = 1, out_dir: str | Path | None = None,
                      calibration: str | None = None, prior: bool = False,
                      policy_options: dict[str, dict] | None = None) -> tuple[str, dict]:
-    """Run each policy for ``episodes`` episodes; return the printed table and summaries.
+    """Run each policy for ``episodes`` episodes; return the printed tables and summaries.
 
-    With ``out_dir``, writes ``compare.csv``, ``compare.md`` and appends the raw rows to
-    ``rows.jsonl`` (rerunning resumes from it).
+    The text holds the table of means and, with two or more policies, the paired
+    differences of the first policy to the others (:func:`paired_differences`). With
+    ``out_dir``, writes ``compare.csv``, ``compare.md``, ``paired.csv`` and appends the
+    raw rows to ``rows.jsonl`` (rerunning resumes from it).
     """
-    summaries = {}
+    summaries, all_rows = {}, {}
     store = Path(out_dir) / "rows.jsonl" if out_dir else None
     for name in policies:
         rows = run_episodes(scenario, name, episodes, seed, workers,
                             policy_options=(policy_options or {}).get(name),
                             calibration=calibration, prior=prior, store=store)
+        all_rows[name] = rows
         summaries[name] = summarize(rows)
     body = [[name] + [fmt_ci(summaries[name][m]) for m in METRICS] for name in policies]
     table = format_table(HEADERS, body)
+    paired = paired_differences(all_rows, policies) if len(policies) > 1 else []
+    paired_body = [[f"{d['policy']} - {d['against']}"]
+                   + [fmt_ci(d[m]) for m in PAIRED_HEADERS[1:-1]] + [d["episodes"]]
+                   for d in paired]
+    if paired:
+        table += "\npaired by episode (same seeds):\n" + format_table(PAIRED_HEADERS, paired_body)
     if out_dir:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -37,5 +73,15 @@ def compare_policies(scenario: Scenario, policies: list[str], episodes: int, see
                           for m in METRICS for k in ("mean", "ci")] for name in policies]
         write_csv(out / "compare.csv", ["policy"] + [f"{m}_{k}" for m in METRICS
                                                      for k in ("mean", "ci95")], flat)
-        (out / "compare.md").write_text(format_table(HEADERS, body, markdown=True) + "\n")
+        md = format_table(HEADERS, body, markdown=True) + "\n"
+        if paired:
+            md += ("\nPaired by episode (same seeds):\n\n"
+                   + format_table(PAIRED_HEADERS, paired_body, markdown=True) + "\n")
+            write_csv(out / "paired.csv",
+                      ["policy", "against", "episodes"] + [f"{m}_{k}" for m in PAIRED_HEADERS[1:-1]
+                                                           for k in ("mean", "ci95_lo", "ci95_hi")],
+                      [[d["policy"], d["against"], d["episodes"]]
+                       + [f"{v:.4f}" for m in PAIRED_HEADERS[1:-1]
+                          for v in (d[m]["mean"], *d[m]["ci95"])] for d in paired])
+        (out / "compare.md").write_text(md)
     return table, summaries
