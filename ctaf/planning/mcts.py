@@ -450,23 +450,16 @@ class DPWPlanner:
                 break
         q = leaf
         half_life = cfg.half_life_s
-        if half_life is None:
-            for s, a, r in reversed(path):
-                q = r + gamma * q
-                n = a_N[a] + 1
-                a_N[a] = n
-                a_Q[a] += (q - a_Q[a]) / n
-                s_N[s] += 1
-        else:
-            child = snode
-            for s, a, r in reversed(path):
-                fade = 0.5 ** ((s_state[child].time_s - s_state[s].time_s) / half_life)
-                q = fade * (r + gamma * q)
-                n = a_N[a] + 1
-                a_N[a] = n
-                a_Q[a] += (q - a_Q[a]) / n
-                s_N[s] += 1
-                child = s
+        child = snode
+        for s, a, r in reversed(path):
+            q = r + gamma * q
+            if half_life is not None:  # the return fades over the step's model time
+                q *= 0.5 ** ((s_state[child].time_s - s_state[s].time_s) / half_life)
+            n = a_N[a] + 1
+            a_N[a] = n
+            a_Q[a] += (q - a_Q[a]) / n
+            s_N[s] += 1
+            child = s
         return q
 
     def _traced_step(self, state: MissionState, joint: JointAction, drawn: list,
