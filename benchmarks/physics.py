@@ -60,8 +60,9 @@ def flyer_call_floor(hazard: str, calls: int = 3000) -> dict:
     In the flyer's own scene (same terrain, body and substeps, hovering 0.8 m above
     the start so nothing touches), one control period needs at least a state read
     (pose, velocity) and the wrench it applies (force, torque): the four pybullet
-    calls of a controller that does no arithmetic at all. Times those calls beside the stepSimulation call they go with; the ratio
-    stepSim / (stepSim + calls) bounds what any Python controller can reach.
+    calls of a controller that does no arithmetic at all. Times those calls beside
+    the stepSimulation call they go with; the ratio stepSim / (stepSim + calls)
+    bounds what any Python controller can reach.
     """
     from ctaf.physics.pb import p
     from ctaf.physics.quiet import quiet
