@@ -29,7 +29,11 @@ class DPWConfig:
             #children <= k_action * N(s)^alpha_action.
         k_state, alpha_state: a new outcome is sampled at an action node while
             #children <= k_state * n(s,a)^alpha_state; otherwise a stored (s', r) is
-            reused, weighted by how often it was seen.
+            reused, drawn in proportion to its weight (see ``count_reuses``).
+        count_reuses: a reuse adds to the weight of the outcome it drew (visit-weighted
+            reuse, the default). False weighs outcomes by the fresh draws only, as
+            MCTS.jl draws from its list of generated transitions (docs/planner.md
+            has the measured comparison).
         keep_tree: reuse the subtree under the new root between decisions.
         check_repeat_state: merge identical states through one dictionary.
         check_repeat_action: never add the same joint action twice under a node.
@@ -95,6 +99,7 @@ class DPWConfig:
     alpha_action: float = 0.5
     k_state: float = 2.0
     alpha_state: float = 0.3
+    count_reuses: bool = True
     keep_tree: bool = False
     check_repeat_state: bool = True
     check_repeat_action: bool = True

@@ -11,7 +11,8 @@ Search, per iteration, from the root down to ``depth``:
 * action widening: a new joint action while #children <= k_a N(s)^alpha_a;
 * selection: UCB q + c sqrt(log N(s) / n(s,a));
 * state widening: a fresh (s', r) while #outcomes <= k_s n(s,a)^alpha_s, else a
-  stored one, weighted by how often it was seen; identical states share one node;
+  stored one, weighted by how often it was drawn (reuses count unless
+  ``count_reuses`` is off, as in MCTS.jl); identical states share one node;
   a fresh draw follows the action node's draw trie (:mod:`ctaf.planning.transitions`)
   and steps the model only when its draws leave the paths sampled so far
   (``replay_transitions``: the same search, draw for draw);
@@ -108,7 +109,7 @@ class DPWPlanner:
         self.a_Q: list[float] = []
         self.a_out: list[list[int]] = []       # outcome state nodes
         self.a_out_r: list[list[float]] = []   # their rewards
-        self.a_out_n: list[list[int]] = []     # how often each was drawn
+        self.a_out_n: list[list[int]] = []     # its weight: how often it was drawn
         self.a_out_index: list[dict] = []      # state node -> position in a_out
         self.a_trie: list = []                 # draw trie of its sampled steps
         self.lookup: dict[MissionState, int] = {}
@@ -367,6 +368,7 @@ class DPWPlanner:
         cfg = self.config
         gamma = cfg.discount
         robot_value = cfg.robot_value
+        count_reuses = cfg.count_reuses
         s_terminal, s_children, s_N, s_state = (self.s_terminal, self.s_children, self.s_N,
                                                 self.s_state)
         s_open = self.s_open
@@ -441,7 +443,8 @@ class DPWPlanner:
                     acc += counts[pos]
                 spnode = outs[pos]
                 r = a_out_r[a][pos]
-                counts[pos] += 1
+                if count_reuses:
+                    counts[pos] += 1
             path.append((snode, a, r))
             snode = spnode
             depth -= 1
