@@ -424,7 +424,7 @@ def test_mcts_matches_supervision_in_reward_in_much_less_time(urban):
     difference must reach -5% of supervision's mean reward, and the missions must be
     at least 20% shorter on average. Measured over 3000 paired episodes, mcts earns
     2-4% less than supervision (docs/planner.md); "no significant difference at 200
-    episodes" held on these seeds only by a few hundredths and broke under a
+    episodes" held on these seeds by 0.004 only and broke under a
     calibration change within its noise. The primitive tree (``goal_options="off"``)
     gives missions 19% shorter on these episodes and fails; goal options give ~35%.
     """
