@@ -10,8 +10,6 @@ SEARCH = 2     # local-search: stay and search intensively
 STAY = 3       # hold position (e.g. as a radio relay)
 
 ACTION_NAMES = ("frontier-seeking", "guided-exploration", "local-search", "stay")
-NAIVE_KINDS = (FRONTIER, STAY, SEARCH)
-SUPERVISION_KINDS = (GUIDED, STAY, SEARCH)
 
 
 class Action(NamedTuple):
