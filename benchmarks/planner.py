@@ -17,6 +17,8 @@ Measures, in one run:
   (stepped or replayed) instead, i.e. against what plain stepping would cost;
   ``tree_overhead_replay_off`` is the same tree with replay off (every transition
   a ``step``): the tree's own bookkeeping against the model it drives;
+  ``tree_overhead_floor`` is ``tree_overhead`` for a tree whose own work cost
+  nothing (the search's steps, traced for the draw tries, against raw steps);
 * decision quality at equal time: mean urban reward over N episodes when each
   planner is the policy in the same SimPy world with the same per-decision budget.
 
@@ -307,6 +309,9 @@ def main(argv=None) -> int:
     res["tree_overhead_replay_off"] = c_off["tree_overhead"]
     b = iteration_breakdown(urban, states, args.iterations, depth)
     res["urban_iteration_breakdown_us"] = b
+    # What tree_overhead would be if the tree's own work cost nothing: the search's
+    # steps (traced, on the draw tries' generators) against raw steps.
+    res["tree_overhead_floor"] = b["steps"] / (c["steps_per_iteration"] * c["raw_step_us"])
     g = goal_option_rate(urban, states, args.iterations, depth)
     res["urban"] = {"ctaf": c, "pomdp_py": p, "ctaf_goal_options": g, "ctaf_replay_off": c_off}
     big, name = subt_model()
@@ -341,6 +346,10 @@ def main(argv=None) -> int:
           f"widening {b['widening']:.0f}, rollout policy {b['rollout_policy']:.0f}, "
           f"leaf values {b['leaf']:.0f}, node creation {b['nodes']:.0f}, "
           f"descent/selection/backup {b['descent_and_backup']:.0f}")
+    print(f"  urban  tree overhead floor {res['tree_overhead_floor']:.2f}: the per-step "
+          f"figure if the tree's own work cost nothing (its steps alone, "
+          f"{b['steps'] / c['steps_per_iteration']:.1f} us each against "
+          f"{c['raw_step_us']:.1f} raw)")
     print(f"  urban  ctaf goal options (the shipped urban planner) "
           f"{g['iterations_per_s']:.0f} it/s ({g['primitive_steps_per_iteration']:.1f} "
           f"primitive steps/it, {depth} goals deep)")
