@@ -170,9 +170,10 @@ def test_same_seed_same_decision(urban):
 
 
 @pytest.mark.parametrize("team", ["urban", "big"])
-@pytest.mark.parametrize("keep_tree", [False, True])
-def test_replaying_transitions_is_exact(team, keep_tree, request):
-    """Replay on or off: the same tree, draw for draw, with fewer generative steps."""
+@pytest.mark.parametrize("keep_tree,prior", [(False, 0.0), (True, 0.0), (False, 1.0)])
+def test_replaying_transitions_is_exact(team, keep_tree, prior, request):
+    """Replay on or off: the same tree, draw for draw, with fewer generative steps
+    (also with the frontier prior's arrival reward on the model)."""
     model = request.getfixturevalue(team)
     rng = np.random.default_rng(5)
     replayed = 0
@@ -180,7 +181,7 @@ def test_replaying_transitions_is_exact(team, keep_tree, request):
         state = model.belief(model.initial_state(rng))
         for _ in range(k):
             state, _, _ = model.step(state, naive_joint(model, state), rng)
-        cfg = DPWConfig(n_iterations=150, depth=5, keep_tree=keep_tree)
+        cfg = DPWConfig(n_iterations=150, depth=5, keep_tree=keep_tree, frontier_value=prior)
         on = DPWPlanner(model, cfg)
         off = DPWPlanner(model, cfg.with_options(replay_transitions=False))
         rng_on, rng_off = np.random.default_rng(k), np.random.default_rng(k)

@@ -148,22 +148,39 @@ def test_sampled_joint_goals_do_not_share_targets(urban, options):
     assert best[LEGGED].target != best[WHEELED].target
 
 
-def test_frontier_value_counts_while_a_robot_can_reach_the_frontier(urban):
+def test_frontier_value_counts_until_a_robot_reaches_the_frontier(urban):
     visited = 1 << M0 | 1 << M1
     state = _at(urban, [M1, M1], visited, (2, 2, 0, 0, 0, 0, 0))
     frontier = 1 << M4
     base = potential(urban, state)
-    with_prior = potential(urban, state, frontier, 1.0)
-    d = urban.rules.search_detection * urban.rules.perception[LEGGED]
-    p = urban.rules.p_cross[LEGGED][3][1] * d
-    assert with_prior - base == pytest.approx(p)
-    # standing there keeps it; losing the legged robot (the only one able) loses it
+    # only the legged robot can take the stairs to m4: its supervised success
+    p = urban.rules.p_cross[LEGGED][3][1]
+    assert potential(urban, state, frontier, 1.0) - base == pytest.approx(p)
+    # reached: the prior was paid on arrival (FrontierPrior), the leaf drops it
     there = state._replace(robots=(RobotState(M4, MOBILE | PERCEIVING, 0), state.robots[1]),
                            visited=visited | 1 << M4)
-    assert potential(urban, there, frontier, 1.0) - potential(urban, there) == \
-        pytest.approx(d)
+    assert potential(urban, there, frontier, 1.0) == pytest.approx(potential(urban, there))
+    # losing the legged robot, the only one able, loses it too
     lost = state._replace(robots=(RobotState(M1, 4, 0), state.robots[1]))
     assert potential(urban, lost, frontier, 1.0) == pytest.approx(potential(urban, lost), abs=1e-4)
+
+
+def test_frontier_prior_pays_per_sector_first_reached(urban):
+    from ctaf.planning.belief import FrontierPrior
+    prior = FrontierPrior(urban, 0.7)
+    state = _at(urban, [M1, M1], 1 << M0 | 1 << M1, (2, 2, 0, 0, 0, 0, 0))
+    joint = (Action(GUIDED, M4), FRONTIER_ACTION)  # legged down the stairs, wheeled on
+    paid = 0
+    for seed in range(20):
+        sp, r, _ = urban.step(state, joint, np.random.default_rng(seed))
+        sp2, r2, _ = prior.step(state, joint, np.random.default_rng(seed))
+        assert sp2 == sp
+        new = bin(sp.visited & ~state.visited).count("1")
+        assert r2 - r == pytest.approx(0.7 * new)
+        paid += new > 0
+    assert paid > 0
+    assert DPWConfig(frontier_value=1.0, large_team_frontier_value=0.0).frontier_prior(7, 1) == 0.0
+    assert DPWConfig(frontier_value=1.0, large_team_frontier_value=0.0).frontier_prior(2, 1) == 1.0
 
 
 def test_goal_planner_is_deterministic_and_returns_goals(urban, options):

@@ -11,6 +11,9 @@ reachable and hold artifacts drawn lazily from their prior, but reveal nothing
 beyond them in simulation (pessimistic about unexplored structure). The receding
 horizon re-plans as soon as real exploration reveals more. No rule is rewritten:
 only the map tables the rules read are narrowed.
+
+What lies past the frontier is valued, not simulated: :class:`FrontierPrior` gives the
+planner a reward for reaching an unexplored sector (``DPWConfig.frontier_value``).
 """
 
 from __future__ import annotations
@@ -66,3 +69,31 @@ class BeliefModels:
         if view is None:
             view = self._cache[visited] = restricted_model(self.model, visited)
         return view
+
+
+class FrontierPrior:
+    """A generative model that also pays ``value`` per sector first reached.
+
+    Reaching a frontier sector reveals its passages, and what lies past them is
+    unknown to the belief; the prior values that at ``value`` per sector, paid in the
+    step whose arrival marks the sector visited. The bonus depends on the step's
+    outcome only, so draw-trie replay stays exact. Everything else is the wrapped
+    model's; the mission's own reward is unchanged outside the planner.
+    """
+
+    def __init__(self, model, value: float):
+        self.model = model
+        self.value = value
+        self.rules = model.rules
+        self.n_robots = model.n_robots
+        self.capacity = model.capacity
+
+    def __getattr__(self, name):
+        return getattr(self.model, name)
+
+    def step(self, state, action, rng):
+        sp, r, info = self.model.step(state, action, rng)
+        new = sp.visited & ~state.visited
+        if new:
+            r += self.value * bin(new).count("1")
+        return sp, r, info

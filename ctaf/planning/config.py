@@ -50,11 +50,15 @@ class DPWConfig:
         leaf_value: value of a non-terminal state where the horizon (or the
             rollout) ends: ``potential`` (:mod:`ctaf.planning.value`) or ``none`` (0).
         leaf_weight: scale of the leaf value (< 1: reward in hand beats prospects).
-        frontier_value: expected reward beyond each sector that is a frontier at the
-            root (known, unvisited), counted in the potential leaf value while some
-            robot can still reach it (:func:`ctaf.planning.value.potential`). The
-            planner's map ends at the frontier; this is its prior for what lies
-            past it. 0 = off.
+        frontier_value: the planner's prior for what lies past the frontier (its map
+            ends there): a planning-only reward earned when a robot first reaches a
+            sector that was a frontier at the root (known, unvisited), and counted in
+            the potential leaf value for such sectors not yet reached, while some
+            robot can still reach them (:class:`ctaf.planning.belief.FrontierPrior`,
+            :func:`ctaf.planning.value.potential`). The mission reward reported is
+            unchanged. 0 = off.
+        large_team_frontier_value: ``frontier_value`` for a large team (``None``: no
+            difference).
         robot_value: added to the leaf value per robot still operational, a small
             planning-only term that makes losing a robot for nothing strictly worse
             (the mission reward reported is unchanged).
@@ -109,6 +113,7 @@ class DPWConfig:
     leaf_value: str = "potential"
     leaf_weight: float = 0.5
     frontier_value: float = 0.0
+    large_team_frontier_value: float | None = None
     robot_value: float = 0.0
     discount: float = 1.0
     half_life_s: float | None = None
@@ -163,6 +168,13 @@ class DPWConfig:
                 and self.is_large_team(n_robots, capacity):
             return self.large_team_autonomous_success
         return self.min_autonomous_success
+
+    def frontier_prior(self, n_robots: int, capacity: int) -> float:
+        """The ``frontier_value`` in force for a team of ``n_robots``."""
+        if self.large_team_frontier_value is not None \
+                and self.is_large_team(n_robots, capacity):
+            return self.large_team_frontier_value
+        return self.frontier_value
 
     def is_large_team(self, n_robots: int, capacity: int) -> bool:
         """At least ``large_team_size`` robots per supervisor slot."""

@@ -42,7 +42,7 @@ from ctaf.mission.actions import (ACTION_NAMES, GUIDED, SEARCH_ACTION, STAY_ACTI
                                   JointAction)
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
-from ctaf.planning.belief import BeliefModels
+from ctaf.planning.belief import BeliefModels, FrontierPrior
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.joint_actions import JointActionSampler, count_joint_actions
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
@@ -67,7 +67,8 @@ class DPWPlanner:
     def __init__(self, model: MissionModel, config: DPWConfig | None = None,
                  sampler=None):
         self.config = config or DPWConfig()
-        self.model = model
+        self.frontier_value = self.config.frontier_prior(model.n_robots, model.capacity)
+        self.use_model(model)
         depth = self.config.depth
         if depth is None:
             depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
@@ -90,6 +91,11 @@ class DPWPlanner:
         self._steps = 0  # generative steps of the current search
         self._replayed = 0  # fresh draws answered by a draw trie instead of a step
         self._new_tree()
+
+    def use_model(self, model) -> None:
+        """Search ``model`` from now on (with the frontier prior when it is set)."""
+        self.model = FrontierPrior(model, self.frontier_value) if self.frontier_value \
+            else model
 
     # -- tree storage ------------------------------------------------------------
     def _new_tree(self) -> None:
@@ -343,7 +349,7 @@ class DPWPlanner:
         if cfg.leaf_value == "none":
             return value
         return value + cfg.leaf_weight * potential(self.model, state, self.root_frontier,
-                                                   cfg.frontier_value)
+                                                   self.frontier_value)
 
     def _grow_tables(self, n: int) -> None:
         """Widening thresholds k N^alpha, 1/sqrt(n) and c sqrt(log N), up to ``n``."""
@@ -702,9 +708,9 @@ class MCTSPolicy(Policy):
         if view is not self.last_view:
             if self.goal_options:
                 self.option_model = OptionModel.for_config(view, cfg)
-                planner.model = self.option_model
+                planner.use_model(self.option_model)
             else:
-                planner.model = view
+                planner.use_model(view)
             planner._new_tree()  # a tree grown on another known map is stale
             self.last_view = view
         self.plans += 1

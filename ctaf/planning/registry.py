@@ -12,7 +12,8 @@ POLICY_NAMES = ("naive", "supervision", "random", "mcts")
 DEFAULT_MCTS = DPWConfig(n_iterations=100, min_success=0.5, min_autonomous_success=0.9,
                          large_team_size=3, large_team_autonomous_success=0.5,
                          rollout="hybrid", half_life_s=1800.0, final_action="visits",
-                         prune_dominated=True, goal_options="small-teams")
+                         prune_dominated=True, goal_options="small-teams",
+                         frontier_value=1.0, large_team_frontier_value=0.0)
 SEARCH_FIRST = True
 
 

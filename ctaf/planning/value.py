@@ -34,9 +34,9 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     Args:
         frontier: bit mask of the sectors that were frontier sectors (known,
             unvisited) at the planning root: what lies beyond them is unknown.
-        frontier_value: expected reward beyond each such sector. It counts like
-            hidden artifacts that are never used up, so it stays while some robot
-            can still reach the sector and explore on, and it is lost with them.
+        frontier_value: the prior value of reaching each such sector not yet
+            visited (``DPWConfig.frontier_value``), weighted by the chance that some
+            robot reaches it: 1 - prod_i (1 - P_i(reach k)).
     """
     rules = model.rules
     if rules.is_terminal(state):
@@ -46,6 +46,7 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     miss: dict[int, float] = {}
     beyond: dict[int, float] = {}
     carried = 0.0
+    unexplored = frontier & ~visited if frontier_value else 0
     for i, r in enumerate(state.robots):
         status = r.status
         if not status & MOBILE or status & FAILED:
@@ -55,6 +56,10 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
             reach = reach_probabilities(model, state, i)
             home = max((p for k, p in reach.items() if base_mask >> k & 1), default=0.0)
             carried += r.unreported * home
+        if unexplored:  # reaching a frontier sector reveals what lies past it
+            for k, p in reach_probabilities(model, state, i).items():
+                if unexplored >> k & 1:
+                    beyond[k] = beyond.get(k, 1.0) * (1.0 - p)
         if not status & PERCEIVING:
             continue
         key = (i, r.location, visited, collapsed)
@@ -65,11 +70,6 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
             if coverage[k] < 2:
                 m = miss.get(k)
                 miss[k] = keep if m is None else m * keep
-        if frontier and frontier_value:  # a zero value adds exactly 0.0
-            for k, keep in terms:
-                if frontier >> k & 1:
-                    m = beyond.get(k)
-                    beyond[k] = keep if m is None else m * keep
     total = carried
     expected_hidden = rules.expected_hidden
     for k, m in miss.items():
