@@ -51,13 +51,13 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
         status = r.status
         if not status & MOBILE or status & FAILED:
             continue
+        reach = reach_probabilities(model, state, i) if r.unreported or unexplored else None
         if r.unreported:
             base_mask = rules.comms.tables(state.comms)[1]
-            reach = reach_probabilities(model, state, i)
             home = max((p for k, p in reach.items() if base_mask >> k & 1), default=0.0)
             carried += r.unreported * home
         if unexplored:  # reaching a frontier sector reveals what lies past it
-            for k, p in reach_probabilities(model, state, i).items():
+            for k, p in reach.items():
                 if unexplored >> k & 1:
                     beyond[k] = beyond.get(k, 1.0) * (1.0 - p)
         if not status & PERCEIVING:
