@@ -53,6 +53,49 @@ def test_stair_footholds_keep_off_riser_edges():
     assert terrain.limit_rise(0.9, 1.2, 0.08) == 1.2
 
 
+def _reference_foothold(proxy, nominal, h):
+    """The foothold rule scored one candidate at a time (the picker scores all at once)."""
+    offsets, _, ring, back, near = proxy._foothold_pattern
+    low = float(np.nanmin(h)) if np.any(~np.isnan(h)) else 0.0
+    kc = 0.01 * proxy.scale
+    best, best_score = nominal, math.inf
+    for o, row, o_near in zip(offsets, h.tolist(), near.tolist()):
+        if any(math.isnan(v) for v in row):
+            continue
+        foot = row[0]
+        calf = sum(max(0.0, hb - (foot + 0.8 * d - kc)) for hb, d in zip(row[len(ring):], back))
+        score = ((max(row[:len(ring)]) - min(row[:len(ring)]))
+                 + proxy.FOOT_LOW_WEIGHT * (foot - low) + o_near + proxy.CALF_WEIGHT * calf)
+        if score < best_score:
+            best, best_score = nominal + np.array(o), score
+    return best
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_rubble_foothold_is_the_best_scored_candidate(case):
+    rng = np.random.default_rng(case)
+    proxy = LeggedProxy()
+    proxy.scale, proxy.yaw_des, proxy._foothold_pattern = 1.0, float(rng.uniform(-1, 1)), None
+    scans = []
+
+    def scan(pts, z_ref):
+        h = np.round(rng.uniform(0.0, 0.2, len(pts)), 2)
+        if case % 2:  # flat ground with nominal blocked: symmetric candidates tie
+            h[:] = 0.0
+            h[:16] = np.nan
+        h[rng.random(len(pts)) < (0.03 if case < 5 else 1.0)] = np.nan  # rays on the robot
+        scans.append(h)
+        return h
+
+    proxy._scan = scan
+    nominal = rng.uniform(-1.0, 1.0, 2)
+    got = proxy._pick_foothold(nominal, 0.0)
+    want = _reference_foothold(proxy, nominal, scans[0].reshape(35, -1))
+    assert np.array_equal(got, want)
+    if case == 5:  # every candidate hit the robot: stay at nominal
+        assert np.array_equal(got, nominal)
+
+
 def test_capability_parameters_are_explicit():
     cap = LeggedProxy().capability
     for key in ("leg_length_m", "step_height_m", "body_mass_kg", "speed_mps"):

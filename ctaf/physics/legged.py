@@ -179,7 +179,7 @@ class TerrainModel:
         self.floor_z = float(g.get("floor_z", 0.0))
         self.edges = np.asarray(g.get("edges_x", []), dtype=float)
         self.treads = np.asarray(g.get("tread_z", []), dtype=float)
-        self.known = course.hazard in ("stairs", "flat", "passage") or len(self.edges) > 0
+        self.known = course.hazard in ("stairs", "flat", "passage", "shaft") or len(self.edges) > 0
         if len(self.treads) != len(self.edges):
             n = min(len(self.treads), len(self.edges))
             self.edges, self.treads = self.edges[:n], self.treads[:n]
@@ -389,10 +389,9 @@ class LeggedProxy(Proxy):
         self.gait_t = 0.0
         self.held = 0.0
         self.hold_run = 0.0
-        self.shift = np.zeros(2)   # COM correction added to the body position
+        self.shift_x = self.shift_y = 0.0   # COM correction added to the body position
         self._foothold_pattern = None
         self.wait_run = 0.0        # time the clock has waited for support at a swing start
-        self.waited = 0.0
         return self.body
 
     def _constants(self) -> None:
@@ -491,11 +490,18 @@ class LeggedProxy(Proxy):
         to = frm.copy()
         to[:, 2] = top - 2.0
         hits = p.rayTestBatch(frm, to, physicsClientId=self.client)
+        if not hits:
+            return np.empty(0)
+        # Columns of the hit tuples (object id, link, fraction, position, normal).
+        ids, _, _, where, _ = zip(*hits)
+        ids = np.array(ids)
+        z = np.array(where)[:, 2]
+        miss = (ids < 0) | (ids == self.body)
         terrain = getattr(self, "terrain_id", None)
-        body, nan = self.body, math.nan
-        return np.array([nan if (hit[0] < 0 or hit[0] == body
-                                 or (terrain is not None and hit[0] != terrain))
-                         else hit[3][2] for hit in hits], dtype=float)
+        if terrain is not None:
+            miss |= ids != terrain
+        z[miss] = math.nan
+        return z
 
     def _pick_foothold(self, nominal: np.ndarray, z_ref: float) -> np.ndarray:
         """The best scanned spot near ``nominal``.
@@ -513,7 +519,7 @@ class LeggedProxy(Proxy):
                                    for r in (0.035, 0.07)
                                    for a in np.linspace(0.0, 2.0 * math.pi, 6, endpoint=False)]
             back = (0.05 * k, 0.10 * k, 0.15 * k)
-            near = [0.3 * math.hypot(*o) for o in offsets]
+            near = np.array([0.3 * math.hypot(*o) for o in offsets])
             pattern = self._foothold_pattern = (offsets, np.array(offsets)[:, None, :], ring,
                                                 back, near)
         offsets, off_arr, ring, back, near = pattern
@@ -522,26 +528,25 @@ class LeggedProxy(Proxy):
         pts = ((np.asarray(nominal, float)[None, None, :] + off_arr)
                + np.array(probe)[None, :, :]).reshape(-1, 2)
         h = self._scan(pts, z_ref).reshape(len(offsets), len(probe))
-        best, best_score = nominal, math.inf
-        low = float(np.nanmin(h)) if np.any(~np.isnan(h)) else 0.0
+        valid = ~np.isnan(h)
+        low = float(np.nanmin(h)) if valid.any() else 0.0
         n_ring = len(ring)
         kc = 0.01 * k
-        w_low, w_calf = self.FOOT_LOW_WEIGHT, self.CALF_WEIGHT
-        # Plain floats; max(ring) - min(ring) is np.ptp (the same two elements).
-        hit_robot = np.isnan(h).any(axis=1).tolist()   # a NaN: a ray hit the robot
-        for o, row, o_near, skip in zip(offsets, h.tolist(), near, hit_robot):
-            if skip:
-                continue
-            foot = row[0]
-            calf = sum(max(0.0, hb - (foot + 0.8 * d - kc))
-                       for hb, d in zip(row[n_ring:], back))
-            ring_h = row[:n_ring]
-            # Flat first, then low (the floor between debris is the safest), then near.
-            score = ((max(ring_h) - min(ring_h)) + w_low * (foot - low)
-                     + o_near + w_calf * calf)
-            if score < best_score:
-                best, best_score = nominal + np.array(o), score
-        return best
+        # Every offset at once; each score is the same float operations, in the same
+        # order, as scoring the offsets one by one.
+        foot = h[:, 0]
+        calf = np.maximum(0.0, h[:, n_ring] - (foot + 0.8 * back[0] - kc))
+        for j in range(1, len(back)):
+            calf = calf + np.maximum(0.0, h[:, n_ring + j] - (foot + 0.8 * back[j] - kc))
+        ring_h = h[:, :n_ring]
+        # Flat first, then low (the floor between debris is the safest), then near.
+        score = ((ring_h.max(axis=1) - ring_h.min(axis=1)) + self.FOOT_LOW_WEIGHT * (foot - low)
+                 + near + self.CALF_WEIGHT * calf)
+        score[~valid.all(axis=1)] = math.inf   # a NaN: a ray hit the robot
+        best = int(np.argmin(score))           # the first of equal scores
+        if not score[best] < math.inf:
+            return nominal
+        return nominal + np.array(offsets[best])
 
     def _toe_pos(self, leg: str) -> np.ndarray:
         st = p.getLinkState(self.body, self.toe[leg], physicsClientId=self.client)
@@ -614,17 +619,22 @@ class LeggedProxy(Proxy):
                     waiting = True
                     walking = False
                     self.wait_run += dt
-                    self.waited += dt
                     target = _closest_in_triangle(com[:2], tri, self.TARGET_M * self.scale)
-                    self.shift += self.SHIFT_K * dt * (target - com[:2])
-                    n = float(np.linalg.norm(self.shift))
+                    # The correction as two floats: the same operations as on a 2-vector.
+                    kd = self.SHIFT_K * dt
+                    self.shift_x += kd * (float(target[0]) - float(com[0]))
+                    self.shift_y += kd * (float(target[1]) - float(com[1]))
+                    n = float(np.linalg.norm(np.array((self.shift_x, self.shift_y))))
                     lim = self.SHIFT_MAX_M * self.scale
                     if n > lim:
-                        self.shift *= lim / n
+                        self.shift_x *= lim / n
+                        self.shift_y *= lim / n
                 else:
                     self.wait_run = 0.0
             if not waiting and not self.swing:   # four feet down: let the correction fade
-                self.shift *= max(0.0, 1.0 - dt / self.SHIFT_FADE_S)
+                fade = max(0.0, 1.0 - dt / self.SHIFT_FADE_S)
+                self.shift_x *= fade
+                self.shift_y *= fade
         if walking:
             self.gait_t += dt
         # Lane frame: from the start towards the goal centre; stop over the goal centre.
@@ -690,9 +700,8 @@ class LeggedProxy(Proxy):
         self.z_des += k * (z_t - self.z_des)
 
         sx, sy = -math.sin(self.yaw_des), math.cos(self.yaw_des)
-        sh0, sh1 = self.shift.tolist()
-        base = (self.pos_des[0] + sway_y * sx + sh0,
-                self.pos_des[1] + sway_y * sy + sh1, self.z_des)
+        base = (self.pos_des[0] + sway_y * sx + self.shift_x,
+                self.pos_des[1] + sway_y * sy + self.shift_y, self.z_des)
         # Attitude feedback: command the stance legs to roll the trunk past level by
         # ATT_GAIN times its tilt, so the low side pushes harder.
         roll_cmd = -self.ATT_GAIN * roll

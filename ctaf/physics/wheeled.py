@@ -89,7 +89,3 @@ class WheeledProxy(Proxy):
                                     targetVelocities=[v + w] * 2, forces=[force] * 2,
                                     physicsClientId=client)
 
-
-def data_path() -> str:
-    """pybullet_data's directory (for setAdditionalSearchPath)."""
-    return pybullet_data.getDataPath()
