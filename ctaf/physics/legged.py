@@ -32,6 +32,7 @@ _EFFORT = 44.4                # N·m, URDF effort limit of every joint
 _KNEE_LIMITS = (-2.775, -0.646)
 _ROLL_LIMIT = 1.22
 _TRUNK_MASS = 9.041
+_POSITION_CONTROL = p.POSITION_CONTROL
 _PI, _TWO_PI = math.pi, 2.0 * math.pi
 _sqrt, _atan2, _acos = math.sqrt, math.atan2, math.acos
 # Crawl schedule: (start phase, end phase, swinging legs; none for a four-foot sway pause).
@@ -356,6 +357,7 @@ class LeggedProxy(Proxy):
         n = len(self.joints)
         self._forces = [_EFFORT * self.scale ** 3] * n   # motor commands: fixed per trial
         self._vel_gains = [self.VEL_GAIN] * n
+        self._zero_vel = [0.0] * n
         # Links with mass, for the whole-body centre of mass.
         n_links = p.getNumJoints(self.body, physicsClientId=client)
         self.base_mass = p.getDynamicsInfo(self.body, -1, physicsClientId=client)[0]
@@ -406,6 +408,7 @@ class LeggedProxy(Proxy):
             legs.append((leg, float(self.hip_xy[leg][0]), float(self.hip_xy[leg][1]),
                          d, d * d, d * d + 1e-6))
         self._legs = tuple(legs)
+        self._neg_hip_x = tuple(-leg[1] for leg in legs)
         self._ik_link = (0.2 * self.link, 1.98 * self.link, 2.0 * self.link * self.link)
         self._span = 2.0 * float(self.hip_xy["FR"][0])
         self._reach = self.REACH_MAX_M * self.scale
@@ -470,10 +473,13 @@ class LeggedProxy(Proxy):
         if kp is None:
             kp = self._kp[mask] = [g for m in mask
                                    for g in [self.SWING_GAIN if m else self.POS_GAIN] * 3]
-        p.setJointMotorControlArray(
-            self.body, self.joints, p.POSITION_CONTROL, targetPositions=targets,
-            forces=self._forces, positionGains=kp,
-            velocityGains=self._vel_gains, physicsClientId=self.client)
+        # Positional arguments (bodyUniqueId, jointIndices, controlMode, targetPositions,
+        # targetVelocities, forces, positionGains, velocityGains, physicsClientId):
+        # pybullet parses keywords ~1 us slower a call; zero target velocities are the
+        # default it uses when none are given (trials bit-identical).
+        p.setJointMotorControlArray(self.body, self.joints, _POSITION_CONTROL, targets,
+                                    self._zero_vel, self._forces, kp, self._vel_gains,
+                                    self.client)
 
     def _scan(self, xy: np.ndarray, z_ref: float) -> np.ndarray:
         """Ground heights under points ``xy`` by vertical rays (a height scanner).
@@ -549,13 +555,13 @@ class LeggedProxy(Proxy):
         return nominal + np.array(offsets[best])
 
     def _toe_pos(self, leg: str) -> np.ndarray:
-        st = p.getLinkState(self.body, self.toe[leg], physicsClientId=self.client)
+        st = p.getLinkState(self.body, self.toe[leg], 0, 0, self.client)
         return np.array(st[0])
 
     def _toe_contact(self, leg: str, min_normal_z: float = -1.0) -> bool:
         """Whether the toe of ``leg`` touches the ground (normal z above a bound)."""
-        pts = p.getContactPoints(bodyA=self.body, linkIndexA=self.toe[leg],
-                                 physicsClientId=self.client)
+        # (bodyA, bodyB, linkIndexA, linkIndexB, physicsClientId), by position
+        pts = p.getContactPoints(self.body, -1, self.toe[leg], -2, self.client)
         return any(c[2] != self.body and c[7][2] > min_normal_z for c in pts)
 
     def _sense(self, pos: tuple) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -581,10 +587,17 @@ class LeggedProxy(Proxy):
         last = self.last_t
         if last is not None and t - last < self._due:
             return
-        dt = self.CONTROL_DT if last is None else max(1e-4, t - last)
+        # The clamps below are conditionals with exactly the semantics of the min/max
+        # calls they replace (max(a, b) is b only if b > a; min(a, b) b only if b < a).
+        if last is None:
+            dt = self.CONTROL_DT
+        else:
+            dt = t - last
+            if not dt > 1e-4:
+                dt = 1e-4
         self.last_t = t
         cap = self.capability
-        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=client)
+        pos, orn = p.getBasePositionAndOrientation(self.body, client)
         m = p.getMatrixFromQuaternion(orn)
         R_act = ((m[0], m[1], m[2]), (m[3], m[4], m[5]), (m[6], m[7], m[8]))
         if m[8] < 0.2:      # flipped: nothing left to do
@@ -595,7 +608,8 @@ class LeggedProxy(Proxy):
         # Balance reflex: while the trunk is tilted, hold the gait clock (no new
         # swing, no advance) until the four feet have settled it again.
         roll = math.atan2(m[7], m[8])
-        pitch = -math.asin(max(-1.0, min(1.0, m[6])))
+        s6 = m[6] if m[6] < 1.0 else 1.0
+        pitch = -math.asin(s6 if s6 > -1.0 else -1.0)
         tilted = abs(roll) > self.TILT_HOLD or abs(pitch - self.pitch_des) > self.TILT_HOLD
         self.hold_run = self.hold_run + dt if walking and tilted else 0.0
         if walking and tilted and self.hold_run < self.HOLD_MAX_S:
@@ -632,7 +646,9 @@ class LeggedProxy(Proxy):
                 else:
                     self.wait_run = 0.0
             if not waiting and not self.swing:   # four feet down: let the correction fade
-                fade = max(0.0, 1.0 - dt / self.SHIFT_FADE_S)
+                fade = 1.0 - dt / self.SHIFT_FADE_S
+                if not fade > 0.0:
+                    fade = 0.0
                 self.shift_x *= fade
                 self.shift_y *= fade
         if walking:
@@ -644,10 +660,13 @@ class LeggedProxy(Proxy):
 
         # Heading: steer back to the lane, rate limited.
         lat = ux * (pos[1] - ly0) - uy * (pos[0] - lx0)
-        yaw_cmd = self.lane_yaw - min(0.15, max(-0.15, lat))
+        lat_c = lat if lat > -0.15 else -0.15
+        yaw_cmd = self.lane_yaw - (lat_c if lat_c < 0.15 else 0.15)
         dyaw = (yaw_cmd - self.yaw_des + math.pi) % (2 * math.pi) - math.pi
         if walking:
-            self.yaw_des += min(0.15 * dt, max(-0.15 * dt, dyaw))
+            lo, hi = -0.15 * dt, 0.15 * dt
+            dyaw = dyaw if dyaw > lo else lo
+            self.yaw_des += dyaw if dyaw < hi else hi
             fx, fy = math.cos(self.yaw_des), math.sin(self.yaw_des)
             self.pos_des[0] += speed * dt * fx
             self.pos_des[1] += speed * dt * fy
@@ -674,7 +693,9 @@ class LeggedProxy(Proxy):
                             self.started.add(key)
                             self._start_swing(leg, t, (b - a) * cycle, speed)
                 break
-        sway_y *= min(1.0, max(0.0, (t - self.SETTLE_S) / 0.3))
+        ramp = (t - self.SETTLE_S) / 0.3
+        ramp = ramp if ramp > 0.0 else 0.0
+        sway_y *= ramp if ramp < 1.0 else 1.0
         self._update_swings(t)
 
         # Body height and pitch follow the feet (swing feet count at their target).
@@ -685,17 +706,21 @@ class LeggedProxy(Proxy):
         rear = 0.5 * (z_rr + z_rl)
         pitch_t = -math.atan2(front - rear, self._span)
         z_t = 0.25 * (0.0 + z_fr + z_fl + z_rr + z_rl) + self.h_nom   # = sum(zs), in order
-        k = min(1.0, dt / self.FILTER_S)
+        k = dt / self.FILTER_S
+        if not k < 1.0:
+            k = 1.0
         if self.REACH_MAX_M and self.rough:
             # Reach: no stance leg may need to be longer than REACH_MAX_M (hip above
             # foot), or the trunk sags onto that leg and rolls towards it.
             sp = math.sin(self.pitch_des)
             hi = math.inf
             reach = self._reach
-            for leg_c, z in zip(self._legs, zs):
-                hip_dz = -leg_c[1] * sp
-                hi = min(hi, z + reach - hip_dz)
-            z_t = min(z_t, hi)
+            for neg_hx, z in zip(self._neg_hip_x, zs):
+                v = z + reach - neg_hx * sp   # hip height offset -hip_x * sin(pitch)
+                if v < hi:
+                    hi = v
+            if hi < z_t:
+                z_t = hi
         self.pitch_des += k * (pitch_t - self.pitch_des)
         self.z_des += k * (z_t - self.z_des)
 
@@ -777,8 +802,7 @@ class LeggedProxy(Proxy):
                 w = _smooth((s - 0.25) / 0.4)
                 down = s > 0.6 and self._toe_contact(leg)
             if down or s > 1.25:
-                self.foot[leg] = p.getLinkState(self.body, self.toe[leg],
-                                                physicsClientId=self.client)[0]
+                self.foot[leg] = p.getLinkState(self.body, self.toe[leg], 0, 0, self.client)[0]
                 del self.swing[leg]
             else:
                 self.foot[leg] = (sx + (gx - sx) * w, sy + (gy - sy) * w, z)
