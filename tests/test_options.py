@@ -15,9 +15,9 @@ from ctaf.mission.state import MOBILE, PERCEIVING, RobotState, Task
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.mcts import DPWPlanner
 from ctaf.planning.options import GOTO, HOLD_GOAL, Goal, GoalSampler, OptionModel
-from ctaf.planning.routes import routes
+from ctaf.planning.routes import guided_time_to, routes
 from ctaf.planning.registry import make_policy
-from ctaf.planning.value import potential
+from ctaf.planning.value import potential, potential_key
 from ctaf.sim.world import run_episode
 from ctaf.world.scenario import load_scenario
 
@@ -163,6 +163,28 @@ def test_frontier_value_counts_until_a_robot_reaches_the_frontier(urban):
     # losing the legged robot, the only one able, loses it too
     lost = state._replace(robots=(RobotState(M1, 4, 0), state.robots[1]))
     assert potential(urban, lost, frontier, 1.0) == pytest.approx(potential(urban, lost), abs=1e-4)
+
+
+def test_cargo_counts_only_if_it_can_be_brought_home_in_time(urban):
+    rules = urban.rules
+    visited = 1 << M0 | 1 << M1 | 1 << M4 | 1 << M5 | 1 << M6
+    state = _at(urban, [M6, M0], visited)
+    carrier = state._replace(robots=(RobotState(M6, MOBILE | PERCEIVING, 2), state.robots[1]))
+    base_mask = rules.comms.tables(state.comms)[1]
+    assert not base_mask >> M6 & 1 and base_mask >> M5 & 1  # m6 is out of radio range
+    # the quickest guided way home is the one hop to m5: its travel plus the command
+    passage = rules.passage_between[(M6, M5)]
+    way_home = rules.travel_time[LEGGED][passage] + rules.command_time
+    assert guided_time_to(rules, LEGGED, M6, visited, 0, base_mask) == pytest.approx(way_home)
+    cargo = 2 * rules.p_cross[LEGGED][passage][1]
+    in_time = carrier._replace(time_s=rules.time_limit - way_home - 1.0)
+    too_late = carrier._replace(time_s=rules.time_limit - way_home + 1.0)
+    assert potential(urban, carrier) - potential(urban, state) == pytest.approx(cargo)
+    assert potential(urban, in_time) == pytest.approx(potential(urban, carrier))
+    assert potential(urban, too_late) == pytest.approx(potential(urban, in_time) - cargo)
+    # the leaf memo tells the two apart, and only by that
+    assert potential_key(urban, in_time) == potential_key(urban, carrier)
+    assert potential_key(urban, too_late) != potential_key(urban, in_time)
 
 
 def test_frontier_prior_pays_per_sector_first_reached(urban):

@@ -7,6 +7,7 @@ the potential leaf value (which only needs its success probability).
 from __future__ import annotations
 
 import heapq
+import math
 
 from ctaf.mission.state import MissionState
 
@@ -68,3 +69,39 @@ def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
         table = routes(rules, *key, 0.0)
         hit = memo[key] = {k: v[0] for k, v in table.items() if v[0] > 0.0}
     return hit
+
+
+def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
+                   targets: int) -> float:
+    """Seconds of robot ``i``'s quickest way from ``start`` into a sector of ``targets``
+    (a bit mask) when every hop is guided: its travel time plus the supervisor's
+    command time. Dijkstra over known open passages, expanding visited sectors only;
+    ``inf`` when no target is reachable. Memoized in ``rules.memo`` (per map).
+    """
+    memo = rules.memo("guided_time")
+    key = (i, start, visited, collapsed, targets)
+    hit = memo.get(key)
+    if hit is not None:
+        return hit
+    travel, command = rules.travel_time[i], rules.command_time
+    best = {start: 0.0}
+    heap = [(0.0, start)]
+    out = math.inf
+    while heap:
+        t, u = heapq.heappop(heap)
+        if t > best[u]:
+            continue
+        if targets >> u & 1:
+            out = t
+            break
+        if not visited >> u & 1:
+            continue
+        for v, e in rules.adjacency[u]:
+            if collapsed >> e & 1:
+                continue
+            tv = t + travel[e] + command
+            if tv < best.get(v, math.inf):
+                best[v] = tv
+                heapq.heappush(heap, (tv, v))
+    memo[key] = out
+    return out

@@ -6,12 +6,15 @@ closes that gap with an optimistic, rule-based estimate of the reward still
 within reach of the surviving team:
 
     V(s) = sum_k E[hidden_k] * (1 - prod_i (1 - P_i(reach k) * d_i))
-         + sum_i unreported_i * P_i(reach radio coverage)
+         + sum_i unreported_i * P_i(reach radio coverage) * [t + T_i <= time limit]
 
 over known, not yet searched sectors k and operational robots i, where P_i(reach k)
 is the best product of *supervised* crossing probabilities over known open
 passages and d_i = search_detection * perception_i: the chance that at least one
-surviving robot, each trying on its own, finds what sector k still hides. The
+surviving robot, each trying on its own, finds what sector k still hides; T_i is
+robot i's quickest way back into the base's radio range with every hop guided (travel
+plus the supervisor's command time), so cargo that cannot be brought home before the
+mission ends counts nothing (measured on tunnel_qual_ign, docs/planner.md). The
 product over robots gives a spare robot its insurance value (losing it lowers V
 even while another robot could still reach the same sectors). P_i comes from
 :func:`ctaf.planning.routes.reach_probabilities` (a max-product Dijkstra that, like
@@ -24,7 +27,7 @@ from __future__ import annotations
 
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, MissionState
-from ctaf.planning.routes import reach_probabilities
+from ctaf.planning.routes import guided_time_to, reach_probabilities
 
 
 def potential(model: MissionModel, state: MissionState, frontier: int = 0,
@@ -47,12 +50,13 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     beyond: dict[int, float] = {}
     carried = 0.0
     unexplored = frontier & ~visited if frontier_value else 0
+    stranded = stranded_carriers(model, state)
     for i, r in enumerate(state.robots):
         status = r.status
         if not status & MOBILE or status & FAILED:
             continue
         reach = reach_probabilities(model, state, i) if r.unreported or unexplored else None
-        if r.unreported:
+        if r.unreported and not stranded >> i & 1:
             base_mask = rules.comms.tables(state.comms)[1]
             home = max((p for k, p in reach.items() if base_mask >> k & 1), default=0.0)
             carried += r.unreported * home
@@ -84,10 +88,28 @@ def potential_key(model: MissionModel, state: MissionState) -> tuple:
     potential (for one map and frontier), whatever their clock, tasks or score.
 
     The robots (location, health, cargo), the visited and collapsed masks, coverage,
-    the remaining artifacts, the comms condition, and whether time is up.
+    the remaining artifacts, the comms condition, whether time is up, and which
+    carriers can no longer bring their cargo home in time.
     """
     return (state.robots, state.visited, state.collapsed, state.coverage, state.remaining,
-            state.comms, state.time_s >= model.rules.time_limit)
+            state.comms, state.time_s >= model.rules.time_limit,
+            stranded_carriers(model, state))
+
+
+def stranded_carriers(model: MissionModel, state: MissionState) -> int:
+    """Bit mask of the robots whose cargo cannot reach radio range before the time limit:
+    their quickest guided way back (:func:`ctaf.planning.routes.guided_time_to`) ends
+    after it. The one way the clock enters :func:`potential`."""
+    rules = model.rules
+    out = 0
+    left = rules.time_limit - state.time_s
+    for i, r in enumerate(state.robots):
+        if r.unreported:
+            base_mask = rules.comms.tables(state.comms)[1]
+            if guided_time_to(rules, i, r.location, state.visited, state.collapsed,
+                              base_mask) > left:
+                out |= 1 << i
+    return out
 
 
 def _search_misses(model: MissionModel, state: MissionState, i: int) -> list[tuple[int, float]]:
