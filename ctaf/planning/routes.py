@@ -1,7 +1,8 @@
 """Best supervised routes over the map the team knows, for the planner.
 
 One max-product Dijkstra serves both the goal options (which follow the route) and
-the potential leaf value (which only needs its success probability).
+the potential leaf value (which only needs its success probability). A second,
+shortest-time Dijkstra gives the leaf the quickest guided way back into radio range.
 """
 
 from __future__ import annotations
