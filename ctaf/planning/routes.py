@@ -75,16 +75,17 @@ def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
 def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
                    targets: int) -> float:
     """Seconds of robot ``i``'s quickest way from ``start`` into a sector of ``targets``
-    (a bit mask) when every hop is guided: its travel time plus the supervisor's
-    command time. Dijkstra over known open passages, expanding visited sectors only;
-    ``inf`` when no target is reachable. Memoized in ``rules.memo`` (per map).
+    (a bit mask) when every hop is guided (``Rules.move_time``: travel plus the
+    supervisor's command time). Dijkstra over known open passages, expanding visited
+    sectors only; ``inf`` when no target is reachable. Memoized in ``rules.memo`` (per
+    map).
     """
     memo = rules.memo("guided_time")
     key = (i, start, visited, collapsed, targets)
     hit = memo.get(key)
     if hit is not None:
         return hit
-    travel, command = rules.travel_time[i], rules.command_time
+    move_time = rules.move_time
     best = {start: 0.0}
     heap = [(0.0, start)]
     out = math.inf
@@ -100,7 +101,7 @@ def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
         for v, e in rules.adjacency[u]:
             if collapsed >> e & 1:
                 continue
-            tv = t + travel[e] + command
+            tv = t + move_time(i, e, True)
             if tv < best.get(v, math.inf):
                 best[v] = tv
                 heapq.heappush(heap, (tv, v))

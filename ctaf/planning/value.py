@@ -102,12 +102,13 @@ def stranded_carriers(model: MissionModel, state: MissionState) -> int:
     after it. The one way the clock enters :func:`potential`."""
     rules = model.rules
     out = 0
-    left = rules.time_limit - state.time_s
+    base_mask = None
     for i, r in enumerate(state.robots):
         if r.unreported:
-            base_mask = rules.comms.tables(state.comms)[1]
+            if base_mask is None:
+                base_mask = rules.comms.tables(state.comms)[1]
             if guided_time_to(rules, i, r.location, state.visited, state.collapsed,
-                              base_mask) > left:
+                              base_mask) > rules.time_limit - state.time_s:
                 out |= 1 << i
     return out
 
