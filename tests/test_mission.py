@@ -217,3 +217,49 @@ def test_truth_and_belief_graphs(urban_model):
     cut = mmap.belief_graph(visited=(1 << m0) | (1 << m1),
                             collapsed=1 << urban_model.rules.passage_between[(m1, sc.sector_index("m4"))])
     assert not cut.has_edge(m1, sc.sector_index("m4"))
+
+
+HOMING_LINE = '''
+[supervisor]
+command_time_s = 60.0
+[[sectors]]
+id = "d"
+position_m = [45.0, 0.0, 0.0]
+terrain = "tunnel"
+extent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]
+[[passages]]
+between = ["c", "d"]
+'''
+
+
+@pytest.mark.parametrize("margin", [0.0, 1.5])
+def test_a_carrier_heads_for_radio_range_when_time_runs_short(tmp_path, prior_model, margin):
+    """Homing: frontier-seeking turns back once the time left is margin x the way home."""
+    from conftest import MINIMAL, write_toml
+    from ctaf.mission.model import MissionModel
+    from ctaf.planning.value import stranded_carriers
+    from ctaf.world.scenario import load_scenario
+    text = MINIMAL.replace("time_limit_s = 2000.0",
+                           f"time_limit_s = 2000.0\nhoming_margin = {margin}") + HOMING_LINE
+    model = MissionModel(load_scenario(write_toml(tmp_path, text)), prior_model)
+    rules = model.rules
+    a, b, c, d = range(4)
+    base_mask = rules.comms.tables(0)[1]
+    assert base_mask >> b & 1 and not base_mask >> c & 1  # b in radio range, c out
+    s = model.initial_state(np.random.default_rng(0))
+    s = s._replace(robots=(s.robots[0]._replace(location=c, unreported=1),),
+                   visited=1 << a | 1 << b | 1 << c)
+    to_d, to_b = (d, rules.passage_between[(c, d)]), (b, rules.passage_between[(c, b)])
+    travel = rules.travel_time[0][to_b[1]]
+    assert rules.way_home(s, 0) == ([to_b], pytest.approx(travel))
+    early = s._replace(time_s=rules.time_limit - margin * travel - 1.0)
+    late = s._replace(time_s=rules.time_limit - margin * travel + 1.0)
+    assert rules.frontier_moves(early, 0) == [to_d]
+    assert rules.frontier_moves(late, 0) == ([to_b] if margin else [to_d])
+    empty = late._replace(robots=(late.robots[0]._replace(unreported=0),))
+    assert rules.frontier_moves(empty, 0) == [to_d]  # nothing to bring home
+    # the planner's leaf counts cargo home in time by the same way back: homing's
+    # travel, else one guided hop (travel plus the supervisor's command)
+    just = s._replace(time_s=rules.time_limit - travel - 1.0)
+    assert stranded_carriers(model, just) == (0 if margin else 1)
+    assert stranded_carriers(model, s._replace(time_s=rules.time_limit - travel + 1.0)) == 1

@@ -48,6 +48,8 @@ def test_minimal_loads(tmp_path):
      "sectors[1].colour"),
     ('range_m = 25.0', 'range_m = "far"', "comms.range_m"),
     ('[comms]', '[supervisor]\ncommand_time_s = -1.0\n\n[comms]', "supervisor.command_time_s"),
+    ('time_limit_s = 2000.0', 'time_limit_s = 2000.0\nhoming_margin = -1.0',
+     "mission.homing_margin"),
 ])
 def test_bad_fields_name_file_and_field(tmp_path, old, new, field):
     assert old in MINIMAL

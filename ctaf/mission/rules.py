@@ -90,6 +90,7 @@ class Rules:
         self.capacity = scenario.supervisor_capacity
         self.time_limit = scenario.time_limit_s
         self.stay_time = scenario.stay_time_s
+        self.homing_margin = scenario.homing_margin
         self.command_time = scenario.supervisor_command_s
         self.passage_ends = tuple((p.a, p.b) for p in scenario.passages)
         self.passage_between = {}
@@ -141,6 +142,7 @@ class Rules:
         modules by name (:meth:`memo`: the planner's routes and leaf terms).
         """
         self._frontier_routes: dict[tuple, list[tuple[int, int]]] = {}  # frontier_moves
+        self._ways_home: dict[tuple, tuple | None] = {}  # homing in frontier_moves
         self._actions: dict[tuple, list[Action]] = {}  # robot_actions of an idle robot
         self.memos: dict[str, dict] = {}
 
@@ -196,11 +198,19 @@ class Rules:
         Every open passage to an unvisited neighbour (the policy picks one at random);
         if there is none, the first step of the shortest known route to a sector
         still to cover (or, carrying artifacts, to radio contact); else nothing.
+        Homing comes first: a robot carrying artifacts heads for radio contact once
+        the time left is at most ``homing_margin`` times its travel time there
+        (:meth:`way_home`; a scenario's ``mission.homing_margin``, 0 = never).
         The list may be memoized: do not modify it.
         """
         robot = state.robots[i]
         loc = robot.location
         collapsed = state.collapsed
+        if robot.unreported and self.homing_margin:
+            home = self.way_home(state, i)
+            if home is not None \
+                    and self.time_limit - state.time_s <= self.homing_margin * home[1]:
+                return home[0]
         fresh = [(j, e) for j, e in self.adjacency[loc]
                  if not collapsed >> e & 1 and not state.visited >> j & 1]
         if fresh:
@@ -237,6 +247,26 @@ class Rules:
             link_masks, base_mask = self.comms.tables(state.comms)
             step = self.map.first_step_toward(loc, base_mask, state.visited, collapsed)
         return step
+
+    def way_home(self, state: MissionState, i: int) -> tuple[list, float] | None:
+        """``([first (sector, passage)], seconds)`` of robot i's shortest known route into
+        the base's radio range (autonomous travel time), or None (in range, or no
+        route). Memoized; do not modify the list."""
+        loc = state.robots[i].location
+        key = (i, loc, state.visited, state.collapsed, state.comms)
+        ways = self._ways_home
+        if key in ways:
+            return ways[key]
+        if len(ways) > 200_000:
+            ways.clear()
+        base_mask = self.comms.tables(state.comms)[1]
+        route = self.map.route_toward(loc, base_mask, state.visited, state.collapsed)
+        home = None
+        if route:
+            times = self.travel_time[i]
+            home = ([route[0]], sum(times[e] for _, e in route))
+        ways[key] = home
+        return home
 
     def has_frontier_target(self, state: MissionState, i: int) -> bool:
         """Whether frontier-seeking would move robot i (no randomness involved)."""

@@ -12,7 +12,8 @@ over known, not yet searched sectors k and operational robots i, where P_i(reach
 is the best product of *supervised* crossing probabilities over known open
 passages and d_i = search_detection * perception_i: the chance that at least one
 surviving robot, each trying on its own, finds what sector k still hides; T_i is
-robot i's quickest way back into the base's radio range with every hop guided (travel
+robot i's quickest way back into the base's radio range (its own homing's travel time
+when the scenario's autonomy homes, ``Rules.way_home``; else every hop guided, travel
 plus the supervisor's command time), so cargo that cannot be brought home before the
 mission ends counts nothing (measured on tunnel_qual_ign, docs/planner.md). The
 product over robots gives a spare robot its insurance value (losing it lowers V
@@ -24,6 +25,8 @@ mission rules' own tables.
 """
 
 from __future__ import annotations
+
+import math
 
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, MissionState
@@ -97,9 +100,11 @@ def potential_key(model: MissionModel, state: MissionState) -> tuple:
 
 
 def stranded_carriers(model: MissionModel, state: MissionState) -> int:
-    """Bit mask of the robots whose cargo cannot reach radio range before the time limit:
-    their quickest guided way back (:func:`ctaf.planning.routes.guided_time_to`) ends
-    after it. The one way the clock enters :func:`potential`."""
+    """Bit mask of the robots whose cargo cannot reach radio range before the time limit.
+    The way back is the robot's own homing (``Rules.way_home``: travel only) when the
+    scenario's autonomy homes (``homing_margin`` > 0), else the quickest chain of
+    guided hops (:func:`ctaf.planning.routes.guided_time_to`), the one move that can
+    then bring it back. The one way the clock enters :func:`potential`."""
     rules = model.rules
     out = 0
     base_mask = None
@@ -107,8 +112,13 @@ def stranded_carriers(model: MissionModel, state: MissionState) -> int:
         if r.unreported:
             if base_mask is None:
                 base_mask = rules.comms.tables(state.comms)[1]
-            if guided_time_to(rules, i, r.location, state.visited, state.collapsed,
-                              base_mask) > rules.time_limit - state.time_s:
+            if rules.homing_margin:
+                home = rules.way_home(state, i)
+                seconds = math.inf if home is None else home[1]
+            else:
+                seconds = guided_time_to(rules, i, r.location, state.visited,
+                                         state.collapsed, base_mask)
+            if seconds > rules.time_limit - state.time_s:
                 out |= 1 << i
     return out
 

@@ -81,8 +81,36 @@ class MissionMap:
         visited); only visited sectors are expanded. Returns None if no goal is
         reachable or ``start`` is itself a goal.
         """
+        route = self.route_toward(start, goal_mask, visited, collapsed)
+        return route[0] if route else None
+
+    def route_toward(self, start: int, goal_mask: int, visited: int,
+                     collapsed: int) -> list[tuple[int, int]] | None:
+        """The (sector, passage) hops of :meth:`first_step_toward`'s whole route."""
         if goal_mask >> start & 1:
             return None
+        parent: dict[int, tuple[int, int]] = {}
+        seen = 1 << start
+        queue = deque([start])
+        while queue:
+            u = queue.popleft()
+            if not visited >> u & 1:
+                continue
+            for v, e in self.adjacency[u]:
+                if seen >> v & 1 or collapsed >> e & 1:
+                    continue
+                seen |= 1 << v
+                parent[v] = (u, e)
+                if goal_mask >> v & 1:
+                    route = []
+                    node = v
+                    while node != start:
+                        route.append((node, parent[node][1]))
+                        node = parent[node][0]
+                    route.reverse()
+                    return route
+                queue.append(v)
+        return None
         parent: dict[int, tuple[int, int]] = {}
         seen = 1 << start
         queue = deque([start])

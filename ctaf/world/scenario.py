@@ -118,6 +118,7 @@ class Scenario:
     stay_time_s: float
     events: tuple[Event, ...] = field(default=())
     supervisor_command_s: float = 0.0
+    homing_margin: float = 0.0
 
     def sector_index(self, sector_id: str) -> int:
         for s in self.sectors:
@@ -280,6 +281,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     horizon = mission.get("planning_horizon", int, 5, positive=True)
     default_search = mission.get("search_time_s", float, 120.0, positive=True)
     stay_time = mission.get("stay_time_s", float, 30.0, positive=True)
+    homing_margin = mission.get("homing_margin", float, 0.0, nonnegative=True)
     mission.finish()
 
     sectors: list[Sector] = []
@@ -431,4 +433,4 @@ def parse_scenario(data: dict, source: str) -> Scenario:
                     search_detection=search_p, robots=tuple(robots),
                     time_limit_s=time_limit, planning_horizon=horizon,
                     stay_time_s=stay_time, events=tuple(events),
-                    supervisor_command_s=command_s)
+                    supervisor_command_s=command_s, homing_margin=homing_margin)

@@ -27,9 +27,10 @@ FORMAT = "ctaf-scenario/1"
 DEFAULT_TEAM = "legged:4,wheeled:2,flying:1"
 BASE_ID = "base"
 
-# Mission defaults for imported worlds (a SubT run lasted 60 minutes).
+# Mission defaults for imported worlds (a SubT run lasted 60 minutes; the teams' autonomy
+# brought robots back to report before the end: homing, docs/scenario-format.md).
 MISSION_DEFAULTS = {"time_limit_s": 3600.0, "planning_horizon": 5, "search_time_s": 60.0,
-                    "stay_time_s": 30.0}
+                    "stay_time_s": 30.0, "homing_margin": 1.5}
 DETECTION_DEFAULTS = {"pass_probability": 0.3, "search_probability": 0.9}
 # osrf/subt visibility_range model (../shared/FACTS.md).
 COMMS_DEFAULTS = {"model": "subt", "tx_power_dbm": 20.0, "noise_floor_dbm": -90.0,
