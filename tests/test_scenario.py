@@ -75,3 +75,14 @@ def test_cli_broken_toml(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "ctaf.cli", "scenario", "check", str(path)],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_cli_check_shows_homing(tmp_path):
+    for text, shown in ((MINIMAL, "homing off"),
+                        (MINIMAL.replace("time_limit_s = 2000.0",
+                                         "time_limit_s = 2000.0\nhoming_margin = 1.5"),
+                         "homing 1.5 x the way home")):
+        path = write_toml(tmp_path, text)
+        proc = subprocess.run([sys.executable, "-m", "ctaf.cli", "scenario", "check", str(path)],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0 and shown in proc.stdout
