@@ -205,6 +205,48 @@ def test_frontier_prior_pays_per_sector_first_reached(urban):
     assert DPWConfig(frontier_value=1.0, large_team_frontier_value=0.0).frontier_prior(2, 1) == 1.0
 
 
+def test_large_team_frontier_value_is_the_unlocated_artifacts_per_frontier(tmp_path,
+                                                                           prior_model):
+    """a-b-c-d with 1 and 2 artifacts in b and c, 3 announced: from a, b is the one
+    frontier and holds 1 of them, so 2 lie past it; from b, c is the frontier and
+    holds both. The planner takes that value at each root, for large teams only."""
+    from conftest import MINIMAL, write_toml
+    from ctaf.planning.belief import FrontierPrior, unlocated_per_frontier
+    text = MINIMAL + '''
+[[sectors]]
+id = "d"
+position_m = [45.0, 0.0, 0.0]
+terrain = "tunnel"
+extent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]
+[[passages]]
+between = ["c", "d"]
+'''
+    model = MissionModel(load_scenario(write_toml(tmp_path, text)), prior_model)
+    a, b, c, d = range(4)
+    start = model.initial_state(np.random.default_rng(0))
+    assert unlocated_per_frontier(model, start) == pytest.approx(2.0)
+    at_b = start._replace(robots=(start.robots[0]._replace(location=b),),
+                          visited=1 << a | 1 << b)
+    assert unlocated_per_frontier(model, at_b) == 0.0  # c holds the other two
+    carried = at_b._replace(robots=(at_b.robots[0]._replace(unreported=1),),
+                            remaining=(0, 0, 2, 0))
+    assert unlocated_per_frontier(model, carried) == 0.0  # found, not lost from view
+    at_c = carried._replace(robots=(carried.robots[0]._replace(location=c),),
+                            visited=1 << a | 1 << b | 1 << c, remaining=(0, 0, 0, 0), reported=2)
+    assert unlocated_per_frontier(model, at_c) == 0.0  # 1 carried + 2 reported
+    config = DPWConfig(n_iterations=20, depth=2, large_team_size=1,
+                       large_team_frontier_from_count=True)
+    planner = DPWPlanner(model, config)
+    planner.plan(start, np.random.default_rng(0))
+    assert planner.frontier_value == pytest.approx(2.0)
+    assert isinstance(planner.model, FrontierPrior) and planner.model.value == pytest.approx(2.0)
+    planner.plan(at_b, np.random.default_rng(0))
+    assert planner.frontier_value == 0.0 and planner.model is model
+    small = DPWPlanner(model, config.with_options(large_team_size=2))
+    small.plan(start, np.random.default_rng(0))
+    assert small.frontier_value == 0.0  # not a large team: the config's own value
+
+
 def test_goal_planner_is_deterministic_and_returns_goals(urban, options):
     config = DPWConfig(n_iterations=80, depth=4, goal_options="on", rollout="hybrid")
     state = _at(urban, [M1, M1], 1 << M0 | 1 << M1, (2, 2, 0, 0, 0, 0, 0))

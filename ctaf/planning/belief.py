@@ -21,6 +21,7 @@ from __future__ import annotations
 import copy
 
 from ctaf.mission.model import MissionModel
+from ctaf.mission.state import MissionState
 
 
 def known_adjacency(model: MissionModel, visited: int):
@@ -97,3 +98,23 @@ class FrontierPrior:
         if new:
             r += self.value * bin(new).count("1")
         return sp, r, info
+
+
+def unlocated_per_frontier(model: MissionModel, state: MissionState) -> float:
+    """The artifacts the scenario announces but the team has not located, per frontier
+    sector: (announced - reported - carried - expected in known sectors) / #frontiers.
+
+    The announced count is the scenario's total (SubT announced each course's count).
+    0 when there is no frontier or nothing is left unlocated.
+    """
+    rules = model.rules
+    known = rules.map.known_mask(state.visited)
+    frontier = bin(known & ~state.visited).count("1")
+    if not frontier:
+        return 0.0
+    located = state.reported + sum(r.unreported for r in state.robots)
+    for k in range(rules.n_sectors):
+        if known >> k & 1:
+            located += rules.expected_hidden(state, k)
+    announced = sum(value for value, _ in rules.artifact_prior)
+    return max(0.0, announced - located) / frontier

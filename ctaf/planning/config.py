@@ -59,6 +59,10 @@ class DPWConfig:
             unchanged. 0 = off.
         large_team_frontier_value: ``frontier_value`` for a large team (``None``: no
             difference).
+        large_team_frontier_from_count: for a large team, set ``frontier_value`` at
+            each root to the artifacts the scenario announces but the team has not
+            located, per frontier sector (:func:`ctaf.planning.belief.
+            unlocated_per_frontier`); it replaces ``large_team_frontier_value``.
         robot_value: added to the leaf value per robot still operational, a small
             planning-only term that makes losing a robot for nothing strictly worse
             (the mission reward reported is unchanged).
@@ -114,6 +118,7 @@ class DPWConfig:
     leaf_weight: float = 0.5
     frontier_value: float = 0.0
     large_team_frontier_value: float | None = None
+    large_team_frontier_from_count: bool = False
     robot_value: float = 0.0
     discount: float = 1.0
     half_life_s: float | None = None
@@ -175,6 +180,10 @@ class DPWConfig:
                 and self.is_large_team(n_robots, capacity):
             return self.large_team_frontier_value
         return self.frontier_value
+
+    def frontier_from_count(self, n_robots: int, capacity: int) -> bool:
+        """Whether the frontier value comes from the announced artifact count."""
+        return self.large_team_frontier_from_count and self.is_large_team(n_robots, capacity)
 
     def is_large_team(self, n_robots: int, capacity: int) -> bool:
         """At least ``large_team_size`` robots per supervisor slot."""

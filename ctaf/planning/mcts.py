@@ -42,7 +42,7 @@ from ctaf.mission.actions import (ACTION_NAMES, GUIDED, SEARCH_ACTION, STAY_ACTI
                                   JointAction)
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
-from ctaf.planning.belief import BeliefModels, FrontierPrior
+from ctaf.planning.belief import BeliefModels, FrontierPrior, unlocated_per_frontier
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.joint_actions import JointActionSampler, count_joint_actions
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
@@ -68,6 +68,8 @@ class DPWPlanner:
                  sampler=None):
         self.config = config or DPWConfig()
         self.frontier_value = self.config.frontier_prior(model.n_robots, model.capacity)
+        self.frontier_from_count = self.config.frontier_from_count(model.n_robots,
+                                                                   model.capacity)
         self.use_model(model)
         depth = self.config.depth
         if depth is None:
@@ -94,6 +96,7 @@ class DPWPlanner:
 
     def use_model(self, model) -> None:
         """Search ``model`` from now on (with the frontier prior when it is set)."""
+        self.base_model = model
         self.model = FrontierPrior(model, self.frontier_value) if self.frontier_value \
             else model
 
@@ -256,7 +259,14 @@ class DPWPlanner:
         return tuple(joint)
 
     def _set_root(self, state: MissionState, fixed: dict[int, Action]) -> None:
-        if self.config.keep_tree and state in self.lookup:
+        keep = self.config.keep_tree and state in self.lookup
+        if self.frontier_from_count:
+            value = unlocated_per_frontier(self.base_model, state)
+            if value != self.frontier_value:  # the stored returns hold the old bonus
+                keep = False
+                self.frontier_value = value
+                self.use_model(self.base_model)
+        if keep:
             self._reroot(self.lookup[state], fixed)
         else:
             self._new_tree()
