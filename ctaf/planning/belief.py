@@ -13,7 +13,8 @@ horizon re-plans as soon as real exploration reveals more. No rule is rewritten:
 only the map tables the rules read are narrowed.
 
 What lies past the frontier is valued, not simulated: :class:`FrontierPrior` gives the
-planner a reward for reaching an unexplored sector (``DPWConfig.frontier_value``).
+planner a reward for reaching an unexplored sector (``DPWConfig.frontier_value``, or
+for large teams optionally :func:`unlocated_per_frontier`).
 """
 
 from __future__ import annotations
