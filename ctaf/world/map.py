@@ -111,22 +111,3 @@ class MissionMap:
                     return route
                 queue.append(v)
         return None
-        parent: dict[int, tuple[int, int]] = {}
-        seen = 1 << start
-        queue = deque([start])
-        while queue:
-            u = queue.popleft()
-            if not visited >> u & 1:
-                continue
-            for v, e in self.adjacency[u]:
-                if seen >> v & 1 or collapsed >> e & 1:
-                    continue
-                seen |= 1 << v
-                parent[v] = (u, e)
-                if goal_mask >> v & 1:
-                    node = v
-                    while parent[node][0] != start:
-                        node = parent[node][0]
-                    return node, parent[node][1]
-                queue.append(v)
-        return None
