@@ -219,6 +219,25 @@ def test_truth_and_belief_graphs(urban_model):
     assert not cut.has_edge(m1, sc.sector_index("m4"))
 
 
+def test_known_routes_follow_visited_sectors(urban_model):
+    """route_toward: a shortest route over known passages through visited sectors only."""
+    import networkx as nx
+    rules = urban_model.rules
+    sc = urban_model.scenario
+    m0, m1, m2, m4, m5, m6 = (sc.sector_index(x) for x in ("m0", "m1", "m2", "m4", "m5", "m6"))
+    every = (1 << rules.n_sectors) - 1
+    route = rules.map.route_toward(m6, 1 << m0, every, 0)
+    assert [v for v, _ in route] == nx.shortest_path(rules.map.truth_graph(), m6, m0)[1:]
+    assert [e for _, e in route] == [rules.passage_between[p] for p in
+                                     ((m6, m5), (m5, m4), (m4, m1), (m1, m0))]
+    assert rules.map.first_step_toward(m6, 1 << m0, every, 0) == route[0]
+    # m4 unvisited: no way through it; the goal itself need not be visited
+    assert rules.map.route_toward(m6, 1 << m0, every & ~(1 << m4), 0) is None
+    assert rules.map.route_toward(m1, 1 << m2, 1 << m0 | 1 << m1, 0) == \
+        [(m2, rules.passage_between[(m1, m2)])]
+    assert rules.map.route_toward(m0, 1 << m0, every, 0) is None  # already there
+
+
 HOMING_LINE = '''
 [supervisor]
 command_time_s = 60.0
