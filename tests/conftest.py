@@ -86,6 +86,18 @@ type = "wheeled"
 '''
 
 
+# MINIMAL's line a-b-c extended by an empty sector d past c (out of radio range)
+SECTOR_D = '''
+[[sectors]]
+id = "d"
+position_m = [45.0, 0.0, 0.0]
+terrain = "tunnel"
+extent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]
+[[passages]]
+between = ["c", "d"]
+'''
+
+
 @pytest.fixture(scope="session")
 def urban_model_factory(urban, prior_model):
     """Urban models with a given supervisor capacity (cached)."""

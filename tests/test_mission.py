@@ -238,28 +238,16 @@ def test_known_routes_follow_visited_sectors(urban_model):
     assert rules.map.route_toward(m0, 1 << m0, every, 0) is None  # already there
 
 
-HOMING_LINE = '''
-[supervisor]
-command_time_s = 60.0
-[[sectors]]
-id = "d"
-position_m = [45.0, 0.0, 0.0]
-terrain = "tunnel"
-extent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]
-[[passages]]
-between = ["c", "d"]
-'''
-
-
 @pytest.mark.parametrize("margin", [0.0, 1.5])
 def test_a_carrier_heads_for_radio_range_when_time_runs_short(tmp_path, prior_model, margin):
     """Homing: frontier-seeking turns back once the time left is margin x the way home."""
-    from conftest import MINIMAL, write_toml
+    from conftest import MINIMAL, SECTOR_D, write_toml
     from ctaf.mission.model import MissionModel
     from ctaf.planning.value import stranded_carriers
     from ctaf.world.scenario import load_scenario
     text = MINIMAL.replace("time_limit_s = 2000.0",
-                           f"time_limit_s = 2000.0\nhoming_margin = {margin}") + HOMING_LINE
+                           f"time_limit_s = 2000.0\nhoming_margin = {margin}") \
+        + "[supervisor]\ncommand_time_s = 60.0\n" + SECTOR_D
     model = MissionModel(load_scenario(write_toml(tmp_path, text)), prior_model)
     rules = model.rules
     a, b, c, d = range(4)

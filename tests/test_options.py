@@ -210,17 +210,9 @@ def test_large_team_frontier_value_is_the_unlocated_artifacts_per_frontier(tmp_p
     """a-b-c-d with 1 and 2 artifacts in b and c, 3 announced: from a, b is the one
     frontier and holds 1 of them, so 2 lie past it; from b, c is the frontier and
     holds both. The planner takes that value at each root, for large teams only."""
-    from conftest import MINIMAL, write_toml
+    from conftest import MINIMAL, SECTOR_D, write_toml
     from ctaf.planning.belief import FrontierPrior, unlocated_per_frontier
-    text = MINIMAL + '''
-[[sectors]]
-id = "d"
-position_m = [45.0, 0.0, 0.0]
-terrain = "tunnel"
-extent_m = [[-2.0, -2.0, -1.0], [32.0, 2.0, 3.0]]
-[[passages]]
-between = ["c", "d"]
-'''
+    text = MINIMAL + SECTOR_D
     model = MissionModel(load_scenario(write_toml(tmp_path, text)), prior_model)
     a, b, c, d = range(4)
     start = model.initial_state(np.random.default_rng(0))
