@@ -110,12 +110,12 @@ def stranded_carriers(model: MissionModel, state: MissionState) -> int:
     base_mask = None
     for i, r in enumerate(state.robots):
         if r.unreported:
-            if base_mask is None:
-                base_mask = rules.comms.tables(state.comms)[1]
             if rules.homing_margin:
                 home = rules.way_home(state, i)
                 seconds = math.inf if home is None else home[1]
             else:
+                if base_mask is None:
+                    base_mask = rules.comms.tables(state.comms)[1]
                 seconds = guided_time_to(rules, i, r.location, state.visited,
                                          state.collapsed, base_mask)
             if seconds > rules.time_limit - state.time_s:
