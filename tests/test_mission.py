@@ -243,7 +243,7 @@ def test_a_carrier_heads_for_radio_range_when_time_runs_short(tmp_path, prior_mo
     """Homing: frontier-seeking turns back once the time left is margin x the way home."""
     from conftest import MINIMAL, SECTOR_D, write_toml
     from ctaf.mission.model import MissionModel
-    from ctaf.planning.value import stranded_carriers
+    from ctaf.planning.value import cargo_credit
     from ctaf.world.scenario import load_scenario
     text = MINIMAL.replace("time_limit_s = 2000.0",
                            f"time_limit_s = 2000.0\nhoming_margin = {margin}") \
@@ -265,8 +265,16 @@ def test_a_carrier_heads_for_radio_range_when_time_runs_short(tmp_path, prior_mo
     assert rules.frontier_moves(late, 0) == ([to_b] if margin else [to_d])
     empty = late._replace(robots=(late.robots[0]._replace(unreported=0),))
     assert rules.frontier_moves(empty, 0) == [to_d]  # nothing to bring home
-    # the planner's leaf counts cargo home in time by the same way back: homing's
-    # travel, else one guided hop (travel plus the supervisor's command)
-    just = s._replace(time_s=rules.time_limit - travel - 1.0)
-    assert stranded_carriers(model, just) == (0 if margin else 1)
-    assert stranded_carriers(model, s._replace(time_s=rules.time_limit - travel + 1.0)) == 1
+    # the planner's leaf credits cargo by the same way back (homing's travel, else one
+    # guided hop: travel plus the supervisor's command): in full outside homing's
+    # window, falling linearly to 0 inside it, 0 once the way back ends too late
+    def credit(left):
+        return cargo_credit(model, s._replace(time_s=rules.time_limit - left))[0]
+    assert credit(travel - 1.0) == 0.0
+    if margin:
+        assert credit(margin * travel + 1.0) == 1.0
+        assert credit(1.25 * travel) == pytest.approx(0.5)
+        assert 0.0 < credit(travel + 1.0) < credit(travel + 2.0) < 1.0
+    else:
+        assert credit(travel + 1.0) == 0.0  # the guided hop's command does not fit
+        assert credit(travel + 61.0) == 1.0

@@ -6,7 +6,7 @@ closes that gap with an optimistic, rule-based estimate of the reward still
 within reach of the surviving team:
 
     V(s) = sum_k E[hidden_k] * (1 - prod_i (1 - P_i(reach k) * d_i))
-         + sum_i unreported_i * P_i(reach radio coverage) * [t + T_i <= time limit]
+         + sum_i unreported_i * P_i(reach radio coverage) * c_i
 
 over known, not yet searched sectors k and operational robots i, where P_i(reach k)
 is the best product of *supervised* crossing probabilities over known open
@@ -14,8 +14,10 @@ passages and d_i = search_detection * perception_i: the chance that at least one
 surviving robot, each trying on its own, finds what sector k still hides; T_i is
 robot i's quickest way back into the base's radio range (its own homing's travel time
 when the scenario's autonomy homes, ``Rules.way_home``; else every hop guided, travel
-plus the supervisor's command time), so cargo that cannot be brought home before the
-mission ends counts nothing (measured on tunnel_qual_ign, docs/planner.md). The
+plus the supervisor's command time) and c_i its credit for the time left
+(:func:`cargo_credit`): 0 for cargo that cannot be brought home before the mission
+ends, falling to it linearly inside homing's window (measured on tunnel_qual_ign,
+docs/planner.md). The
 product over robots gives a spare robot its insurance value (losing it lowers V
 even while another robot could still reach the same sectors). P_i comes from
 :func:`ctaf.planning.routes.reach_probabilities` (a max-product Dijkstra that, like
@@ -53,16 +55,16 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     beyond: dict[int, float] = {}
     carried = 0.0
     unexplored = frontier & ~visited if frontier_value else 0
-    stranded = stranded_carriers(model, state)
+    credit = cargo_credit(model, state)
     for i, r in enumerate(state.robots):
         status = r.status
         if not status & MOBILE or status & FAILED:
             continue
         reach = reach_probabilities(model, state, i) if r.unreported or unexplored else None
-        if r.unreported and not stranded >> i & 1:
+        if r.unreported and credit[i]:
             base_mask = rules.comms.tables(state.comms)[1]
             home = max((p for k, p in reach.items() if base_mask >> k & 1), default=0.0)
-            carried += r.unreported * home
+            carried += r.unreported * home * credit[i]
         if unexplored:  # reaching a frontier sector reveals what lies past it
             for k, p in reach.items():
                 if unexplored >> k & 1:
@@ -91,36 +93,51 @@ def potential_key(model: MissionModel, state: MissionState) -> tuple:
     potential (for one map and frontier), whatever their clock, tasks or score.
 
     The robots (location, health, cargo), the visited and collapsed masks, coverage,
-    the remaining artifacts, the comms condition, whether time is up, and which
-    carriers can no longer bring their cargo home in time.
+    the remaining artifacts, the comms condition, whether time is up, and the
+    carriers' credit for the time left (:func:`cargo_credit`).
     """
     return (state.robots, state.visited, state.collapsed, state.coverage, state.remaining,
             state.comms, state.time_s >= model.rules.time_limit,
-            stranded_carriers(model, state))
+            cargo_credit(model, state))
 
 
-def stranded_carriers(model: MissionModel, state: MissionState) -> int:
-    """Bit mask of the robots whose cargo cannot reach radio range before the time limit.
-    The way back is the robot's own homing (``Rules.way_home``: travel only) when the
-    scenario's autonomy homes (``homing_margin`` > 0), else the quickest chain of
+def cargo_credit(model: MissionModel, state: MissionState) -> tuple[float, ...]:
+    """Per robot, the share of its cargo the leaf credits, by the time left to bring it
+    home. The way back is the robot's own homing (``Rules.way_home``: travel only) when
+    the scenario's autonomy homes (``homing_margin`` > 0), else the quickest chain of
     guided hops (:func:`ctaf.planning.routes.guided_time_to`), the one move that can
-    then bring it back. The one way the clock enters :func:`potential`."""
+    then bring it back. The one way the clock enters :func:`potential`.
+
+    Cargo whose way back T ends after the time limit is stranded: 0. With homing, the
+    robot's own rule turns back once the time left is ``homing_margin`` x T; inside that
+    window the credit falls linearly from 1 to 0 at a time left of T, so a carrier
+    that dawdles there loses value and one that heads home keeps it (measured on
+    tunnel_qual_ign, docs/planner.md). 1 for a robot carrying nothing.
+    """
     rules = model.rules
-    out = 0
+    margin = rules.homing_margin
+    left = rules.time_limit - state.time_s
+    out = []
     base_mask = None
     for i, r in enumerate(state.robots):
-        if r.unreported:
-            if rules.homing_margin:
-                home = rules.way_home(state, i)
-                seconds = math.inf if home is None else home[1]
-            else:
-                if base_mask is None:
-                    base_mask = rules.comms.tables(state.comms)[1]
-                seconds = guided_time_to(rules, i, r.location, state.visited,
-                                         state.collapsed, base_mask)
-            if seconds > rules.time_limit - state.time_s:
-                out |= 1 << i
-    return out
+        if not r.unreported:
+            out.append(1.0)
+            continue
+        if margin:
+            home = rules.way_home(state, i)
+            seconds = math.inf if home is None else home[1]
+        else:
+            if base_mask is None:
+                base_mask = rules.comms.tables(state.comms)[1]
+            seconds = guided_time_to(rules, i, r.location, state.visited,
+                                     state.collapsed, base_mask)
+        if seconds > left:
+            out.append(0.0)
+        elif margin > 1.0 and left < margin * seconds:
+            out.append((left - seconds) / ((margin - 1.0) * seconds))
+        else:
+            out.append(1.0)
+    return tuple(out)
 
 
 def _search_misses(model: MissionModel, state: MissionState, i: int) -> list[tuple[int, float]]:
