@@ -11,7 +11,7 @@ from ctaf.capability.defaults import load_model
 from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION, STAY_ACTION,
                                   Action)
 from ctaf.mission.model import MissionModel
-from ctaf.mission.state import MOBILE, PERCEIVING, RobotState, Task
+from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, RobotState, Task
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.mcts import DPWPlanner
 from ctaf.planning.options import GOTO, HOLD_GOAL, Goal, GoalSampler, OptionModel
@@ -185,6 +185,24 @@ def test_cargo_counts_only_if_it_can_be_brought_home_in_time(urban):
     # the leaf memo tells the two apart, and only by that
     assert potential_key(urban, in_time) == potential_key(urban, carrier)
     assert potential_key(urban, too_late) != potential_key(urban, in_time)
+
+
+def test_cargo_goes_home_through_the_teams_relays(urban):
+    """The leaf's radio range is the rules' own (``Rules.reach``): base plus relays."""
+    rules = urban.rules
+    visited = 1 << M0 | 1 << M1 | 1 << M4 | 1 << M5 | 1 << M6
+    links, base_mask = rules.comms.tables(0)
+    assert not base_mask >> M6 & 1 and links[M5] >> M6 & 1  # m5 relays m6
+    p_home = rules.p_cross[LEGGED][rules.passage_between[(M6, M5)]][1]
+
+    def cargo_value(relay_status):
+        state = _at(urban, [M6, M5], visited)
+        relay = RobotState(M5, relay_status, 0)
+        empty = state._replace(robots=(state.robots[0], relay))
+        full = empty._replace(robots=(RobotState(M6, MOBILE | PERCEIVING, 2), relay))
+        return potential(urban, full) - potential(urban, empty)
+    assert cargo_value(MOBILE | PERCEIVING) == pytest.approx(2.0)  # in range through m5
+    assert cargo_value(FAILED) == pytest.approx(2 * p_home)  # no relay: cross to m5
 
 
 def test_frontier_prior_pays_per_sector_first_reached(urban):

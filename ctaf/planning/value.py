@@ -6,12 +6,14 @@ closes that gap with an optimistic, rule-based estimate of the reward still
 within reach of the surviving team:
 
     V(s) = sum_k E[hidden_k] * (1 - prod_i (1 - P_i(reach k) * d_i))
-         + sum_i unreported_i * P_i(reach radio coverage) * c_i
+         + sum_i unreported_i * P_i(reach radio range) * c_i
 
 over known, not yet searched sectors k and operational robots i, where P_i(reach k)
 is the best product of *supervised* crossing probabilities over known open
 passages and d_i = search_detection * perception_i: the chance that at least one
-surviving robot, each trying on its own, finds what sector k still hides; T_i is
+surviving robot, each trying on its own, finds what sector k still hides; radio
+range is the rules' own (``Rules.reach``: the base's range and the team's relays
+where they stand, as a report sees it); T_i is
 robot i's quickest way back into the base's radio range (its own homing's travel time
 when the scenario's autonomy homes, ``Rules.way_home``; else every hop guided, travel
 plus the supervisor's command time) and c_i its credit for the time left
@@ -56,14 +58,16 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     carried = 0.0
     unexplored = frontier & ~visited if frontier_value else 0
     credit = cargo_credit(model, state)
+    radio = None
     for i, r in enumerate(state.robots):
         status = r.status
         if not status & MOBILE or status & FAILED:
             continue
         reach = reach_probabilities(model, state, i) if r.unreported or unexplored else None
         if r.unreported and credit[i]:
-            base_mask = rules.comms.tables(state.comms)[1]
-            home = max((p for k, p in reach.items() if base_mask >> k & 1), default=0.0)
+            if radio is None:
+                radio = rules.reach(state)
+            home = max((p for k, p in reach.items() if radio >> k & 1), default=0.0)
             carried += r.unreported * home * credit[i]
         if unexplored:  # reaching a frontier sector reveals what lies past it
             for k, p in reach.items():
@@ -98,7 +102,7 @@ def potential_key(model: MissionModel, state: MissionState) -> tuple:
     """
     return (state.robots, state.visited, state.collapsed, state.coverage, state.remaining,
             state.comms, state.time_s >= model.rules.time_limit,
-            cargo_credit(model, state))
+            cargo_credit(model, state), model.rules.reach(state))
 
 
 def cargo_credit(model: MissionModel, state: MissionState) -> tuple[float, ...]:
