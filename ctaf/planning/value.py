@@ -97,9 +97,18 @@ def potential_key(model: MissionModel, state: MissionState) -> tuple:
     potential (for one map and frontier), whatever their clock, tasks or score.
 
     The robots (location, health, cargo), the visited and collapsed masks, coverage,
-    the remaining artifacts, the comms condition, whether time is up, and the
-    carriers' credit for the time left (:func:`cargo_credit`).
+    the remaining artifacts, the comms condition, whether time is up, and, when some
+    robot carries cargo, the carriers' credit for the time left (:func:`cargo_credit`)
+    and the radio range with the team's relays (``Rules.reach``).
     """
+    carrying = False
+    for r in state.robots:
+        if r.unreported:
+            carrying = True
+            break
+    if not carrying:  # then potential reads neither the credits nor the radio range
+        return (state.robots, state.visited, state.collapsed, state.coverage,
+                state.remaining, state.comms, state.time_s >= model.rules.time_limit)
     return (state.robots, state.visited, state.collapsed, state.coverage, state.remaining,
             state.comms, state.time_s >= model.rules.time_limit,
             cargo_credit(model, state), model.rules.reach(state))
