@@ -8,19 +8,21 @@ within reach of the surviving team:
     V(s) = sum_k E[hidden_k] * (1 - prod_i (1 - P_i(reach k) * d_i))
          + sum_i unreported_i * P_i(reach radio range) * c_i
 
-over known, not yet searched sectors k and operational robots i, where P_i(reach k)
-is the best product of *supervised* crossing probabilities over known open
-passages and d_i = search_detection * perception_i: the chance that at least one
-surviving robot, each trying on its own, finds what sector k still hides; radio
-range is the rules' own (``Rules.reach``: the base's range and the team's relays
-where they stand, as a report sees it); T_i is
-robot i's quickest way back into the base's radio range (its own homing's travel time
-when the scenario's autonomy homes, ``Rules.way_home``; else every hop guided, travel
-plus the supervisor's command time) and c_i its credit for the time left
-(:func:`cargo_credit`): 0 for cargo that cannot be brought home before the mission
-ends, falling to it linearly inside homing's window (measured on tunnel_qual_ign,
-docs/planner.md). The
-product over robots gives a spare robot its insurance value (losing it lowers V
+over known, not yet searched sectors k and operational robots i, where:
+
+* P_i(reach k) is the best product of *supervised* crossing probabilities over known
+  open passages, and d_i = search_detection * perception_i: the chance that at least
+  one surviving robot, each trying on its own, finds what sector k still hides;
+* radio range is the rules' own (``Rules.reach``: the base's range and the team's
+  relays where they stand, as a report sees it);
+* c_i is robot i's credit for the time left (:func:`cargo_credit`), from T_i, its
+  quickest way back into the base's radio range (its own homing's travel time when
+  the scenario's autonomy homes, ``Rules.way_home``; else every hop guided, travel
+  plus the supervisor's command time): 0 for cargo that cannot be brought home before
+  the mission ends, falling to it linearly inside homing's window (measured on
+  tunnel_qual_ign, docs/planner.md).
+
+The product over robots gives a spare robot its insurance value (losing it lowers V
 even while another robot could still reach the same sectors). P_i comes from
 :func:`ctaf.planning.routes.reach_probabilities` (a max-product Dijkstra that, like
 the rules, expands visited sectors only). It is scaled by ``leaf_weight`` < 1 so
