@@ -196,7 +196,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--team")
     cmp_.add_argument("--calibration")
     cmp_.add_argument("--prior", action="store_true")
-    cmp_.add_argument("--out", help="folder for compare.csv, compare.md and rows.jsonl")
+    cmp_.add_argument("--out", help="folder for compare.csv, compare.md, paired.csv, compare.png and rows.jsonl")
     cmp_.add_argument("--mcts", action="append", metavar="KEY=VALUE",
                       help="options of the mcts policy (repeatable), as for simulate")
     cmp_.set_defaults(func=_compare)

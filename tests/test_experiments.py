@@ -47,6 +47,7 @@ def test_cli_compare_writes_tables(tmp_path):
     paired = list(csv.DictReader(open(tmp_path / "paired.csv")))
     assert [(r["policy"], r["against"], r["episodes"]) for r in paired] == [
         ("supervision", "naive", "40"), ("supervision", "random", "40")]
+    assert (tmp_path / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_paired_differences_pair_episodes_by_index():

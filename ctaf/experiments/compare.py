@@ -1,4 +1,5 @@
-"""Compare policies on one scenario: a table of means with 95% CIs, as text, CSV and Markdown.
+"""Compare policies on one scenario: a table of means with 95% CIs, as text, CSV, Markdown
+and a PNG figure.
 
 Episode ``k`` of every policy uses the same seed (the run seed and ``k``), so the
 episodes are paired; the reward difference of the first policy to each other one is
@@ -14,6 +15,8 @@ from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import Scenario
 
 HEADERS = ["policy", "reward", "robot_failures", "mission_time_s", "explored_fraction"]
+PANELS = (("reward", "reward (artifacts)"), ("robot_failures", "robot failures"),
+          ("mission_time_s", "mission time (s)"), ("explored_fraction", "explored fraction"))
 PAIRED_HEADERS = ["difference", "reward", "robot_failures", "mission_time_s", "episodes"]
 
 
@@ -46,8 +49,9 @@ def compare_policies(scenario: Scenario, policies: list[str], episodes: int, see
 
     The text holds the table of means and, with two or more policies, the paired
     differences of the first policy to the others (:func:`paired_differences`). With
-    ``out_dir``, writes ``compare.csv``, ``compare.md``, ``paired.csv`` and appends the
-    raw rows to ``rows.jsonl`` (rerunning resumes from it).
+    ``out_dir``, writes ``compare.csv``, ``compare.md``, ``paired.csv``, ``compare.png``
+    (:func:`plot_compare`) and appends the raw rows to ``rows.jsonl`` (rerunning
+    resumes from it).
     """
     summaries, all_rows = {}, {}
     store = Path(out_dir) / "rows.jsonl" if out_dir else None
@@ -84,4 +88,36 @@ def compare_policies(scenario: Scenario, policies: list[str], episodes: int, see
                        + [f"{v:.4f}" for m in PAIRED_HEADERS[1:-1]
                           for v in (d[m]["mean"], *d[m]["ci95"])] for d in paired])
         (out / "compare.md").write_text(md)
+        plot_compare(scenario.name, episodes, policies, summaries, paired, out / "compare.png")
     return table, summaries
+
+
+def plot_compare(title: str, episodes: int, policies: list[str], summaries: dict,
+                 paired: list[dict], path: str | Path) -> Path:
+    """Bars with 95% CIs per policy for reward, failures, time and exploration, with the
+    paired reward differences of the first policy under the title."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    path = Path(path)
+    fig, axes = plt.subplots(1, len(PANELS), figsize=(13, 3.6))
+    colors = ["#1b9e77", "#d95f02", "#7570b3", "#999999", "#e7298a"]
+    for ax, (metric, label) in zip(axes, PANELS):
+        means = [summaries[name][metric]["mean"] for name in policies]
+        lows = [summaries[name][metric]["ci95"][0] for name in policies]
+        highs = [summaries[name][metric]["ci95"][1] for name in policies]
+        err = [[m - lo for m, lo in zip(means, lows)], [hi - m for m, hi in zip(means, highs)]]
+        ax.bar(policies, means, yerr=err, capsize=4,
+               color=[colors[k % len(colors)] for k in range(len(policies))])
+        ax.set_title(label)
+        ax.tick_params(axis="x", rotation=20)
+    heading = f"{title}: {episodes} episodes per policy, mean and 95% CI"
+    if paired:
+        heading += "\npaired reward: " + "; ".join(
+            f"{d['policy']} − {d['against']} {d['reward']['mean']:+.2f} "
+            f"[{d['reward']['ci95'][0]:+.2f}, {d['reward']['ci95'][1]:+.2f}]" for d in paired)
+    fig.suptitle(heading)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
