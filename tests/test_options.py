@@ -257,6 +257,55 @@ def test_large_team_frontier_value_is_the_unlocated_artifacts_per_frontier(tmp_p
     assert small.frontier_value == 0.0  # not a large team: the config's own value
 
 
+def test_a_large_team_never_idles_where_autonomy_is_safe(urban):
+    """With no_idle_success 0.9, stay leaves the choices (and the heuristic joints) of
+    an idle robot whose frontier moves are all that safe on its own, and only there."""
+    from ctaf.planning.joint_actions import JointActionSampler
+    start = _at(urban, [M0, M0], 1 << M0)  # frontier-seeking: m0 -> m1, 0.99 on its own
+    crossroads = _at(urban, [M1, M0], 1 << M0 | 1 << M1, (2, 2, 0, 0, 0, 0, 0))
+    assert min(urban.rules.p_cross[LEGGED][e][0] for _, e in
+               urban.rules.frontier_moves(crossroads, LEGGED)) < 0.9  # the rubble, the stairs
+
+    def stays(sampler, state):
+        choices = sampler.options(urban, state, sampler.fixed_at(urban, state, {}))
+        return [STAY_ACTION in entry[0] for entry in choices]
+    plain, eager = JointActionSampler(), JointActionSampler(no_idle_success=0.9)
+    assert stays(plain, start) == [True, True]
+    assert stays(eager, start) == [False, False]
+    assert stays(eager, crossroads) == [True, False]  # m0's robot still has m1 to go to
+    for kind in eager.stages:
+        joint = eager.heuristic(urban, start, eager.fixed_at(urban, start, {}), kind)
+        assert STAY_ACTION not in joint, kind
+
+
+def test_a_large_team_prices_its_robots_from_the_announced_count(tmp_path, prior_model):
+    """future_per_robot: the announced artifacts neither reported nor carried, per robot
+    that can move, faded by the time left; the planner takes it for large teams only."""
+    from conftest import MINIMAL, write_toml
+    from ctaf.planning.belief import future_per_robot
+    from ctaf.planning.registry import DEFAULT_MCTS
+    model = MissionModel(load_scenario(write_toml(tmp_path, MINIMAL)), prior_model)
+    start = model.initial_state(np.random.default_rng(0))
+    assert future_per_robot(model, start) == pytest.approx(3.0)  # b's 1 and c's 2
+    later = start._replace(time_s=1000.0, reported=1,
+                           robots=(start.robots[0]._replace(unreported=1),))
+    assert future_per_robot(model, later) == pytest.approx(0.5)  # 1 left, half the time
+    lost = later._replace(robots=(later.robots[0]._replace(status=FAILED),))
+    assert future_per_robot(model, lost) == 0.0
+    config = DEFAULT_MCTS.with_options(n_iterations=20, depth=2, goal_options="off",
+                                       large_team_no_idle_success=0.9,
+                                       large_team_robot_value_from_count=0.25)
+    small = DPWPlanner(model, config)
+    small.plan(start, np.random.default_rng(0))
+    assert small.robot_value == 0.0 and small.sampler.no_idle_success == 0.0
+    large = DPWPlanner(model, config.with_options(large_team_size=1))
+    large.plan(start, np.random.default_rng(0))
+    assert large.robot_value == pytest.approx(0.25 * 3.0)
+    assert large.sampler.no_idle_success == 0.9
+    large.plan(later, np.random.default_rng(0))
+    assert large.robot_value == pytest.approx(0.25 * 0.5)
+
+
 def test_goal_planner_is_deterministic_and_returns_goals(urban, options):
     config = DPWConfig(n_iterations=80, depth=4, goal_options="on", rollout="hybrid")
     state = _at(urban, [M1, M1], 1 << M0 | 1 << M1, (2, 2, 0, 0, 0, 0, 0))

@@ -14,7 +14,8 @@ only the map tables the rules read are narrowed.
 
 What lies past the frontier is valued, not simulated: :class:`FrontierPrior` gives the
 planner a reward for reaching an unexplored sector (``DPWConfig.frontier_value``, or
-for large teams optionally :func:`unlocated_per_frontier`).
+for large teams optionally :func:`unlocated_per_frontier`). For large teams the
+announced count also prices a robot (:func:`future_per_robot`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from __future__ import annotations
 import copy
 
 from ctaf.mission.model import MissionModel
-from ctaf.mission.state import MissionState
+from ctaf.mission.state import MOBILE, MissionState
 
 
 def known_adjacency(model: MissionModel, visited: int):
@@ -117,5 +118,26 @@ def unlocated_per_frontier(model: MissionModel, state: MissionState) -> float:
     for k in range(rules.n_sectors):
         if known >> k & 1:
             located += rules.expected_hidden(state, k)
-    announced = sum(value for value, _ in rules.artifact_prior)
-    return max(0.0, announced - located) / frontier
+    return max(0.0, announced_artifacts(model) - located) / frontier
+
+
+def announced_artifacts(model: MissionModel) -> float:
+    """The artifacts the scenario announces (SubT announced each course's count)."""
+    return sum(value for value, _ in model.rules.artifact_prior)
+
+
+def future_per_robot(model: MissionModel, state: MissionState) -> float:
+    """What one operational robot is still worth to the team, from the announced count.
+
+    The announced artifacts neither reported nor carried, shared among the robots
+    that can still move, faded linearly by the fraction of mission time left: early
+    on a lost robot forfeits its share of the course, near the end almost nothing.
+    0 when no robot can move or no time is left.
+    """
+    mobile = sum(1 for r in state.robots if r.status & MOBILE)
+    limit = model.rules.time_limit
+    if not mobile or state.time_s >= limit:
+        return 0.0
+    carried = sum(r.unreported for r in state.robots)
+    left = max(0.0, announced_artifacts(model) - state.reported - carried)
+    return left / mobile * (limit - state.time_s) / limit

@@ -84,6 +84,14 @@ class DPWConfig:
         large_team_autonomous_success: ``min_autonomous_success`` for a large team
             (``None``: no difference). With one supervisor and seven robots, waiting
             for a command at every hazard costs more than some autonomous risk.
+        large_team_no_idle_success: for a large team, the tree never proposes stay for
+            an idle robot whose frontier-seeking would move it with every move it may
+            make at least this safe on its own (unsupervised): a robot held where
+            autonomy is safe only waits for a supervisor seven robots share. 0 = off.
+        large_team_robot_value_from_count: for a large team, ``robot_value`` at each
+            root is this times what one operational robot is still worth to the team
+            (:func:`ctaf.planning.belief.future_per_robot`), so that a large team does
+            not spend robots as if they were free once the autonomy is pushed on. 0 = off.
         prune_dominated: never propose a local search that cannot raise coverage
             (sector already searched, or perception lost): stay does the same, sooner.
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
@@ -127,6 +135,8 @@ class DPWConfig:
     min_autonomous_success: float = 0.0
     large_team_size: int = 3
     large_team_autonomous_success: float | None = None
+    large_team_no_idle_success: float = 0.0
+    large_team_robot_value_from_count: float = 0.0
     prune_dominated: bool = True
     goal_options: str = "off"
     final_action: str = "q"
@@ -153,11 +163,14 @@ class DPWConfig:
             raise ValueError("rollout_depth must be >= 0")
         if self.large_team_size < 1:
             raise ValueError("large_team_size must be >= 1")
-        thresholds = [self.min_success, self.min_autonomous_success]
+        thresholds = [self.min_success, self.min_autonomous_success,
+                      self.large_team_no_idle_success]
         if self.large_team_autonomous_success is not None:
             thresholds.append(self.large_team_autonomous_success)
         if not all(0.0 <= t <= 1.0 for t in thresholds):
             raise ValueError("success thresholds must lie in [0, 1]")
+        if self.large_team_robot_value_from_count < 0:
+            raise ValueError("large_team_robot_value_from_count must be >= 0")
         for name in ("k_action", "k_state"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
@@ -184,6 +197,16 @@ class DPWConfig:
     def frontier_from_count(self, n_robots: int, capacity: int) -> bool:
         """Whether the frontier value comes from the announced artifact count."""
         return self.large_team_frontier_from_count and self.is_large_team(n_robots, capacity)
+
+    def no_idle_threshold(self, n_robots: int, capacity: int) -> float:
+        """The ``large_team_no_idle_success`` in force for a team of ``n_robots``."""
+        return self.large_team_no_idle_success if self.is_large_team(n_robots, capacity) \
+            else 0.0
+
+    def robot_value_scale(self, n_robots: int, capacity: int) -> float:
+        """The ``large_team_robot_value_from_count`` in force for ``n_robots``."""
+        return self.large_team_robot_value_from_count \
+            if self.is_large_team(n_robots, capacity) else 0.0
 
     def is_large_team(self, n_robots: int, capacity: int) -> bool:
         """At least ``large_team_size`` robots per supervisor slot."""

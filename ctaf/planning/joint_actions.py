@@ -142,15 +142,19 @@ class JointActionSampler:
 
     Each robot's legal actions get weight 1, plus ``prior_weight`` for the naive
     choice and for the full-supervision choice. Robots are visited in a random
-    order; once the supervisor's capacity is used, guided actions are excluded.
+    order; once the supervisor's capacity is used, guided actions are excluded. With
+    ``no_idle_success``, a robot whose frontier-seeking is that safe on its own is
+    never offered stay, and the heuristic joints send it frontier-seeking instead.
     """
 
     stages = _HEURISTIC_STAGES
     idle = STAY_ACTION  # what a robot does in the answer at a terminal root
 
     def __init__(self, prior_weight: float = 3.0, min_success: float = 0.0,
-                 prune_dominated: bool = False, min_autonomous: float = 0.0):
+                 prune_dominated: bool = False, min_autonomous: float = 0.0,
+                 no_idle_success: float = 0.0):
         self.prior_weight = prior_weight
+        self.no_idle_success = no_idle_success
         self.min_success = min_success
         self.min_autonomous = min_autonomous
         self.prune_dominated = prune_dominated
@@ -222,6 +226,9 @@ class JointActionSampler:
             if (self.min_success > 0 or self.min_autonomous > 0) and len(actions) > 1:
                 actions = [a for a in actions if not risky(
                     model, state, i, a, self.min_success, self.min_autonomous)]
+            if self.no_idle_success and len(actions) > 1 and STAY_ACTION in actions \
+                    and self._safe_to_seek(model, state, i):
+                actions = [a for a in actions if a.kind != STAY]
             if self.prune_dominated and len(actions) > 1:
                 robot = state.robots[i]
                 if not robot.status & PERCEIVING or state.coverage[robot.location] >= 2:
@@ -263,16 +270,28 @@ class JointActionSampler:
         robot whose heuristic action is risky stays.
         """
         if kind == "hybrid":
-            return self._supervised_joint(model, state, held,
-                                          self.min_autonomous or AUTONOMY_FALLBACK)
-        if kind == "naive":
+            joint = self._supervised_joint(model, state, held,
+                                           self.min_autonomous or AUTONOMY_FALLBACK)
+        elif kind == "naive":
             joint = naive_joint(model, state, held)
             if self.min_success > 0 or self.min_autonomous > 0:
                 joint = tuple(STAY_ACTION if i not in held and risky(
                     model, state, i, a, self.min_success, self.min_autonomous) else a
                     for i, a in enumerate(joint))
-            return joint
-        return self._supervised_joint(model, state, held, None)
+        else:
+            joint = self._supervised_joint(model, state, held, None)
+        if self.no_idle_success:
+            joint = tuple(FRONTIER_ACTION if a.kind == STAY and i not in held
+                          and model.rules.is_active(state, i)
+                          and self._safe_to_seek(model, state, i) else a
+                          for i, a in enumerate(joint))
+        return joint
+
+    def _safe_to_seek(self, model: MissionModel, state: MissionState, i: int) -> bool:
+        """Whether frontier-seeking would move robot i with every move it may make at
+        least ``no_idle_success`` safe on its own."""
+        return model.rules.has_frontier_target(state, i) and not risky(
+            model, state, i, FRONTIER_ACTION, self.no_idle_success, self.no_idle_success)
 
     def hybrid_joint(self, model: MissionModel, state: MissionState,
                      fixed: Mapping[int, Action]) -> JointAction:

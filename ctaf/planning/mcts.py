@@ -42,7 +42,8 @@ from ctaf.mission.actions import (ACTION_NAMES, GUIDED, SEARCH_ACTION, STAY_ACTI
                                   JointAction)
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
-from ctaf.planning.belief import BeliefModels, FrontierPrior, unlocated_per_frontier
+from ctaf.planning.belief import (BeliefModels, FrontierPrior, future_per_robot,
+                                  unlocated_per_frontier)
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.joint_actions import JointActionSampler, count_joint_actions
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
@@ -70,6 +71,8 @@ class DPWPlanner:
         self.frontier_value = self.config.frontier_prior(model.n_robots, model.capacity)
         self.frontier_from_count = self.config.frontier_from_count(model.n_robots,
                                                                    model.capacity)
+        self.robot_value = self.config.robot_value
+        self.robot_value_scale = self.config.robot_value_scale(model.n_robots, model.capacity)
         self.use_model(model)
         depth = self.config.depth
         if depth is None:
@@ -77,7 +80,8 @@ class DPWPlanner:
         self.depth = int(depth)
         self.sampler = sampler or JointActionSampler(
             self.config.prior_weight, self.config.min_success, self.config.prune_dominated,
-            self.config.autonomous_threshold(model.n_robots, model.capacity))
+            self.config.autonomous_threshold(model.n_robots, model.capacity),
+            self.config.no_idle_threshold(model.n_robots, model.capacity))
         key = (self.config.k_action, self.config.alpha_action, self.config.k_state,
                self.config.alpha_state, self.config.exploration_constant)
         tables = _TABLES.get(key)
@@ -266,6 +270,11 @@ class DPWPlanner:
                 keep = False
                 self.frontier_value = value
                 self.use_model(self.base_model)
+        if self.robot_value_scale:
+            value = self.robot_value_scale * future_per_robot(self.base_model, state)
+            if value != self.robot_value:  # the stored returns hold the old value
+                keep = False
+                self.robot_value = value
         if keep:
             self._reroot(self.lookup[state], fixed)
         else:
@@ -352,10 +361,10 @@ class DPWPlanner:
     def _leaf_value(self, state: MissionState) -> float:
         cfg = self.config
         value = 0.0  # potential() is 0 at a terminal state; the robot term is not
-        if cfg.robot_value:
+        if self.robot_value:
             for r in state.robots:
                 if r.status & MOBILE:
-                    value += cfg.robot_value
+                    value += self.robot_value
         if cfg.leaf_value == "none":
             return value
         return value + cfg.leaf_weight * potential(self.model, state, self.root_frontier,
@@ -383,7 +392,7 @@ class DPWPlanner:
         """
         cfg = self.config
         gamma = cfg.discount
-        robot_value = cfg.robot_value
+        robot_value = self.robot_value
         count_reuses = cfg.count_reuses
         s_terminal, s_children, s_N, s_state = (self.s_terminal, self.s_children, self.s_N,
                                                 self.s_state)
@@ -520,7 +529,7 @@ class DPWPlanner:
         cfg = self.config
         state = self.s_state[snode]
         if self.s_terminal[snode]:
-            return self.leaf(state) if cfg.robot_value else 0.0
+            return self.leaf(state) if self.robot_value else 0.0
         if cfg.rollout == "none":
             return self.leaf(state)
         steps = remaining if cfg.rollout_depth is None else cfg.rollout_depth
