@@ -229,7 +229,8 @@ def test_large_team_frontier_value_is_the_unlocated_artifacts_per_frontier(tmp_p
     frontier and holds 1 of them, so 2 lie past it; from b, c is the frontier and
     holds both. The planner takes that value at each root, for large teams only."""
     from conftest import MINIMAL, SECTOR_D, write_toml
-    from ctaf.planning.belief import FrontierPrior, unlocated_per_frontier
+    from ctaf.planning.belief import (FrontierPrior, frontier_value_from_count,
+                                      unlocated_per_frontier)
     text = MINIMAL + SECTOR_D
     model = MissionModel(load_scenario(write_toml(tmp_path, text)), prior_model)
     a, b, c, d = range(4)
@@ -249,12 +250,59 @@ def test_large_team_frontier_value_is_the_unlocated_artifacts_per_frontier(tmp_p
     planner = DPWPlanner(model, config)
     planner.plan(start, np.random.default_rng(0))
     assert planner.frontier_value == pytest.approx(2.0)
+    limit = model.rules.time_limit
+    for share in (0.5, 0.1, 0.0):  # faded by the time left
+        later = start._replace(time_s=limit * (1.0 - share))
+        assert frontier_value_from_count(model, later) == pytest.approx(2.0 * share)
+    halfway = start._replace(time_s=limit / 2)
+    probe = DPWPlanner(model, config)
+    probe.plan(halfway, np.random.default_rng(0))
+    assert probe.frontier_value == pytest.approx(1.0)
     assert isinstance(planner.model, FrontierPrior) and planner.model.value == pytest.approx(2.0)
     planner.plan(at_b, np.random.default_rng(0))
     assert planner.frontier_value == 0.0 and planner.model is model
     small = DPWPlanner(model, config.with_options(large_team_size=2))
     small.plan(start, np.random.default_rng(0))
     assert small.frontier_value == 0.0  # not a large team: the config's own value
+
+
+def test_the_frontier_prior_pays_only_for_sectors_autonomy_enters_safely(urban):
+    """With safe_entry 0.9 the prior pays for a sector only when the robot arriving
+    could have entered it on its own at >= 0.9 through a passage the belief knows; the
+    planner's leaf counts only such frontier sectors (large teams only)."""
+    from ctaf.planning.belief import FrontierPrior, restricted_model
+    visited = 1 << M0 | 1 << M1
+    view = restricted_model(urban, visited)
+    state = _at(urban, [M1, M1], visited, (2, 2, 0, 0, 0, 0, 0))
+    safe, every = FrontierPrior(view, 0.7, 0.9), FrontierPrior(view, 0.7)
+    assert safe.safe_for(WHEELED, M2) and not safe.safe_for(LEGGED, M4)  # the stairs, 0.71
+    assert not safe.safe_for(LEGGED, M3) and not safe.safe_for(WHEELED, M3)  # the rubble
+    assert FrontierPrior(urban, 0.7, 0.9).safe_for(LEGGED, M4)  # the truth knows m4-m5
+    unpaid = 0
+    for seed in range(20):
+        s = state
+        joint = (Action(GUIDED, M4), FRONTIER_ACTION)  # legged down the stairs, wheeled on
+        for _ in range(4):  # until the legged robot's guided crossing ends
+            sp, r_every, _ = every.step(s, joint, np.random.default_rng(seed))
+            sp2, r_safe, _ = safe.step(s, joint, np.random.default_rng(seed))
+            assert sp2 == sp
+            new = sp.visited & ~s.visited
+            paid = sum(1 for i, rb in enumerate(sp.robots)
+                       if new >> rb.location & 1 and safe.safe_for(i, rb.location))
+            assert r_safe == pytest.approx(r_every - 0.7 * (bin(new).count("1") - paid))
+            unpaid += sp.robots[LEGGED].location == M4 and new >> M4 & 1
+            s, joint = sp, (STAY_ACTION, STAY_ACTION)
+            if sp.tasks[LEGGED] is None:
+                break
+    assert unpaid > 0  # the legged robot reached m4: the plain prior paid, this one not
+    config = DPWConfig(n_iterations=20, depth=2, frontier_value=0.7, large_team_size=1,
+                       large_team_frontier_safe_entry=0.9)
+    planner = DPWPlanner(view, config)
+    planner.plan(state, np.random.default_rng(0))
+    assert planner.root_frontier == 1 << M2
+    small = DPWPlanner(view, config.with_options(large_team_size=3))
+    small.plan(state, np.random.default_rng(0))
+    assert small.root_frontier == 1 << M2 | 1 << M3 | 1 << M4  # not a large team
 
 
 def test_a_large_team_never_idles_where_autonomy_is_safe(urban):

@@ -14,8 +14,8 @@ only the map tables the rules read are narrowed.
 
 What lies past the frontier is valued, not simulated: :class:`FrontierPrior` gives the
 planner a reward for reaching an unexplored sector (``DPWConfig.frontier_value``, or
-for large teams optionally :func:`unlocated_per_frontier`). For large teams the
-announced count also prices a robot (:func:`future_per_robot`).
+for large teams :func:`frontier_value_from_count`). For large teams the announced
+count can also price a robot (:func:`future_per_robot`).
 """
 
 from __future__ import annotations
@@ -79,17 +79,22 @@ class FrontierPrior:
 
     Reaching a frontier sector reveals its passages, and what lies past them is
     unknown to the belief; the prior values that at ``value`` per sector, paid in the
-    step whose arrival marks the sector visited. The bonus depends on the step's
-    outcome only, so draw-trie replay stays exact. Everything else is the wrapped
-    model's; the mission's own reward is unchanged outside the planner.
+    step whose arrival marks the sector visited. With ``safe_entry`` it pays only
+    for a sector the arriving robot could enter on its own with at least that
+    success (:meth:`safe_for`), so the prior never pays a robot to gamble on a risky
+    crossing. The bonus depends on the step's outcome only, so draw-trie replay stays
+    exact. Everything else is the wrapped model's; the mission's own reward is
+    unchanged outside the planner.
     """
 
-    def __init__(self, model, value: float):
+    def __init__(self, model, value: float, safe_entry: float = 0.0):
         self.model = model
         self.value = value
         self.rules = model.rules
         self.n_robots = model.n_robots
         self.capacity = model.capacity
+        self.safe_entry = safe_entry
+        self._safe: dict = {}
 
     def __getattr__(self, name):
         return getattr(self.model, name)
@@ -98,8 +103,24 @@ class FrontierPrior:
         sp, r, info = self.model.step(state, action, rng)
         new = sp.visited & ~state.visited
         if new:
-            r += self.value * bin(new).count("1")
+            if self.safe_entry:
+                r += self.value * sum(1 for i, rb in enumerate(sp.robots)
+                                      if new >> rb.location & 1
+                                      and self.safe_for(i, rb.location))
+            else:
+                r += self.value * bin(new).count("1")
         return sp, r, info
+
+    def safe_for(self, i: int, k: int) -> bool:
+        """Whether robot ``i`` has a passage into sector ``k``, among those the wrapped
+        model knows, at least ``safe_entry`` safe on its own."""
+        key = (i, k)
+        out = self._safe.get(key)
+        if out is None:
+            p = self.rules.p_cross[i]
+            out = self._safe[key] = any(p[e][0] >= self.safe_entry
+                                        for _, e in self.rules.adjacency[k])
+        return out
 
 
 def unlocated_per_frontier(model: MissionModel, state: MissionState) -> float:
@@ -119,6 +140,19 @@ def unlocated_per_frontier(model: MissionModel, state: MissionState) -> float:
         if known >> k & 1:
             located += rules.expected_hidden(state, k)
     return max(0.0, announced_artifacts(model) - located) / frontier
+
+
+def frontier_value_from_count(model: MissionModel, state: MissionState) -> float:
+    """The frontier prior from the announced count: :func:`unlocated_per_frontier`,
+    faded linearly by the fraction of mission time left (as :func:`future_per_robot`).
+
+    Late in a mission a sector first reached leads to little that can still be found
+    and brought home; unfaded, the prior drew carriers out to the frontier instead
+    (final_event_07, docs/planner.md).
+    """
+    limit = model.rules.time_limit
+    left = max(0.0, limit - state.time_s)
+    return unlocated_per_frontier(model, state) * (left / limit)
 
 
 def announced_artifacts(model: MissionModel) -> float:

@@ -61,8 +61,15 @@ class DPWConfig:
             difference).
         large_team_frontier_from_count: for a large team, set ``frontier_value`` at
             each root to the artifacts the scenario announces but the team has not
-            located, per frontier sector (:func:`ctaf.planning.belief.
-            unlocated_per_frontier`); it replaces ``large_team_frontier_value``.
+            located, per frontier sector, faded by the fraction of mission time left
+            (:func:`ctaf.planning.belief.frontier_value_from_count`); it replaces
+            ``large_team_frontier_value``.
+        large_team_frontier_safe_entry: for a large team, the frontier prior pays
+            for a sector only when the robot reaching it could have entered it on its
+            own with at least this success, and the leaf counts only such sectors:
+            the prior rewards exploration autonomy can do safely, never a gamble on
+            a risky crossing (:meth:`ctaf.planning.belief.FrontierPrior.safe_for`).
+            0 = every sector.
         robot_value: added to the leaf value per robot still operational, a small
             planning-only term that makes losing a robot for nothing strictly worse
             (the mission reward reported is unchanged).
@@ -127,6 +134,7 @@ class DPWConfig:
     frontier_value: float = 0.0
     large_team_frontier_value: float | None = None
     large_team_frontier_from_count: bool = False
+    large_team_frontier_safe_entry: float = 0.0
     robot_value: float = 0.0
     discount: float = 1.0
     half_life_s: float | None = None
@@ -164,7 +172,7 @@ class DPWConfig:
         if self.large_team_size < 1:
             raise ValueError("large_team_size must be >= 1")
         thresholds = [self.min_success, self.min_autonomous_success,
-                      self.large_team_no_idle_success]
+                      self.large_team_no_idle_success, self.large_team_frontier_safe_entry]
         if self.large_team_autonomous_success is not None:
             thresholds.append(self.large_team_autonomous_success)
         if not all(0.0 <= t <= 1.0 for t in thresholds):
@@ -193,6 +201,11 @@ class DPWConfig:
                 and self.is_large_team(n_robots, capacity):
             return self.large_team_frontier_value
         return self.frontier_value
+
+    def frontier_safe_entry(self, n_robots: int, capacity: int) -> float:
+        """The ``large_team_frontier_safe_entry`` in force for ``n_robots``."""
+        return self.large_team_frontier_safe_entry \
+            if self.is_large_team(n_robots, capacity) else 0.0
 
     def frontier_from_count(self, n_robots: int, capacity: int) -> bool:
         """Whether the frontier value comes from the announced artifact count."""

@@ -42,8 +42,8 @@ from ctaf.mission.actions import (ACTION_NAMES, GUIDED, SEARCH_ACTION, STAY_ACTI
                                   JointAction)
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
-from ctaf.planning.belief import (BeliefModels, FrontierPrior, future_per_robot,
-                                  unlocated_per_frontier)
+from ctaf.planning.belief import (BeliefModels, FrontierPrior, frontier_value_from_count,
+                                  future_per_robot)
 from ctaf.planning.config import DPWConfig
 from ctaf.planning.joint_actions import JointActionSampler, count_joint_actions
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
@@ -71,6 +71,7 @@ class DPWPlanner:
         self.frontier_value = self.config.frontier_prior(model.n_robots, model.capacity)
         self.frontier_from_count = self.config.frontier_from_count(model.n_robots,
                                                                    model.capacity)
+        self.safe_entry = self.config.frontier_safe_entry(model.n_robots, model.capacity)
         self.robot_value = self.config.robot_value
         self.robot_value_scale = self.config.robot_value_scale(model.n_robots, model.capacity)
         self.use_model(model)
@@ -101,8 +102,8 @@ class DPWPlanner:
     def use_model(self, model) -> None:
         """Search ``model`` from now on (with the frontier prior when it is set)."""
         self.base_model = model
-        self.model = FrontierPrior(model, self.frontier_value) if self.frontier_value \
-            else model
+        self.model = FrontierPrior(model, self.frontier_value, self.safe_entry) \
+            if self.frontier_value else model
 
     # -- tree storage ------------------------------------------------------------
     def _new_tree(self) -> None:
@@ -265,7 +266,7 @@ class DPWPlanner:
     def _set_root(self, state: MissionState, fixed: dict[int, Action]) -> None:
         keep = self.config.keep_tree and state in self.lookup
         if self.frontier_from_count:
-            value = unlocated_per_frontier(self.base_model, state)
+            value = frontier_value_from_count(self.base_model, state)
             if value != self.frontier_value:  # the stored returns hold the old bonus
                 keep = False
                 self.frontier_value = value
@@ -283,6 +284,12 @@ class DPWPlanner:
         self.root_fixed = fixed
         rules = self.model.rules
         self.root_frontier = rules.map.known_mask(state.visited) & ~state.visited
+        if self.safe_entry and self.frontier_value:  # the leaf's prior: safe entries only
+            safe_for = self.model.safe_for
+            self.root_frontier = sum(
+                1 << k for k in range(rules.n_sectors) if self.root_frontier >> k & 1
+                and any(safe_for(i, k) for i, r in enumerate(state.robots)
+                        if r.status & MOBILE))
         self._leaf_values = {}  # leaf values depend on the root's frontier
 
     def best_action_node(self) -> int:

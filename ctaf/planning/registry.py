@@ -13,7 +13,9 @@ DEFAULT_MCTS = DPWConfig(n_iterations=100, min_success=0.5, min_autonomous_succe
                          large_team_size=3, large_team_autonomous_success=0.5,
                          rollout="hybrid", half_life_s=1800.0, final_action="visits",
                          prune_dominated=True, goal_options="small-teams",
-                         frontier_value=1.0, large_team_frontier_value=0.0)
+                         frontier_value=1.0, large_team_frontier_value=0.0,
+                         large_team_frontier_from_count=True,
+                         large_team_frontier_safe_entry=0.9)
 SEARCH_FIRST = True
 
 
