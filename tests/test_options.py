@@ -205,7 +205,7 @@ def test_cargo_goes_home_through_the_teams_relays(urban):
     assert cargo_value(FAILED) == pytest.approx(2 * p_home)  # no relay: cross to m5
 
 
-def test_frontier_prior_pays_per_sector_first_reached(urban):
+def test_frontier_prior_pays_per_robot_arriving_where_none_had_been(urban):
     from ctaf.planning.belief import FrontierPrior
     prior = FrontierPrior(urban, 0.7)
     state = _at(urban, [M1, M1], 1 << M0 | 1 << M1, (2, 2, 0, 0, 0, 0, 0))
@@ -215,10 +215,20 @@ def test_frontier_prior_pays_per_sector_first_reached(urban):
         sp, r, _ = urban.step(state, joint, np.random.default_rng(seed))
         sp2, r2, _ = prior.step(state, joint, np.random.default_rng(seed))
         assert sp2 == sp
-        new = bin(sp.visited & ~state.visited).count("1")
-        assert r2 - r == pytest.approx(0.7 * new)
-        paid += new > 0
+        new = sp.visited & ~state.visited
+        arrived = sum(1 for rb in sp.robots if new >> rb.location & 1)
+        assert r2 - r == pytest.approx(0.7 * arrived)
+        paid += arrived > 0
     assert paid > 0
+
+    class ArriveTogether:  # both robots reach m2 in one step
+        rules, n_robots, capacity = urban.rules, urban.n_robots, urban.capacity
+
+        def step(self, s, action, rng):
+            robots = tuple(rb._replace(location=M2) for rb in s.robots)
+            return s._replace(robots=robots, visited=s.visited | 1 << M2), 0.0, {}
+    assert FrontierPrior(ArriveTogether(), 0.7).step(state, joint, None)[1] \
+        == pytest.approx(1.4)  # each robot there can push on past it
     assert DPWConfig(frontier_value=1.0, large_team_frontier_value=0.0).frontier_prior(7, 1) == 0.0
     assert DPWConfig(frontier_value=1.0, large_team_frontier_value=0.0).frontier_prior(2, 1) == 1.0
 
@@ -287,9 +297,10 @@ def test_the_frontier_prior_pays_only_for_sectors_autonomy_enters_safely(urban):
             sp2, r_safe, _ = safe.step(s, joint, np.random.default_rng(seed))
             assert sp2 == sp
             new = sp.visited & ~s.visited
-            paid = sum(1 for i, rb in enumerate(sp.robots)
-                       if new >> rb.location & 1 and safe.safe_for(i, rb.location))
-            assert r_safe == pytest.approx(r_every - 0.7 * (bin(new).count("1") - paid))
+            arrived = [(i, rb.location) for i, rb in enumerate(sp.robots)
+                       if new >> rb.location & 1]
+            paid = sum(1 for i, k in arrived if safe.safe_for(i, k))
+            assert r_safe == pytest.approx(r_every - 0.7 * (len(arrived) - paid))
             unpaid += sp.robots[LEGGED].location == M4 and new >> M4 & 1
             s, joint = sp, (STAY_ACTION, STAY_ACTION)
             if sp.tasks[LEGGED] is None:

@@ -78,10 +78,12 @@ class FrontierPrior:
     """A generative model that also pays ``value`` per sector first reached.
 
     Reaching a frontier sector reveals its passages, and what lies past them is
-    unknown to the belief; the prior values that at ``value`` per sector, paid in the
-    step whose arrival marks the sector visited. With ``safe_entry`` it pays only
-    for a sector the arriving robot could enter on its own with at least that
-    success (:meth:`safe_for`), so the prior never pays a robot to gamble on a risky
+    unknown to the belief; the prior values that at ``value`` per robot arriving in a
+    sector no robot had visited, paid in the step of the arrival: each robot there
+    can push on past it (two arriving together are paid twice; counting sectors
+    instead measured worse, docs/planner.md). With ``safe_entry`` it pays only a
+    robot that could have entered the sector on its own with at least that success
+    (:meth:`safe_for`), so the prior never pays a robot to gamble on a risky
     crossing. The bonus depends on the step's outcome only, so draw-trie replay stays
     exact. Everything else is the wrapped model's; the mission's own reward is
     unchanged outside the planner.
@@ -102,13 +104,11 @@ class FrontierPrior:
     def step(self, state, action, rng):
         sp, r, info = self.model.step(state, action, rng)
         new = sp.visited & ~state.visited
-        if new:
-            if self.safe_entry:
-                r += self.value * sum(1 for i, rb in enumerate(sp.robots)
-                                      if new >> rb.location & 1
-                                      and self.safe_for(i, rb.location))
-            else:
-                r += self.value * bin(new).count("1")
+        if new:  # per robot arriving where no robot had been (and entering it safely)
+            safe = self.safe_for if self.safe_entry else None
+            r += self.value * sum(1 for i, rb in enumerate(sp.robots)
+                                  if new >> rb.location & 1
+                                  and (safe is None or safe(i, rb.location)))
         return sp, r, info
 
     def safe_for(self, i: int, k: int) -> bool:
