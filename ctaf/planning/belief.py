@@ -75,7 +75,7 @@ class BeliefModels:
 
 
 class FrontierPrior:
-    """A generative model that also pays ``value`` per sector first reached.
+    """A generative model that also pays ``value`` per robot reaching a new sector.
 
     Reaching a frontier sector reveals its passages, and what lies past them is
     unknown to the belief; the prior values that at ``value`` per robot arriving in a

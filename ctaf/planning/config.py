@@ -51,8 +51,9 @@ class DPWConfig:
             rollout) ends: ``potential`` (:mod:`ctaf.planning.value`) or ``none`` (0).
         leaf_weight: scale of the leaf value (< 1: reward in hand beats prospects).
         frontier_value: the planner's prior for what lies past the frontier (its map
-            ends there): a planning-only reward earned when a robot first reaches a
-            sector that was a frontier at the root (known, unvisited), and counted in
+            ends there): a planning-only reward earned by each robot arriving in a
+            sector that was a frontier at the root (known, unvisited) where no robot
+            had been, and counted once in
             the potential leaf value for such sectors not yet reached, while some
             robot can still reach them (:class:`ctaf.planning.belief.FrontierPrior`,
             :func:`ctaf.planning.value.potential`). The mission reward reported is
