@@ -137,6 +137,13 @@ def risky(model: MissionModel, state: MissionState, i: int, action: Action,
     return bool(moves) and min(p_cross[e][0] for _, e in moves) < min_success
 
 
+def seeks_safely(model: MissionModel, state: MissionState, i: int, threshold: float) -> bool:
+    """Whether frontier-seeking would move robot ``i`` with every move it may make at
+    least ``threshold`` safe on its own."""
+    return model.rules.has_frontier_target(state, i) and not risky(
+        model, state, i, FRONTIER_ACTION, threshold, threshold)
+
+
 class JointActionSampler:
     """Feasible joint actions built one robot at a time from a heuristic prior.
 
@@ -227,7 +234,7 @@ class JointActionSampler:
                 actions = [a for a in actions if not risky(
                     model, state, i, a, self.min_success, self.min_autonomous)]
             if self.no_idle_success and len(actions) > 1 and STAY_ACTION in actions \
-                    and self._safe_to_seek(model, state, i):
+                    and seeks_safely(model, state, i, self.no_idle_success):
                 actions = [a for a in actions if a.kind != STAY]
             if self.prune_dominated and len(actions) > 1:
                 robot = state.robots[i]
@@ -283,15 +290,9 @@ class JointActionSampler:
         if self.no_idle_success:
             joint = tuple(FRONTIER_ACTION if a.kind == STAY and i not in held
                           and model.rules.is_active(state, i)
-                          and self._safe_to_seek(model, state, i) else a
+                          and seeks_safely(model, state, i, self.no_idle_success) else a
                           for i, a in enumerate(joint))
         return joint
-
-    def _safe_to_seek(self, model: MissionModel, state: MissionState, i: int) -> bool:
-        """Whether frontier-seeking would move robot i with every move it may make at
-        least ``no_idle_success`` safe on its own."""
-        return model.rules.has_frontier_target(state, i) and not risky(
-            model, state, i, FRONTIER_ACTION, self.no_idle_success, self.no_idle_success)
 
     def hybrid_joint(self, model: MissionModel, state: MissionState,
                      fixed: Mapping[int, Action]) -> JointAction:
@@ -337,8 +338,7 @@ class JointActionSampler:
             if autonomy is not None:
                 robot = state.robots[i]
                 searchable = robot.status & PERCEIVING and state.coverage[robot.location] < 2
-                if not searchable and rules.has_frontier_target(state, i) and not risky(
-                        model, state, i, FRONTIER_ACTION, autonomy, autonomy):
+                if not searchable and seeks_safely(model, state, i, autonomy):
                     joint.append(FRONTIER_ACTION)
                     continue
             if choices is None:
