@@ -19,6 +19,8 @@ Measures, in one run:
   a ``step``): the tree's own bookkeeping against the model it drives;
   ``tree_overhead_floor`` is ``tree_overhead`` for a tree whose own work cost
   nothing (the search's steps, traced for the draw tries, against raw steps);
+  ``pomdp_py_tree_overhead`` is POUCT's by the same definition (it steps every
+  transition, so its readings coincide);
 * decision quality at equal time: mean urban reward over N episodes when each
   planner is the policy in the same SimPy world with the same per-decision budget.
 
@@ -240,6 +242,15 @@ def pouct_rate(model, states, sims: int, depth: int, repeats: int = 1):
     return {"iterations_per_s": n / t, "steps_per_iteration": steps / n}
 
 
+def peer_overhead(peer: dict, raw_step_us: float) -> float:
+    """A peer's tree overhead by the same definition, against the same raw step.
+
+    POUCT steps the model for every transition it samples, so its per-call and
+    per-transition readings are one number.
+    """
+    return 1e6 / peer["iterations_per_s"] / (peer["steps_per_iteration"] * raw_step_us)
+
+
 def _episode(policy_kind: str, budget: float, k: int, seed: int):
     from ctaf.planning.mcts import MCTSPolicy
     from ctaf.planning.pomdp_adapter import POUCTPolicy
@@ -307,6 +318,7 @@ def main(argv=None) -> int:
     off = DPWConfig(replay_transitions=False)
     c_off = ctaf_rate(urban, states, args.iterations, depth, off, repeats=args.repeats)
     res["tree_overhead_replay_off"] = c_off["tree_overhead"]
+    res["pomdp_py_tree_overhead"] = peer_overhead(p, c["raw_step_us"])
     b = iteration_breakdown(urban, states, args.iterations, depth)
     res["urban_iteration_breakdown_us"] = b
     # What tree_overhead would be if the tree's own work cost nothing: the search's
@@ -320,6 +332,7 @@ def main(argv=None) -> int:
         cb = ctaf_rate(big, bstates, args.iterations, depth, repeats=args.repeats)
         pb = pouct_rate(big, bstates, args.iterations, depth, repeats=args.repeats)
         cb_off = ctaf_rate(big, bstates, args.iterations, depth, off, repeats=args.repeats)
+        pb["tree_overhead"] = peer_overhead(pb, cb["raw_step_us"])
         res["subt7"] = {"world": name, "robots": big.n_robots,
                         "sectors": big.rules.n_sectors, "ctaf": cb, "pomdp_py": pb,
                         "ctaf_replay_off": cb_off,
@@ -339,7 +352,8 @@ def main(argv=None) -> int:
           f"{c_off['tree_overhead']:.2f} with replay off (every transition a step, "
           f"{c_off['iterations_per_s']:.0f} it/s)")
     print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
-          f"({p['steps_per_iteration']:.2f} steps/it)   speed-up {res['speedup']:.2f}x")
+          f"({p['steps_per_iteration']:.2f} steps/it, tree overhead "
+          f"{res['pomdp_py_tree_overhead']:.2f})   speed-up {res['speedup']:.2f}x")
     print(f"  urban  where an iteration goes (us, instrumented {b['instrumented_total']:.0f} "
           f"against {c['time_per_iteration_us']:.0f} plain): steps {b['steps']:.0f}, "
           f"draw-trie replays {b['replay']:.0f}, "
@@ -358,7 +372,7 @@ def main(argv=None) -> int:
               f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f} per step, "
               f"{cb['tree_overhead_per_transition']:.2f} per transition, "
               f"{cb_off['tree_overhead']:.2f} with replay off), "
-              f"pomdp_py {pb['iterations_per_s']:.0f} it/s")
+              f"pomdp_py {pb['iterations_per_s']:.0f} it/s (overhead {pb['tree_overhead']:.2f})")
     else:
         print(f"  SubT: {name}")
     e = res["equal_time_reward"]

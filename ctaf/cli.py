@@ -220,7 +220,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     pl.add_argument("--workers", type=_positive_int, default=1, help="parallel episodes")
     pl.set_defaults(func=_plan)
 
-    exp = sub.add_parser("experiment", help="the paper's experiments (table1, formations)")
+    exp = sub.add_parser("experiment", help="the paper's experiments (table1, formations) and a SubT survey")
     esub = exp.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     p = esub.add_parser("table1", help="the paper's Table I on urban (4 policies)")
     p.add_argument("--episodes", type=_positive_int, default=1000)
@@ -241,6 +241,19 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=_positive_int, default=1)
     p.add_argument("--out", default="out/formations")
     p.set_defaults(func=_formations)
+    p = esub.add_parser("subt", help="compare policies on every SubT world in a folder")
+    p.add_argument("worlds", help="folder of SubT worlds (.dot with .sdf), searched recursively")
+    p.add_argument("--policies", default="mcts,naive",
+                   help="the first is compared with the second, paired by episode")
+    p.add_argument("--episodes", type=_positive_int, default=12)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    p.add_argument("--team", default="legged:4,wheeled:2,flying:1")
+    p.add_argument("--only", help="comma-separated world names (file stems) to run")
+    p.add_argument("--out", default="out/subt")
+    p.add_argument("--mcts", action="append", metavar="KEY=VALUE",
+                   help="options of the mcts policy (repeatable), as for simulate")
+    p.set_defaults(func=_subt_survey)
 
 
 def _mcts_options(args) -> dict:
@@ -398,15 +411,21 @@ def _simulate(args) -> int:
     return 0
 
 
-def _compare(args) -> int:
-    from ctaf.capability.defaults import load_model
-    from ctaf.experiments.compare import compare_policies
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+def _policy_list(text: str) -> list[str]:
+    """A ``--policies`` list; an unknown name is one line and exit code 2."""
+    policies = [p.strip() for p in text.split(",") if p.strip()]
     known = {"naive", "supervision", "random", "mcts"}
     for p in policies:
         if p not in known:
             raise InputError("argument", "--policies", f"unknown policy {p!r} "
                              f"(known: {', '.join(sorted(known))})")
+    return policies
+
+
+def _compare(args) -> int:
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.compare import compare_policies
+    policies = _policy_list(args.policies)
     scenario = _load(args.scenario, args.team)
     capability = load_model(args.calibration, args.prior)
     options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
@@ -438,6 +457,24 @@ def _formations(args) -> int:
           f"seed {args.seed}")
     print(table)
     print(f"wrote {args.out}/formations.csv, formations.md, formations.png")
+    return 0
+
+
+def _subt_survey(args) -> int:
+    from ctaf.experiments.survey import run_survey
+    from ctaf.world.team import parse_team
+    policies = _policy_list(args.policies)
+    parse_team(args.team)  # a bad spec is one line, before any world is imported
+    if args.mcts and "mcts" not in policies:
+        raise InputError("argument", "--mcts", "given but mcts is not in --policies")
+    options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
+    only = [w.strip() for w in args.only.split(",") if w.strip()] if args.only else None
+    text, _ = run_survey(args.worlds, policies, args.episodes, args.seed, args.workers,
+                         args.team, args.out, options, only)
+    print(f"SubT worlds under {args.worlds}: team {args.team}, {args.episodes} paired "
+          f"episodes per world and policy, seed {args.seed}")
+    print(text)
+    print(f"wrote {args.out}/survey.csv, survey.md, survey.png (rows in {args.out}/rows.jsonl)")
     return 0
 
 

@@ -1,0 +1,93 @@
+"""Tests for the SubT survey (ctaf.experiments.survey, ``ctaf experiment subt``)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import pytest
+
+from ctaf.cli import main
+from ctaf.errors import InputError
+from ctaf.experiments.runner import run_episodes
+from ctaf.experiments.survey import find_worlds, import_world, run_survey
+from ctaf.world.subt import DEFAULT_TEAM
+
+from conftest import SUBT_DATA as DATA
+WORLDS = DATA / "worlds"
+needs_data = pytest.mark.skipif(not WORLDS.is_dir(),
+                                reason=f"SubT data not found at {DATA} (set CTAF_SUBT_DATA)")
+
+# a mesh-based world (derived poses), a tiled one, and one without artifacts
+SMALL = ["final_event_06", "urban_circuit_02", "simple_tunnel_01"]
+
+
+@needs_data
+def test_survey_pairs_episodes_per_world_and_resumes(tmp_path):
+    out = tmp_path / "survey"
+    text, rows = run_survey(WORLDS, ["naive", "random"], 3, 5, out_dir=out, only=SMALL)
+    by_world = {r["world"]: r for r in rows}
+    assert [r["world"] for r in rows] == SMALL
+    assert by_world["final_event_06"]["poses"] == "derived"
+    assert by_world["urban_circuit_02"]["poses"] == "sdf"
+    assert by_world["simple_tunnel_01"]["skipped"] == "no artifacts to find"
+    stored = [json.loads(line) for line in (out / "rows.jsonl").read_text().splitlines()]
+    assert len(stored) == 2 * 2 * 3  # two worlds run, two policies, three episodes
+    # the paired difference is the mean of per-episode differences on the same seeds
+    for world in ("final_event_06", "urban_circuit_02"):
+        scenario, _ = import_world(next(WORLDS.rglob(f"{world}.dot")), DEFAULT_TEAM)
+        naive, rand = (run_episodes(scenario, p, 3, 5, store=out / "rows.jsonl")
+                       for p in ("naive", "random"))
+        diffs = [a["reward"] - b["reward"] for a, b in zip(naive, rand)]
+        assert [a["index"] for a in naive] == [b["index"] for b in rand] == [0, 1, 2]
+        assert by_world[world]["difference"] == pytest.approx(sum(diffs) / 3)
+        assert by_world[world]["naive_reward"] == pytest.approx(
+            sum(a["reward"] for a in naive) / 3)
+        lo, hi = by_world[world]["ci95"]
+        assert lo <= by_world[world]["difference"] <= hi
+    assert len((out / "rows.jsonl").read_text().splitlines()) == len(stored)  # all reused
+    with open(out / "survey.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert [r["world"] for r in table] == SMALL and table[2]["skipped"] == "no artifacts to find"
+    assert (out / "survey.png").stat().st_size > 0 and "| world" in (out / "survey.md").read_text()
+    assert "naive ahead of random on " in text and " of 2 worlds" in text
+    # a rerun reads the stored rows: the same table, nothing appended
+    again, _ = run_survey(WORLDS, ["naive", "random"], 3, 5, out_dir=out, only=SMALL)
+    assert again == text
+    assert len((out / "rows.jsonl").read_text().splitlines()) == len(stored)
+
+
+@needs_data
+def test_a_world_that_does_not_import_is_skipped_with_its_reason(tmp_path):
+    shutil.copy(WORLDS / "urban_circuit" / "02" / "urban_circuit_02.dot", tmp_path)
+    shutil.copy(WORLDS / "urban_circuit" / "02" / "urban_circuit_02.sdf", tmp_path)
+    (tmp_path / "broken.dot").write_text("graph {\n  0 -- 1\n")
+    _, rows = run_survey(tmp_path, ["naive", "random"], 2, 0)
+    broken = next(r for r in rows if r["world"] == "broken")
+    assert broken["skipped"].startswith("import failed: ")
+    assert "broken.dot" in broken["skipped"]
+    assert "difference" in next(r for r in rows if r["world"] == "urban_circuit_02")
+
+
+def test_bad_survey_input_is_one_line_and_exit_code_2(tmp_path, capsys):
+    with pytest.raises(InputError, match="no such folder"):
+        find_worlds(tmp_path / "missing")
+    with pytest.raises(InputError, match="no .dot"):
+        find_worlds(tmp_path)
+    for argv, field in ((["experiment", "subt", str(tmp_path / "missing")], "folder"),
+                        (["experiment", "subt", str(tmp_path), "--policies", "naive,nope"],
+                         "--policies"),
+                        (["experiment", "subt", str(tmp_path), "--policies", "naive"],
+                         "--policies"),
+                        (["experiment", "subt", str(tmp_path), "--team", "tank:2"], "--team")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and field in err, err
+
+
+@needs_data
+def test_only_names_worlds_that_exist():
+    with pytest.raises(InputError, match="no world 'atlantis'"):
+        find_worlds(WORLDS, ["urban_qual", "atlantis"])
+    assert [w.stem for w in find_worlds(WORLDS, ["urban_qual"])] == ["urban_qual"]
