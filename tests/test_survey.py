@@ -11,7 +11,7 @@ import pytest
 from ctaf.cli import main
 from ctaf.errors import InputError
 from ctaf.experiments.runner import run_episodes
-from ctaf.experiments.survey import find_worlds, import_world, run_survey
+from ctaf.experiments.survey import find_worlds, import_world, pooled_difference, run_survey
 from ctaf.world.subt import DEFAULT_TEAM
 
 from conftest import SUBT_DATA as DATA
@@ -41,6 +41,7 @@ def test_survey_pairs_episodes_per_world_and_resumes(tmp_path):
                        for p in ("naive", "random"))
         diffs = [a["reward"] - b["reward"] for a, b in zip(naive, rand)]
         assert [a["index"] for a in naive] == [b["index"] for b in rand] == [0, 1, 2]
+        assert by_world[world]["paired"] == diffs
         assert by_world[world]["difference"] == pytest.approx(sum(diffs) / 3)
         assert by_world[world]["naive_reward"] == pytest.approx(
             sum(a["reward"] for a in naive) / 3)
@@ -91,3 +92,14 @@ def test_only_names_worlds_that_exist():
     with pytest.raises(InputError, match="no world 'atlantis'"):
         find_worlds(WORLDS, ["urban_qual", "atlantis"])
     assert [w.stem for w in find_worlds(WORLDS, ["urban_qual"])] == ["urban_qual"]
+
+
+@needs_data
+@pytest.mark.slow
+def test_mcts_beats_naive_over_small_worlds_of_three_circuits(tmp_path):
+    """An urban, a cave and a Finals world, 6 paired episodes each (the defaults)."""
+    worlds = ["urban_circuit_02", "cave_circuit_05", "final_event_02"]
+    text, rows = run_survey(WORLDS, ["mcts", "naive"], 6, 0, workers=2, only=worlds)
+    assert all(len(r["paired"]) == 6 for r in rows)
+    pooled = pooled_difference(rows)
+    assert pooled["ci95"][0] > 0, (pooled, text)

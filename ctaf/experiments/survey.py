@@ -72,6 +72,10 @@ def run_survey(root: str | Path, policies: list[str], episodes: int, seed: int,
                only: list[str] | None = None) -> tuple[str, list[dict]]:
     """Compare ``policies`` on every world under ``root``; return the table and rows.
 
+    A row that was run holds each policy's mean reward, failures and explored
+    fraction, the paired reward difference of the first policy to the second
+    (``difference``, ``ci95``) and its per-episode values (``paired``).
+
     With ``out_dir``, writes ``survey.csv``, ``survey.md`` and ``survey.png`` (the paired
     difference per world with its 95% interval) there, and keeps the raw episode rows
     in ``rows.jsonl`` (a rerun resumes from it).
@@ -84,7 +88,7 @@ def run_survey(root: str | Path, policies: list[str], episodes: int, seed: int,
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         store = Path(out_dir) / "rows.jsonl"
     first, second = policies[0], policies[1]
-    rows, all_diffs = [], []
+    rows = []
     for dot in worlds:
         try:
             scenario, poses = import_world(dot, team)
@@ -111,9 +115,10 @@ def run_survey(root: str | Path, policies: list[str], episodes: int, seed: int,
         diff = paired_differences(results, [first, second])[0]["reward"]
         row["difference"] = diff["mean"]
         row["ci95"] = diff["ci95"]
-        all_diffs += [a["reward"] - b["reward"] for a, b in zip(results[first], results[second])]
+        row["paired"] = [a["reward"] - b["reward"]
+                         for a, b in zip(results[first], results[second])]
         rows.append(row)
-    text = _table(rows, policies) + "\n" + _verdict(rows, all_diffs, first, second)
+    text = _table(rows, policies) + "\n" + _verdict(rows, first, second)
     if out_dir:
         _write(Path(out_dir), rows, policies, text)
     return text, rows
@@ -136,16 +141,22 @@ def _table(rows: list[dict], policies: list[str], markdown: bool = False) -> str
     return format_table(headers, body, markdown=markdown)
 
 
-def _verdict(rows: list[dict], all_diffs: list[float], first: str, second: str) -> str:
+def pooled_difference(rows: list[dict]) -> dict:
+    """Mean and 95% interval of the paired reward differences of every world run."""
+    return mean_ci([d for r in rows if "skipped" not in r for d in r["paired"]])
+
+
+def _verdict(rows: list[dict], first: str, second: str) -> str:
     done = [r for r in rows if "skipped" not in r]
     if not done:
         return "no world had artifacts to find"
     ahead = sum(r["difference"] > 0 for r in done)
     above = sum(r["ci95"][0] > 0 for r in done)
     below = sum(r["ci95"][1] < 0 for r in done)
-    pooled = mean_ci(all_diffs)
+    pooled = pooled_difference(done)
+    pairs = sum(len(r["paired"]) for r in done)
     return (f"{first} ahead of {second} on {ahead} of {len(done)} worlds (interval above 0 "
-            f"on {above}, below 0 on {below}); over all {len(all_diffs)} paired episodes "
+            f"on {above}, below 0 on {below}); over all {pairs} paired episodes "
             f"{pooled['mean']:+.2f} [{pooled['ci95'][0]:+.2f}, {pooled['ci95'][1]:+.2f}]")
 
 
