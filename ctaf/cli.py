@@ -248,7 +248,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=_positive_int, default=12)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=1)
-    p.add_argument("--team", default="legged:4,wheeled:2,flying:1")
+    p.add_argument("--team", default="legged:4,wheeled:2,flying:1",
+                   help="the team on every world (the importer's default)")
     p.add_argument("--only", help="comma-separated world names (file stems) to run")
     p.add_argument("--out", default="out/subt")
     p.add_argument("--mcts", action="append", metavar="KEY=VALUE",

@@ -20,6 +20,7 @@ from ctaf.experiments.compare import paired_differences
 from ctaf.experiments.metrics import format_table, mean_ci, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import Scenario, parse_scenario
+from ctaf.world.subt import DEFAULT_TEAM, import_subt
 
 HEADERS = ("world", "sectors", "artifacts", "poses", "episodes")
 
@@ -54,7 +55,6 @@ def import_world(dot: Path, team: str) -> tuple[Scenario, str]:
         ``.sdf``), ``derived`` (some or all positions laid out from the graph, as in
         the mesh-based worlds) or ``none`` (no ``.sdf`` at all).
     """
-    from ctaf.world.subt import import_subt
     data, warnings = import_subt(dot, team=team)
     text = " ".join(warnings)
     if "without an .sdf" in text:
@@ -67,7 +67,7 @@ def import_world(dot: Path, team: str) -> tuple[Scenario, str]:
 
 
 def run_survey(root: str | Path, policies: list[str], episodes: int, seed: int,
-               workers: int = 1, team: str = "legged:4,wheeled:2,flying:1",
+               workers: int = 1, team: str = DEFAULT_TEAM,
                out_dir: str | Path | None = None, policy_options: dict | None = None,
                only: list[str] | None = None) -> tuple[str, list[dict]]:
     """Compare ``policies`` on every world under ``root``; return the table and rows.
