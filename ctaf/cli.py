@@ -220,7 +220,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     pl.add_argument("--workers", type=_positive_int, default=1, help="parallel episodes")
     pl.set_defaults(func=_plan)
 
-    exp = sub.add_parser("experiment", help="the paper's experiments (table1, formations) and a SubT survey")
+    exp = sub.add_parser("experiment",
+                         help="the paper's experiments (table1, formations) and a SubT survey")
     esub = exp.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     p = esub.add_parser("table1", help="the paper's Table I on urban (4 policies)")
     p.add_argument("--episodes", type=_positive_int, default=1000)
@@ -251,6 +252,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--team", default="legged:4,wheeled:2,flying:1",
                    help="the team on every world (the importer's default)")
     p.add_argument("--only", help="comma-separated world names (file stems) to run")
+    p.add_argument("--calibration")
+    p.add_argument("--prior", action="store_true")
     p.add_argument("--out", default="out/subt")
     p.add_argument("--mcts", action="append", metavar="KEY=VALUE",
                    help="options of the mcts policy (repeatable), as for simulate")
@@ -470,10 +473,12 @@ def _subt_survey(args) -> int:
         raise InputError("argument", "--mcts", "given but mcts is not in --policies")
     options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
     only = [w.strip() for w in args.only.split(",") if w.strip()] if args.only else None
+    from ctaf.capability.defaults import load_model
+    capability = load_model(args.calibration, args.prior)  # a bad file: one line, now
     text, _ = run_survey(args.worlds, policies, args.episodes, args.seed, args.workers,
-                         args.team, args.out, options, only)
+                         args.team, args.out, options, only, args.calibration, args.prior)
     print(f"SubT worlds under {args.worlds}: team {args.team}, {args.episodes} paired "
-          f"episodes per world and policy, seed {args.seed}")
+          f"episodes per world and policy, seed {args.seed}, capability {capability.label}")
     print(text)
     print(f"wrote {args.out}/survey.csv, survey.md, survey.png (rows in {args.out}/rows.jsonl)")
     return 0

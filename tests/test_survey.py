@@ -81,7 +81,9 @@ def test_bad_survey_input_is_one_line_and_exit_code_2(tmp_path, capsys):
                          "--policies"),
                         (["experiment", "subt", str(tmp_path), "--policies", "naive"],
                          "--policies"),
-                        (["experiment", "subt", str(tmp_path), "--team", "tank:2"], "--team")):
+                        (["experiment", "subt", str(tmp_path), "--team", "tank:2"], "--team"),
+                        (["experiment", "subt", str(tmp_path), "--calibration",
+                          str(tmp_path / "none.json")], "none.json")):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and field in err, err

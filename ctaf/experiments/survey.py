@@ -69,13 +69,15 @@ def import_world(dot: Path, team: str) -> tuple[Scenario, str]:
 def run_survey(root: str | Path, policies: list[str], episodes: int, seed: int,
                workers: int = 1, team: str = DEFAULT_TEAM,
                out_dir: str | Path | None = None, policy_options: dict | None = None,
-               only: list[str] | None = None) -> tuple[str, list[dict]]:
+               only: list[str] | None = None, calibration: str | None = None,
+               prior: bool = False) -> tuple[str, list[dict]]:
     """Compare ``policies`` on every world under ``root``; return the table and rows.
 
     A row that was run holds each policy's mean reward, failures and explored
     fraction, the paired reward difference of the first policy to the second
     (``difference``, ``ci95``) and its per-episode values (``paired``).
 
+    ``calibration`` and ``prior`` choose the capability source, as for ``ctaf compare``.
     With ``out_dir``, writes ``survey.csv``, ``survey.md`` and ``survey.png`` (the paired
     difference per world with its 95% interval) there, and keeps the raw episode rows
     in ``rows.jsonl`` (a rerun resumes from it).
@@ -105,7 +107,7 @@ def run_survey(root: str | Path, policies: list[str], episodes: int, seed: int,
             continue
         results = {name: run_episodes(scenario, name, episodes, seed, workers,
                                       policy_options=(policy_options or {}).get(name),
-                                      store=store)
+                                      calibration=calibration, prior=prior, store=store)
                    for name in policies}
         for name in policies:
             s = summarize(results[name], ("reward", "robot_failures", "explored_fraction"))
