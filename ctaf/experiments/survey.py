@@ -151,7 +151,7 @@ def pooled_difference(rows: list[dict]) -> dict:
 def _verdict(rows: list[dict], first: str, second: str) -> str:
     done = [r for r in rows if "skipped" not in r]
     if not done:
-        return "no world had artifacts to find"
+        return "no world was run (each row says why it was skipped)"
     ahead = sum(r["difference"] > 0 for r in done)
     above = sum(r["ci95"][0] > 0 for r in done)
     below = sum(r["ci95"][1] < 0 for r in done)
