@@ -105,3 +105,18 @@ def test_mcts_beats_naive_over_small_worlds_of_three_circuits(tmp_path):
     assert all(len(r["paired"]) == 6 for r in rows)
     pooled = pooled_difference(rows)
     assert pooled["ci95"][0] > 0, (pooled, text)
+
+
+@needs_data
+def test_the_survey_command_prints_the_table_and_what_it_wrote(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["experiment", "subt", str(WORLDS), "--only", "urban_circuit_02,simple_tunnel_01",
+            "--policies", "naive,random", "--episodes", "2", "--out", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "urban_circuit_02" in printed and "skipped: no artifacts to find" in printed
+    assert f"wrote {out}/survey.csv, survey.md, survey.png" in printed
+    before = (out / "survey.png").read_bytes()
+    assert main(argv[:4] + ["simple_tunnel_01"] + argv[5:]) == 0  # nothing to run
+    assert "no world was run" in capsys.readouterr().out
+    assert (out / "survey.png").read_bytes() != before  # no stale figure left behind

@@ -188,8 +188,6 @@ def _plot(rows: list[dict], first: str, second: str, verdict: str, path: Path) -
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    if not rows:
-        return
     fig, ax = plt.subplots(figsize=(8, 0.32 * len(rows) + 1.6))
     ys = list(range(len(rows)))[::-1]
     for y, r in zip(ys, rows):
@@ -197,6 +195,8 @@ def _plot(rows: list[dict], first: str, second: str, verdict: str, path: Path) -
         color = "#1b9e77" if lo > 0 else "#d95f02" if hi < 0 else "#777777"
         ax.errorbar(r["difference"], y, xerr=[[r["difference"] - lo], [hi - r["difference"]]],
                     fmt="o", color=color, capsize=3)
+    if not rows:  # the figure still replaces any earlier run's
+        ax.text(0.5, 0.5, verdict, ha="center", va="center", transform=ax.transAxes)
     ax.axvline(0.0, color="black", lw=0.8)
     ax.set_yticks(ys)
     ax.set_yticklabels([f"{r['world']} ({r['sectors']})" for r in rows], fontsize=8)
