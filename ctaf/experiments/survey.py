@@ -20,7 +20,7 @@ from ctaf.experiments.compare import paired_differences
 from ctaf.experiments.metrics import format_table, mean_ci, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import Scenario, parse_scenario
-from ctaf.world.subt import DEFAULT_TEAM, import_subt
+from ctaf.world.subt import DEFAULT_TEAM, import_subt, position_source
 
 HEADERS = ("world", "sectors", "artifacts", "poses", "episodes")
 
@@ -51,19 +51,10 @@ def import_world(dot: Path, team: str) -> tuple[Scenario, str]:
     """The scenario of one world and where its sector positions came from.
 
     Returns:
-        ``(scenario, poses)`` with ``poses`` one of ``sdf`` (every tile placed from the
-        ``.sdf``), ``derived`` (some or all positions laid out from the graph, as in
-        the mesh-based worlds) or ``none`` (no ``.sdf`` at all).
+        ``(scenario, poses)``, ``poses`` as :func:`ctaf.world.subt.position_source`.
     """
     data, warnings = import_subt(dot, team=team)
-    text = " ".join(warnings)
-    if "without an .sdf" in text:
-        poses = "none"
-    elif "no pose" in text or "share a pose" in text:
-        poses = "derived"
-    else:
-        poses = "sdf"
-    return parse_scenario(data, str(dot)), poses
+    return parse_scenario(data, str(dot)), position_source(warnings)
 
 
 def run_survey(root: str | Path, policies: list[str], episodes: int, seed: int,

@@ -546,6 +546,22 @@ def _vec(a: np.ndarray) -> list[float]:
 
 # --------------------------------------------------------------------------- importer
 
+_NO_SDF = "without an .sdf"
+_DERIVED = "their positions are derived by a deterministic force layout"
+
+
+def position_source(warnings: Sequence[str]) -> str:
+    """Where an import's sector positions came from, read off its warnings.
+
+    Returns ``sdf`` (every tile placed from the ``.sdf``), ``derived`` (some or all laid
+    out from the graph, as in the mesh-based worlds) or ``none`` (no ``.sdf``).
+    """
+    text = " ".join(warnings)
+    if _NO_SDF in text:
+        return "none"
+    return "derived" if _DERIVED in text else "sdf"
+
+
 def import_subt(dot_path: str | Path, sdf_path: str | Path | None = None,
                 team: str | Sequence[dict] | None = None,
                 tile_types_path: str | Path | None = None) -> tuple[dict, list[str]]:
@@ -575,7 +591,7 @@ def import_subt(dot_path: str | Path, sdf_path: str | Path | None = None,
         candidate = dot_path.with_suffix(".sdf")
         sdf_path = candidate if candidate.is_file() else None
         if sdf_path is None:
-            warnings.append(f"{dsrc}: no {candidate.name} next to it; without an .sdf there "
+            warnings.append(f"{dsrc}: no {candidate.name} next to it; {_NO_SDF} there "
                             "are no tile poses, artifacts or rubble")
     elif not Path(sdf_path).is_file():
         raise InputError(str(sdf_path), "file", "no such file")
@@ -664,12 +680,10 @@ def import_subt(dot_path: str | Path, sdf_path: str | Path | None = None,
         verts[vid].real = False
     if no_pose:
         warnings.append(f"{dsrc}: {len(no_pose)} of {len(verts) - 1} tile(s) have no pose in "
-                        "the .sdf (mesh-based world?); their positions are derived by a "
-                        "deterministic force layout")
+                        f"the .sdf (mesh-based world?); {_DERIVED}")
     if colocated:
         warnings.append(f"{dsrc}: {len(colocated)} tile(s) share a pose with another tile "
-                        "(mesh sections at a common origin); their positions are derived by "
-                        "a deterministic force layout")
+                        f"(mesh sections at a common origin); {_DERIVED}")
     fixed = {vid: v.centre for vid, v in verts.items() if v.real}
     if len(fixed) < len(verts):
         layout = _derive_layout(graph, fixed, base)
