@@ -197,8 +197,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--calibration")
     cmp_.add_argument("--prior", action="store_true")
     cmp_.add_argument("--out", help="folder for compare.csv, compare.md, paired.csv, compare.png and rows.jsonl")
-    cmp_.add_argument("--mcts", action="append", metavar="KEY=VALUE",
-                      help="options of the mcts policy (repeatable), as for simulate")
+    _add_mcts_option(cmp_)
     cmp_.set_defaults(func=_compare)
 
     sw = sub.add_parser("sweep", help="run a parameter sweep file (ctaf-sweep/1)")
@@ -229,8 +228,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="out/table1")
     p.add_argument("--iterations", type=_positive_int, help="mcts iterations per decision")
-    p.add_argument("--mcts", action="append", metavar="KEY=VALUE",
-                   help="options of the mcts policy (repeatable), as for simulate")
+    _add_mcts_option(p)
     p.set_defaults(func=_table1)
     p = esub.add_parser("formations", help="team formation analysis (paper Table II)")
     p.add_argument("scenario", nargs="?", default="urban")
@@ -249,15 +247,19 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=_positive_int, default=12)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=1)
-    p.add_argument("--team", default="legged:4,wheeled:2,flying:1",
-                   help="the team on every world (the importer's default)")
+    p.add_argument("--team", help="the team on every world (default: the importer's, "
+                                  "legged:4,wheeled:2,flying:1)")
     p.add_argument("--only", help="comma-separated world names (file stems) to run")
     p.add_argument("--calibration")
     p.add_argument("--prior", action="store_true")
     p.add_argument("--out", default="out/subt")
-    p.add_argument("--mcts", action="append", metavar="KEY=VALUE",
-                   help="options of the mcts policy (repeatable), as for simulate")
+    _add_mcts_option(p)
     p.set_defaults(func=_subt_survey)
+
+
+def _add_mcts_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mcts", action="append", metavar="KEY=VALUE",
+                        help="options of the mcts policy (repeatable), as for simulate")
 
 
 def _mcts_options(args) -> dict:
@@ -466,9 +468,11 @@ def _formations(args) -> int:
 
 def _subt_survey(args) -> int:
     from ctaf.experiments.survey import run_survey
+    from ctaf.world.subt import DEFAULT_TEAM
     from ctaf.world.team import parse_team
     policies = _policy_list(args.policies)
-    parse_team(args.team)  # a bad spec is one line, before any world is imported
+    team = args.team or DEFAULT_TEAM
+    parse_team(team)  # a bad spec is one line, before any world is imported
     if args.mcts and "mcts" not in policies:
         raise InputError("argument", "--mcts", "given but mcts is not in --policies")
     options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
@@ -476,8 +480,8 @@ def _subt_survey(args) -> int:
     from ctaf.capability.defaults import load_model
     capability = load_model(args.calibration, args.prior)  # a bad file: one line, now
     text, _ = run_survey(args.worlds, policies, args.episodes, args.seed, args.workers,
-                         args.team, args.out, options, only, args.calibration, args.prior)
-    print(f"SubT worlds under {args.worlds}: team {args.team}, {args.episodes} paired "
+                         team, args.out, options, only, args.calibration, args.prior)
+    print(f"SubT worlds under {args.worlds}: team {team}, {args.episodes} paired "
           f"episodes per world and policy, seed {args.seed}, capability {capability.label}")
     print(text)
     print(f"wrote {args.out}/survey.csv, survey.md, survey.png (rows in {args.out}/rows.jsonl)")
