@@ -10,17 +10,20 @@ Measures, in one run:
   same depth, naive rollout to the horizon, discount 1);
 * where an iteration's time goes (steps, widening, rollout policy, leaf, nodes, the rest);
 * the tree overhead: time per iteration / (generative steps per iteration x the
-  time of one raw ``step`` on the same (state, action) pairs). ``tree_overhead``
-  counts the model's ``step`` calls only; a fresh draw answered by a draw trie
-  (exact replay, ``ctaf.planning.transitions``) is not a step, and its cost counts
-  as tree work. ``tree_overhead_per_transition`` counts every transition sampled
-  (stepped or replayed) instead, i.e. against what plain stepping would cost;
-  ``tree_overhead_replay_off`` is the same tree with replay off (every transition
-  a ``step``): the tree's own bookkeeping against the model it drives;
-  ``tree_overhead_floor`` is ``tree_overhead`` for a tree whose own work cost
-  nothing (the search's steps, traced for the draw tries, against raw steps);
-  ``pomdp_py_tree_overhead`` is POUCT's by the same definition (it steps every
-  transition, so its readings coincide);
+  time of one raw ``step`` on the same (state, action) pairs). A generative step
+  is a transition (s', r) the search samples from the model: ``step`` computes it,
+  or a draw trie replays it exactly (the same draws from the same generator, the
+  outcome ``step`` would return; ``ctaf.planning.transitions``). ``tree_overhead``
+  counts both kinds, so it reads the search's time against what its samples would
+  cost stepped plainly. Two more readings are printed beside it:
+  ``tree_overhead_per_step_call`` counts the ``step`` calls only (a replay's cost
+  is tree work, the step it saves leaves the denominator, so this one rises as
+  replay saves more), and ``tree_overhead_replay_off`` is the same tree with
+  replay off (every transition a ``step``: the tree's bookkeeping against the model
+  it drives). ``tree_overhead_floor`` is the per-step-call reading for a tree whose
+  own work cost nothing (the search's steps, traced for the draw tries, against
+  raw steps). ``pomdp_py_tree_overhead`` is POUCT's, against the same raw step (it
+  steps every transition, so its readings coincide);
 * decision quality at equal time: mean urban reward over N episodes when each
   planner is the policy in the same SimPy world with the same per-decision budget.
 
@@ -83,7 +86,8 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
     """Iterations/s, steps/iteration, and the raw step time on the same pairs.
 
     Each root's search is timed ``repeats`` times (the same search: iteration-limited,
-    same seed) and the fastest counts, which damps noise from the machine.
+    same seed) and the fastest counts, which damps noise from the machine; so is the
+    pass of raw steps over the pairs the searches fed to ``step``.
     """
     views = BeliefModels(model)
     cfg = (config or DPWConfig()).with_options(depth=depth, n_iterations=iterations)
@@ -112,19 +116,21 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
         DPWPlanner(view, cfg).plan(s, np.random.default_rng(k))
         del view.step
         pairs.extend((view, st, j) for st, j in rec)
-    rng = np.random.default_rng(0)
-    t0 = time.perf_counter()
-    for view, st, j in pairs:
-        view.step(st, j, rng)
-    raw = (time.perf_counter() - t0) / max(1, len(pairs))
+    raw = math.inf  # timed as the searches are: the fastest of ``repeats`` passes
+    for _ in range(repeats):
+        rng = np.random.default_rng(0)
+        t0 = time.perf_counter()
+        for view, st, j in pairs:
+            view.step(st, j, rng)
+        raw = min(raw, (time.perf_counter() - t0) / max(1, len(pairs)))
     per_it = total_t / total_it
     steps_per_it = total_steps / total_it
     replayed_per_it = total_replayed / total_it
     return {"iterations_per_s": total_it / total_t, "steps_per_iteration": steps_per_it,
             "replayed_transitions_per_iteration": replayed_per_it,
             "raw_step_us": raw * 1e6, "time_per_iteration_us": per_it * 1e6,
-            "tree_overhead": per_it / (steps_per_it * raw),
-            "tree_overhead_per_transition": per_it / ((steps_per_it + replayed_per_it) * raw)}
+            "tree_overhead": per_it / ((steps_per_it + replayed_per_it) * raw),
+            "tree_overhead_per_step_call": per_it / (steps_per_it * raw)}
 
 
 def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
@@ -314,14 +320,14 @@ def main(argv=None) -> int:
     res["pomdp_py_iterations_per_s"] = p["iterations_per_s"]
     res["speedup"] = c["iterations_per_s"] / p["iterations_per_s"]
     res["tree_overhead"] = c["tree_overhead"]
-    res["tree_overhead_per_transition"] = c["tree_overhead_per_transition"]
+    res["tree_overhead_per_step_call"] = c["tree_overhead_per_step_call"]
     off = DPWConfig(replay_transitions=False)
     c_off = ctaf_rate(urban, states, args.iterations, depth, off, repeats=args.repeats)
     res["tree_overhead_replay_off"] = c_off["tree_overhead"]
     res["pomdp_py_tree_overhead"] = peer_overhead(p, c["raw_step_us"])
     b = iteration_breakdown(urban, states, args.iterations, depth)
     res["urban_iteration_breakdown_us"] = b
-    # What tree_overhead would be if the tree's own work cost nothing: the search's
+    # The per-step-call reading if the tree's own work cost nothing: the search's
     # steps (traced, on the draw tries' generators) against raw steps.
     res["tree_overhead_floor"] = b["steps"] / (c["steps_per_iteration"] * c["raw_step_us"])
     g = goal_option_rate(urban, states, args.iterations, depth)
@@ -347,8 +353,8 @@ def main(argv=None) -> int:
           f"({c['steps_per_iteration']:.2f} steps/it + "
           f"{c['replayed_transitions_per_iteration']:.2f} replayed transitions/it, "
           f"raw step {c['raw_step_us']:.1f} us)")
-    print(f"  urban  tree overhead {c['tree_overhead']:.2f} per model step, "
-          f"{c['tree_overhead_per_transition']:.2f} per sampled transition; "
+    print(f"  urban  tree overhead {c['tree_overhead']:.2f} per sampled transition "
+          f"(stepped or replayed), {c['tree_overhead_per_step_call']:.2f} per step call; "
           f"{c_off['tree_overhead']:.2f} with replay off (every transition a step, "
           f"{c_off['iterations_per_s']:.0f} it/s)")
     print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
@@ -360,7 +366,7 @@ def main(argv=None) -> int:
           f"widening {b['widening']:.0f}, rollout policy {b['rollout_policy']:.0f}, "
           f"leaf values {b['leaf']:.0f}, node creation {b['nodes']:.0f}, "
           f"descent/selection/backup {b['descent_and_backup']:.0f}")
-    print(f"  urban  tree overhead floor {res['tree_overhead_floor']:.2f}: the per-step "
+    print(f"  urban  tree overhead floor {res['tree_overhead_floor']:.2f}: the per-step-call "
           f"figure if the tree's own work cost nothing (its steps alone, "
           f"{b['steps'] / c['steps_per_iteration']:.1f} us each against "
           f"{c['raw_step_us']:.1f} raw)")
@@ -369,8 +375,8 @@ def main(argv=None) -> int:
           f"primitive steps/it, {depth} goals deep)")
     if big is not None:
         print(f"  {name} ({big.n_robots} robots, {big.rules.n_sectors} sectors): ctaf "
-              f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f} per step, "
-              f"{cb['tree_overhead_per_transition']:.2f} per transition, "
+              f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f} per "
+              f"transition, {cb['tree_overhead_per_step_call']:.2f} per step call, "
               f"{cb_off['tree_overhead']:.2f} with replay off), "
               f"pomdp_py {pb['iterations_per_s']:.0f} it/s (overhead {pb['tree_overhead']:.2f})")
     else:
@@ -382,9 +388,33 @@ def main(argv=None) -> int:
           f"pomdp_py {e['pomdp_py']:.2f} {np.round(e['pomdp_py_ci95'], 2).tolist()}")
     print(f"  paired (same episodes) ctaf - pomdp_py: {e['ctaf_minus_pomdp_py']:+.2f} "
           f"{np.round(e['ctaf_minus_pomdp_py_ci95'], 2).tolist()}")
+    res["targets"] = targets(res)
+    print("  targets: " + "; ".join(
+        f"{t['name']} {t['value']} {'met' if t['met'] else 'MISSED'}" for t in res["targets"]))
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))
     return 0
+
+
+def targets(res: dict) -> list[dict]:
+    """The issue's planner targets, each with its measured value and whether it is met."""
+    out = [{"name": "urban speed-up >= 2x", "value": f"{res['speedup']:.2f}x",
+            "met": res["speedup"] >= 2.0},
+           {"name": "urban tree overhead <= 1.5", "value": f"{res['tree_overhead']:.2f}",
+            "met": res["tree_overhead"] <= 1.5}]
+    big = res["subt7"]
+    if big.get("world"):
+        ratio = big["ctaf"]["iterations_per_s"] / big["pomdp_py"]["iterations_per_s"]
+        out += [{"name": f"{big['world']} speed-up >= 2x", "value": f"{ratio:.2f}x",
+                 "met": ratio >= 2.0},
+                {"name": f"{big['world']} tree overhead <= 1.5",
+                 "value": f"{big['ctaf']['tree_overhead']:.2f}",
+                 "met": big["ctaf"]["tree_overhead"] <= 1.5}]
+    e = res["equal_time_reward"]
+    out.append({"name": "equal-time reward ctaf >= pomdp_py",
+                "value": f"{e['ctaf']:.2f} vs {e['pomdp_py']:.2f}",
+                "met": e["ctaf"] >= e["pomdp_py"]})
+    return out
 
 
 if __name__ == "__main__":
