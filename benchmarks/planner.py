@@ -324,7 +324,7 @@ def main(argv=None) -> int:
     off = DPWConfig(replay_transitions=False)
     c_off = ctaf_rate(urban, states, args.iterations, depth, off, repeats=args.repeats)
     res["tree_overhead_replay_off"] = c_off["tree_overhead"]
-    res["pomdp_py_tree_overhead"] = peer_overhead(p, c["raw_step_us"])
+    p["tree_overhead"] = res["pomdp_py_tree_overhead"] = peer_overhead(p, c["raw_step_us"])
     b = iteration_breakdown(urban, states, args.iterations, depth)
     res["urban_iteration_breakdown_us"] = b
     # The per-step-call reading if the tree's own work cost nothing: the search's
@@ -341,6 +341,7 @@ def main(argv=None) -> int:
         pb["tree_overhead"] = peer_overhead(pb, cb["raw_step_us"])
         res["subt7"] = {"world": name, "robots": big.n_robots,
                         "sectors": big.rules.n_sectors, "ctaf": cb, "pomdp_py": pb,
+                        "speedup": cb["iterations_per_s"] / pb["iterations_per_s"],
                         "ctaf_replay_off": cb_off,
                         "note": "pomdp_py is offered a fixed sample of 64 joint actions "
                                 "per node (it has no action widening)"}
@@ -398,24 +399,21 @@ def main(argv=None) -> int:
 
 def targets(res: dict) -> list[dict]:
     """The issue's planner targets, each with its measured value and whether it is met."""
-    out = [{"name": "urban speed-up >= 2x", "value": f"{res['speedup']:.2f}x",
-            "met": res["speedup"] >= 2.0},
-           {"name": "urban tree overhead <= 1.5", "value": f"{res['tree_overhead']:.2f}",
-            "met": res["tree_overhead"] <= 1.5}]
+    worlds = [("urban", res["speedup"], res["tree_overhead"])]
     big = res["subt7"]
     if big.get("world"):
-        ratio = big["ctaf"]["iterations_per_s"] / big["pomdp_py"]["iterations_per_s"]
-        out += [{"name": f"{big['world']} speed-up >= 2x", "value": f"{ratio:.2f}x",
-                 "met": ratio >= 2.0},
-                {"name": f"{big['world']} tree overhead <= 1.5",
-                 "value": f"{big['ctaf']['tree_overhead']:.2f}",
-                 "met": big["ctaf"]["tree_overhead"] <= 1.5}]
+        worlds.append((big["world"], big["speedup"], big["ctaf"]["tree_overhead"]))
+    out = []
+    for world, speedup, overhead in worlds:
+        out += [{"name": f"{world} speed-up >= 2x", "value": f"{speedup:.2f}x",
+                 "met": speedup >= 2.0},
+                {"name": f"{world} tree overhead <= 1.5", "value": f"{overhead:.2f}",
+                 "met": overhead <= 1.5}]
     e = res["equal_time_reward"]
     out.append({"name": "equal-time reward ctaf >= pomdp_py",
                 "value": f"{e['ctaf']:.2f} vs {e['pomdp_py']:.2f}",
                 "met": e["ctaf"] >= e["pomdp_py"]})
     return out
-
 
 if __name__ == "__main__":
     sys.exit(main())

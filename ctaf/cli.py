@@ -11,6 +11,10 @@ import sys
 
 from ctaf.errors import InputError
 
+# ctaf.planning.registry.POLICY_NAMES, written out: importing the registry here would
+# cost every command ~0.5 s at start-up (tests/test_sim.py checks the two agree).
+POLICY_NAMES = ("naive", "supervision", "random", "mcts")
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2
@@ -169,7 +173,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     sim = sub.add_parser("simulate", help="run episodes of a scenario under a policy")
     sim.add_argument("scenario")
     sim.add_argument("--policy", default="naive",
-                     choices=["naive", "supervision", "random", "mcts"])
+                     choices=POLICY_NAMES)
     sim.add_argument("--episodes", type=_positive_int, default=100)
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--workers", type=_positive_int, default=1)
@@ -233,7 +237,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p = esub.add_parser("formations", help="team formation analysis (paper Table II)")
     p.add_argument("scenario", nargs="?", default="urban")
     p.add_argument("--policy", default="supervision",
-                   choices=["naive", "supervision", "random", "mcts"])
+                   choices=POLICY_NAMES)
     p.add_argument("--teams", help="name=spec;name=spec (default: the paper's five)")
     p.add_argument("--episodes", type=_positive_int, default=1000)
     p.add_argument("--seed", type=int, default=0)
@@ -420,11 +424,10 @@ def _simulate(args) -> int:
 def _policy_list(text: str) -> list[str]:
     """A ``--policies`` list; an unknown name is one line and exit code 2."""
     policies = [p.strip() for p in text.split(",") if p.strip()]
-    known = {"naive", "supervision", "random", "mcts"}
     for p in policies:
-        if p not in known:
+        if p not in POLICY_NAMES:
             raise InputError("argument", "--policies", f"unknown policy {p!r} "
-                             f"(known: {', '.join(sorted(known))})")
+                             f"(known: {', '.join(sorted(POLICY_NAMES))})")
     return policies
 
 

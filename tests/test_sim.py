@@ -265,3 +265,9 @@ def test_cli_mcts_options_reach_the_planner():
     policy = make_policy("mcts", **options)
     assert (policy.config.n_iterations, policy.config.min_autonomous_success,
             policy.config.keep_tree) == (7, 0.5, True)
+
+
+def test_cli_offers_every_registered_policy():
+    from ctaf import cli
+    from ctaf.planning.registry import POLICY_NAMES
+    assert cli.POLICY_NAMES == POLICY_NAMES
