@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import operator
+import zlib
 
 import numpy as np
 
@@ -32,6 +33,20 @@ def episode_sequence(seed: int, index: int) -> np.random.SeedSequence:
 def episode_rng(seed: int, index: int) -> np.random.Generator:
     """The Generator of episode ``index`` of a run seeded with ``seed``."""
     return np.random.default_rng(episode_sequence(seed, index))
+
+
+def stream_rng(rng: np.random.Generator, *key: int | str) -> np.random.Generator:
+    """A Generator for one named stream of the run that made ``rng``.
+
+    Its SeedSequence is ``rng``'s own, with ``key`` appended to the spawn key (a
+    string key, such as a robot id, enters as its CRC-32), so a stream depends on
+    the episode and its key only: not on draws made elsewhere, nor on the position
+    of a robot in the team list.
+    """
+    seq = rng.bit_generator.seed_seq
+    parts = tuple(zlib.crc32(k.encode()) if isinstance(k, str) else int(k) for k in key)
+    return np.random.default_rng(np.random.SeedSequence(
+        seq.entropy, spawn_key=tuple(seq.spawn_key) + parts, pool_size=seq.pool_size))
 
 
 _TWO_TO_MINUS_53 = 1.0 / 9007199254740992.0

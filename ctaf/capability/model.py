@@ -60,17 +60,22 @@ class Hazard:
 
 # Default capability of each robot type. Speeds and perception are mission-level
 # figures; the physical parameters match the physics proxies (Husky, an
-# Aliengo-sized quadruped, a small multirotor).
+# Aliengo-sized quadruped, a small multirotor). The two failure rates (per hour of
+# deployment) are Poisson processes in the mission rules; 0 means never.
+FAILURE_RATES = ("mobility_failure_rate_per_h", "perception_failure_rate_per_h")
 DEFAULT_CAPABILITIES: dict[str, dict[str, float]] = {
     "wheeled": {"speed_mps": 1.0, "perception": 0.9, "search_rate": 1.0,
                 "endurance_s": float("inf"), "wheel_radius_m": 0.165, "width_m": 0.67,
-                "height_m": 0.39},
+                "height_m": 0.39,
+                "perception_failure_rate_per_h": 0.0, "mobility_failure_rate_per_h": 0.0},
     "legged": {"speed_mps": 0.7, "perception": 0.9, "search_rate": 1.0,
                "endurance_s": float("inf"), "leg_length_m": 0.5, "width_m": 0.5,
-               "height_m": 0.6},
+               "height_m": 0.6,
+               "perception_failure_rate_per_h": 0.0, "mobility_failure_rate_per_h": 0.0},
     "flying": {"speed_mps": 1.5, "perception": 0.7, "search_rate": 1.3,
                "endurance_s": 900.0, "span_m": 0.32, "thrust_to_weight": 2.25,
-               "width_m": 0.32, "height_m": 0.15},
+               "width_m": 0.32, "height_m": 0.15,
+               "perception_failure_rate_per_h": 0.0, "mobility_failure_rate_per_h": 0.0},
 }
 
 

@@ -69,8 +69,9 @@ class MissionModel:
         Every idle, deployed robot starts its action from ``joint`` (robots with a
         task in progress carry on; their entries are ignored). The clock then runs
         to the next decision epoch, the first moment a task ends or a robot deploys,
-        exactly as in the SimPy world: flat batteries land flyers, the tasks ending
-        then take effect in robot order, and artifacts are reported over the radio.
+        exactly as in the SimPy world: failures at a rate arrive, flat batteries land
+        flyers, the tasks ending then take effect in robot-id order (as the world
+        breaks ties), and artifacts are reported over the radio.
         """
         rules = self.rules
         robots = state.robots
@@ -84,16 +85,19 @@ class MissionModel:
         start_s = state.time_s
         if None in tasks:
             start = rules.start_time
-            for i, task in enumerate(tasks):
-                if task is None and robots[i].status & MOBILE and start_s >= start[i]:
+            for i in rules.canonical:
+                if tasks[i] is None and robots[i].status & MOBILE and start_s >= start[i]:
                     state = rules.begin(state, i, joint[i], rng)
         now = rules.next_epoch(state)
         state = MissionState(now, state.robots, state.visited, state.coverage,
                              state.remaining, state.reported, state.lost, state.collapsed,
                              state.comms, state.tasks)
+        if rules.rate_robots:
+            state = rules.random_failures(state, start_s, now, rng)
         if now >= rules.first_deadline:
             state = rules.apply_battery(state)
-        for i, task in enumerate(state.tasks):
+        for i in rules.canonical:
+            task = state.tasks[i]
             if task is not None and task.finish_s <= now:
                 state = rules.finish(state, i, rng)
         state, reward = rules.report(state)

@@ -47,7 +47,7 @@ import math
 
 import numpy as np
 
-from ctaf.capability.model import CapabilityModel
+from ctaf.capability.model import FAILURE_RATES, CapabilityModel
 from ctaf.mission.actions import (FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH,
                                   SEARCH_ACTION, STAY, STAY_ACTION, Action)
 from ctaf.mission.state import (DOCKED, FAILED, MOBILE, PERCEIVING, UNKNOWN,
@@ -57,6 +57,8 @@ from ctaf.world.map import MissionMap
 from ctaf.world.scenario import Scenario
 
 _TERRAIN_RISK_ORDER = {"tunnel": 0, "urban": 1, "cave": 2}
+
+MOBILITY_FAILURE, PERCEPTION_FAILURE = 0, 1  # indices into Rules.failure_rates[i]
 
 # Kinds of random draw. BELOW: u = rng.random(), result u < p. CHOICE: u =
 # rng.random(), result int(u * n). BINOMIAL: result rng.binomial(n, q).
@@ -114,6 +116,16 @@ class Rules:
             self.travel_time.append(times)
             rate = cap.param("search_rate")
             self.search_time.append([s.search_time_s / rate for s in scenario.sectors])
+        # Ties between robots (the same instant, the same claim) go by robot id, never
+        # by position in the team list: ``canonical`` lists the robots in id order.
+        self.robot_ids = tuple(r.id for r in scenario.robots)
+        self.canonical = tuple(sorted(range(self.n_robots), key=self.robot_ids.__getitem__))
+        self.rank = tuple(self.canonical.index(i) for i in range(self.n_robots))
+        # (mobility, perception) failures per second of deployment (Poisson rates)
+        self.failure_rates = tuple(
+            tuple(r.capability.param(name) / 3600.0 for name in FAILURE_RATES)
+            for r in scenario.robots)
+        self.rate_robots = tuple(i for i in self.canonical if any(self.failure_rates[i]))
         self.perception = tuple(r.capability.perception for r in scenario.robots)
         self.start_time = tuple(r.start_s for r in scenario.robots)
         self.battery_deadline = tuple(
@@ -461,20 +473,60 @@ class Rules:
                 lost = 0 if flag == DOCKED else r.unreported
                 robots[i] = RobotState(r.location, (r.status & ~MOBILE) | flag,
                                        r.unreported - lost)
-                state = state._replace(lost=state.lost + lost)
+                tasks = state.tasks[:i] + (None,) + state.tasks[i + 1:]
+                state = state._replace(lost=state.lost + lost, tasks=tasks)
         return state if robots is None else state._replace(robots=tuple(robots))
 
+    # -- failures at a rate (Poisson processes, per second of deployment) ------
+    def failure_probability(self, i: int, kind: int, seconds: float) -> float:
+        """P(robot i's failure of ``kind`` (MOBILITY_FAILURE / PERCEPTION_FAILURE)
+        arrives within ``seconds`` of deployment time): 1 - exp(-rate * seconds)."""
+        rate = self.failure_rates[i][kind]
+        return -math.expm1(-rate * seconds) if rate > 0 and seconds > 0 else 0.0
+
+    def failure_delay(self, i: int, kind: int, rng: np.random.Generator) -> float:
+        """Seconds of deployment until robot i's failure of ``kind`` (inf at rate 0).
+
+        The same law as :meth:`failure_probability`: P(delay <= t) equals it.
+        """
+        rate = self.failure_rates[i][kind]
+        return float(rng.exponential(1.0 / rate)) if rate > 0 else math.inf
+
+    def random_failures(self, state: MissionState, start_s: float, end_s: float,
+                        rng: np.random.Generator) -> MissionState:
+        """The rate failures arriving between ``start_s`` and ``end_s`` (the MDP's step).
+
+        Each deployed, mobile robot with a rate fails with :meth:`failure_probability`
+        over its deployed part of the interval (memoryless, so one draw per interval).
+        """
+        for i in self.rate_robots:
+            r = state.robots[i]
+            if not r.status & MOBILE:
+                continue
+            seconds = end_s - max(start_s, self.start_time[i])
+            if seconds <= 0:
+                continue
+            p = self.failure_probability(i, MOBILITY_FAILURE, seconds)
+            if p > 0 and self._below(rng, p):
+                state = self.fail_mobility(state, i)
+                continue
+            p = self.failure_probability(i, PERCEPTION_FAILURE, seconds)
+            if p > 0 and r.status & PERCEIVING and self._below(rng, p):
+                state = self.fail_perception(state, i)
+        return state
+
     def fail_mobility(self, state: MissionState, i: int) -> MissionState:
-        """A timed mobility failure: robot i is lost with its unreported artifacts."""
+        """A mobility failure: robot i is lost with its unreported artifacts."""
         r = state.robots[i]
         if r.status & FAILED:
             return state
         robots = _replace_robot(state.robots, i, RobotState(
             r.location, (r.status & ~MOBILE) | FAILED, 0))
-        return state._replace(robots=robots, lost=state.lost + r.unreported)
+        tasks = state.tasks[:i] + (None,) + state.tasks[i + 1:]  # it stops where it is
+        return state._replace(robots=robots, lost=state.lost + r.unreported, tasks=tasks)
 
     def fail_perception(self, state: MissionState, i: int) -> MissionState:
-        """A timed perception failure: robot i can no longer raise coverage."""
+        """A perception failure: robot i can no longer raise coverage."""
         r = state.robots[i]
         robots = _replace_robot(state.robots, i, RobotState(
             r.location, r.status & ~PERCEIVING, r.unreported))
@@ -599,6 +651,35 @@ def belief_view(rules: Rules, state: MissionState) -> MissionState:
     remaining = tuple(UNKNOWN if hidden and c < 2 else r for hidden, c, r in
                       zip(rules.hidden_counts, state.coverage, state.remaining))
     return state._replace(remaining=remaining)
+
+
+def event_time(event, rng: np.random.Generator) -> float:
+    """When a scripted event fires: its fixed time, or one drawn from its law."""
+    if event.time_dist == "uniform":
+        lo, hi = event.time_params
+        return float(rng.uniform(lo, hi))
+    if event.time_dist == "exponential":
+        return float(rng.exponential(event.time_params[0]))
+    return float(event.time_s)
+
+
+def event_robot(rules: Rules, state: MissionState, event,
+                rng: np.random.Generator) -> int | None:
+    """The robot a robot event strikes, or None when no robot it may name operates.
+
+    A named robot is struck if it is still mobile; ``type`` and ``any`` events pick
+    uniformly among the deployed, mobile robots of that type (or of the team), taken
+    in id order so that the pick does not depend on the team's listing order.
+    """
+    if event.robot >= 0:
+        return event.robot if state.robots[event.robot].status & MOBILE else None
+    robots = rules.scenario.robots
+    candidates = [i for i in rules.canonical if rules.is_active(state, i)
+                  and (event.any_robot or robots[i].type == event.robot_type)]
+    if not candidates:
+        return None
+    return candidates[int(rng.random() * len(candidates))] if len(candidates) > 1 \
+        else candidates[0]
 
 
 def collapse(state: MissionState, passage: int) -> MissionState:

@@ -8,6 +8,7 @@ from collections import deque
 from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH_ACTION, STAY_ACTION,
                                   Action)
 from ctaf.mission.state import PERCEIVING, UNKNOWN, MissionState
+from ctaf.planning.assignment import assign
 from ctaf.planning.policy import Policy
 
 
@@ -45,35 +46,35 @@ class NaiveAutonomy(Policy):
 class FullSupervision(Policy):
     """A = {guided-exploration, stay, local-search}: the supervisor steers every move.
 
-    The supervisor sends a robot toward the known sector with the best expected
+    The supervisor values each known sector for each free robot by its expected
     artifacts per hop, weighted by the chance of getting there under supervision,
-    and never over a passage whose supervised success is below ``min_success``.
-    A robot carrying unreported artifacts outside radio coverage is brought back.
+    never routing over a passage whose supervised success is below ``min_success``.
+    The free robots are assigned jointly (:func:`ctaf.planning.assignment.assign`):
+    a robot standing where coverage can still rise searches there (one robot per
+    sector), the others head for distinct sectors so that the total value is
+    highest. A robot carrying unreported artifacts outside radio coverage is
+    brought back. Robots queue for the supervisor by the value of their target.
     """
 
     name = "supervision"
     min_success = 0.5
     explore_value = 0.5
+    search_value = 1e6  # searching where coverage can rise comes before any move
+
+    def reset(self, model, rng):
+        super().reset(model, rng)
+        self.values: dict[int, float] = {}
 
     def decide(self, state, idle, committed, rng):
-        actions: dict[int, Action] = {}
         claimed = {a.target for a in committed.values() if a.kind == GUIDED}
         claimed |= {state.robots[j].location for j, a in committed.items()
                     if a == SEARCH_ACTION}
-        for i in idle:
-            robot = state.robots[i]
-            if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
-                    and robot.location not in claimed:
-                actions[i] = SEARCH_ACTION
-                claimed.add(robot.location)
-                continue
-            target = self.choose_target(state, i, claimed)
-            if target is None:
-                actions[i] = STAY_ACTION
-            else:
-                claimed.add(target[1])
-                actions[i] = Action(GUIDED, target[0])
-        return actions
+        plan = self.assign(state, idle, claimed)
+        self.values = {i: value for i, (_, _, value) in plan.items()}
+        return {i: action for i, (action, _, _) in plan.items()}
+
+    def queue_priority(self, state, i, action):
+        return self.values.get(i, 0.0)
 
     def finished(self, state):
         rules = self.model.rules
@@ -83,7 +84,8 @@ class FullSupervision(Policy):
             robot = state.robots[i]
             if robot.status & PERCEIVING and state.coverage[robot.location] < 2:
                 return False
-            if self.choose_target(state, i, set()) is not None:
+            home, targets = self.targets(state, i)
+            if home is not None or any(score > 0 for score, _ in targets.values()):
                 return False
         return True
 
@@ -100,12 +102,58 @@ class FullSupervision(Policy):
         bonus = self.explore_value if not state.visited >> s & 1 else 0.0
         return expected + bonus
 
+    def assign(self, state: MissionState, robots, claimed: set[int]
+               ) -> dict[int, tuple[Action, int, float]]:
+        """Robot -> (action, goal sector or -1, value) for ``robots``, decided jointly.
+
+        ``claimed``: sectors a teammate is already heading to or searching.
+        """
+        rank = self.model.rules.rank
+        out: dict[int, tuple[Action, int, float]] = {}
+        values: dict[int, dict[int, float]] = {}
+        first_steps: dict[int, dict[int, int]] = {}
+        for i in sorted(robots, key=rank.__getitem__):
+            robot = state.robots[i]
+            home, targets = self.targets(state, i)
+            if home is not None:  # bring the artifacts back (not exclusive)
+                out[i] = (Action(GUIDED, home[0]), home[1], float(robot.unreported))
+                continue
+            table = {goal: score for goal, (score, _) in targets.items() if goal not in claimed}
+            if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
+                    and robot.location not in claimed:
+                table[robot.location] = self.search_value
+            values[i] = table
+            first_steps[i] = {goal: first for goal, (_, first) in targets.items()}
+        free = [i for i in sorted(robots, key=rank.__getitem__) if i in values]
+        chosen = assign(free, values) if free else {}
+        for i in free:
+            goal = chosen.get(i)
+            if goal is None:
+                out[i] = (STAY_ACTION, -1, 0.0)
+            elif goal == state.robots[i].location:
+                out[i] = (SEARCH_ACTION, goal, values[i][goal])
+            else:
+                out[i] = (Action(GUIDED, first_steps[i][goal]), goal, values[i][goal])
+        return out
+
     def choose_target(self, state: MissionState, i: int, claimed: set[int]):
-        """(next sector, goal sector) for robot i, or None to stay."""
+        """(next sector, goal sector) of robot i's move alone, or None to stay."""
+        home, targets = self.targets(state, i)
+        if home is not None:
+            return home
+        table = {goal: score for goal, (score, _) in targets.items() if goal not in claimed}
+        goal = assign([i], {i: table}).get(i)
+        return None if goal is None else (targets[goal][1], goal)
+
+    def targets(self, state: MissionState, i: int):
+        """(way home or None, {goal sector: (score, first step)}) for robot i.
+
+        The way home, (first step, goal), is set when the robot carries unreported
+        artifacts outside radio coverage and can reach coverage.
+        """
         rules = self.model.rules
         start = state.robots[i].location
-        # Best-first over the known open graph, tracking the path success probability.
-        best = None
+        # Breadth-first over the known open graph, tracking the path success probability.
         prob = {start: 1.0}
         first = {start: -1}
         hops = {start: 0}
@@ -130,18 +178,18 @@ class FullSupervision(Policy):
             home = [v for v in prob if base_mask >> v & 1 and v != start]
             if home:
                 goal = min(home, key=lambda v: (hops[v], v))
-                return first[goal], goal
+                return (first[goal], goal), {}
+        targets = {}
+        perceiving = state.robots[i].status & PERCEIVING
         for v in prob:
-            if v == start or v in claimed:
+            if v == start:
                 continue
-            if not state.robots[i].status & PERCEIVING and state.visited >> v & 1:
+            if not perceiving and state.visited >> v & 1:
                 continue  # without perception only new ground (as a relay scout) helps
             score = self.sector_value(state, v) * prob[v] / hops[v]
-            if score > 0 and (best is None or score > best[0] + 1e-12):
-                best = (score, v)
-        if best is None:
-            return None
-        return first[best[1]], best[1]
+            if score > 0:
+                targets[v] = (score, first[v])
+        return None, targets
 
 
 class RandomPolicy(Policy):
@@ -152,7 +200,7 @@ class RandomPolicy(Policy):
     def decide(self, state, idle, committed, rng):
         rules = self.model.rules
         actions = {}
-        for i in idle:
+        for i in sorted(idle, key=rules.rank.__getitem__):  # draws in id order
             options = rules.robot_actions(state, i)
             actions[i] = options[int(rng.integers(len(options)))]
         return actions

@@ -312,13 +312,13 @@ class JointActionSampler:
 
     def _supervised_joint(self, model: MissionModel, state: MissionState,
                           fixed: Mapping[int, Action], autonomy: float | None) -> JointAction:
-        """Supervision choices trimmed to the supervisor's capacity (surplus robots stay).
+        """Supervision choices, assigned jointly and trimmed to the supervisor's capacity
+        by their value (surplus robots stay; ties by robot id).
 
         With ``autonomy`` set, a robot that has nothing to search takes frontier-seeking
         instead when no move it may make is below that unsupervised success.
         """
         rules = model.rules
-        choices = None  # this state's memo of supervision choices, fetched once
         guided = 0
         claimed = 0  # sectors a teammate is heading to or searching
         for j, a in fixed.items():
@@ -327,31 +327,37 @@ class JointActionSampler:
                 claimed |= 1 << a.target
             elif a.kind == SEARCH:
                 claimed |= 1 << state.robots[j].location
-        joint = []
-        for i in range(model.n_robots):
+        joint = [STAY_ACTION] * model.n_robots
+        supervised = []  # robots the supervisor decides for
+        for i in rules.canonical:
             if i in fixed:
-                joint.append(fixed[i])
+                joint[i] = fixed[i]
                 continue
             if not rules.is_active(state, i):
-                joint.append(STAY_ACTION)
                 continue
             if autonomy is not None:
                 robot = state.robots[i]
                 searchable = robot.status & PERCEIVING and state.coverage[robot.location] < 2
                 if not searchable and seeks_safely(model, state, i, autonomy):
-                    joint.append(FRONTIER_ACTION)
+                    joint[i] = FRONTIER_ACTION
                     continue
-            if choices is None:
-                choices = self._choices_at(model, state)
-            a, goal = self.supervision_choice(model, state, i, claimed, choices)
-            if a.kind == GUIDED:
-                if guided >= model.capacity:
-                    a = STAY_ACTION
-                else:
-                    guided += 1
-            if a.kind != STAY:
-                claimed |= 1 << goal
-            joint.append(a)
+            supervised.append(i)
+        if len(supervised) == 1:
+            i = supervised[0]
+            a = self.supervision_choice(model, state, i, claimed, self._choices_at(model, state))[0]
+            if a.kind == GUIDED and guided >= model.capacity:
+                a = STAY_ACTION
+            joint[i] = a
+        elif supervised:  # several at once: one joint assignment, the queue by value
+            sup = self._supervision
+            sup.model = model
+            taken = {s for s in range(rules.n_sectors) if claimed >> s & 1}
+            plan = sup.assign(state, supervised, taken)
+            queue = sorted((i for i in supervised if plan[i][0].kind == GUIDED),
+                           key=lambda i: (-plan[i][2], rules.rank[i]))
+            waiting = set(queue[max(0, model.capacity - guided):])
+            for i in supervised:
+                joint[i] = STAY_ACTION if i in waiting else plan[i][0]
         return tuple(joint)
 
     fixed_at = staticmethod(fixed_at)

@@ -27,6 +27,7 @@ from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION
                                   STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel, StepInfo
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
+from ctaf.planning.assignment import assign
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK, DPWConfig
 from ctaf.planning.routes import routes
@@ -172,18 +173,27 @@ class OptionModel:
                     guided += 1
                 elif task.kind == SEARCH:
                     searching |= 1 << state.robots[j].location
-        joint = []
-        is_active = self.rules.is_active
-        for i, goal in enumerate(goals):
-            if tasks[i] is not None or not is_active(state, i):
-                joint.append(STAY_ACTION)  # ignored by step: busy, lost or not deployed
+        rules = self.rules
+        joint = [STAY_ACTION] * len(goals)  # busy, lost or not deployed: ignored by step
+        wanting = []  # robots whose next hop needs the supervisor
+        for i in rules.canonical:
+            if tasks[i] is not None or not rules.is_active(state, i):
                 continue
-            a = self.primitive(state, i, goal, guided < self.capacity, searching)
+            a = self.primitive(state, i, goals[i], True, searching)
             if a.kind == GUIDED:
-                guided += 1
+                wanting.append(i)
             elif a.kind == SEARCH:
                 searching |= 1 << state.robots[i].location
-            joint.append(a)
+            joint[i] = a
+        if len(wanting) > self.capacity - guided:
+            # the supervisor takes the hops that guidance helps most (ties by robot id)
+            def gain(i):
+                passage = rules.passage_between[(state.robots[i].location, joint[i].target)]
+                unsupervised, supervised = rules.p_cross[i][passage]
+                return unsupervised - supervised
+            wanting.sort(key=gain)
+            for i in wanting[max(0, self.capacity - guided):]:
+                joint[i] = self.primitive(state, i, goals[i], False, searching)
         return tuple(joint)
 
     def step(self, state: MissionState, goals, rng: np.random.Generator
@@ -265,22 +275,22 @@ class GoalSampler:
         for g in fixed.values():
             if g.kind == GOTO:
                 claimed |= 1 << g.target
-        joint = []
-        for i in range(model.n_robots):
+        joint = [HOLD_GOAL] * model.n_robots
+        values: dict[int, dict[int, float]] = {}
+        for i in rules.canonical:
             if i in fixed:
-                joint.append(fixed[i])
+                joint[i] = fixed[i]
                 continue
             robot = state.robots[i]
             if not robot.status & MOBILE:
-                joint.append(HOLD_GOAL)
                 continue
             table = model.routes(state, i)
             if robot.unreported and not rules.in_comms(state, robot.location):
                 home = model.report_goal(state, i, table)
                 if home is not None:
-                    joint.append(Goal(GOTO, home))
+                    joint[i] = Goal(GOTO, home)
                     continue
-            best, best_score = None, 0.0
+            scores = values[i] = {}
             for g in self.goal_set(model, state, i):
                 if g.kind != GOTO or claimed >> g.target & 1:
                     continue
@@ -293,13 +303,10 @@ class GoalSampler:
                     if not state.visited >> g.target & 1:
                         value += self.explore_value
                     score = value * p / max(1, hops)
-                if score > best_score + 1e-12:
-                    best, best_score = g, score
-            if best is None:
-                joint.append(HOLD_GOAL)
-            else:
-                claimed |= 1 << best.target
-                joint.append(best)
+                scores[g.target] = score
+        # distinct targets for the free robots, decided jointly (not first come)
+        for i, target in assign(list(values), values).items():
+            joint[i] = Goal(GOTO, target)
         return tuple(joint)
 
     def rollout_joint(self, model, state, kind, rng, step_only=False):

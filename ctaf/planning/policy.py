@@ -30,6 +30,19 @@ class Policy(ABC):
                committed: Mapping[int, Action], rng: np.random.Generator) -> dict[int, Action]:
         """Return an action for each robot in ``idle``."""
 
+    def queue_priority(self, state: MissionState, i: int, action: Action) -> float:
+        """What serving robot i's guided ``action`` first is worth (higher is served first).
+
+        By default the gain in crossing success that guidance brings on the move's
+        passage; policies that score their targets give that score instead.
+        """
+        rules = self.model.rules
+        passage = rules.passage_between.get((state.robots[i].location, action.target))
+        if passage is None:
+            return 0.0
+        unsupervised, supervised = rules.p_cross[i][passage]
+        return supervised - unsupervised
+
     def notify(self, event: str, state: MissionState) -> None:
         """A timed event fired (replanning policies drop stale plans)."""
 
@@ -54,17 +67,14 @@ def joint_action(policy: Policy, model: MissionModel, state: MissionState,
     """A legal MDP joint action from a policy (everyone idle at once).
 
     Guided robots beyond the supervisor's capacity wait (stay) this step, the MDP
-    counterpart of queueing for the supervisor in the SimPy world.
+    counterpart of queueing for the supervisor in the SimPy world: the queue goes
+    by :meth:`Policy.queue_priority`, then robot id.
     """
-    idle = [i for i in range(model.n_robots) if model.rules.is_active(state, i)]
+    rules = model.rules
+    idle = [i for i in rules.canonical if rules.is_active(state, i)]
     chosen = policy.decide(state, idle, {}, rng)
-    joint = []
-    guided = 0
-    for i in range(model.n_robots):
-        action = chosen.get(i, STAY_ACTION)
-        if action.kind == GUIDED:
-            guided += 1
-            if guided > model.capacity:
-                action = STAY_ACTION
-        joint.append(action)
-    return tuple(joint)
+    guided = sorted((i for i in idle if chosen[i].kind == GUIDED),
+                    key=lambda i: (-policy.queue_priority(state, i, chosen[i]), rules.rank[i]))
+    waiting = set(guided[model.capacity:])
+    return tuple(STAY_ACTION if i in waiting else chosen.get(i, STAY_ACTION)
+                 for i in range(model.n_robots))

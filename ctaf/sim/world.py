@@ -1,15 +1,23 @@
 """The SimPy mission world: robots as processes, actions that take time, timed events.
 
 ``sim`` decides *when* things happen: travel and search durations, the queue for
-the supervisor (a ``simpy.Resource``), deployments, outages and collapses. Every
-*outcome* comes from :class:`ctaf.mission.rules.Rules`, the same code the MDP
-model steps.
+the supervisor (a ``simpy.PriorityResource``), deployments, outages, collapses and
+failures. Every *outcome* comes from :class:`ctaf.mission.rules.Rules`, the same
+code the MDP model steps.
 
-A policy is asked for an action whenever a robot becomes idle. When a timed event
-fires, the policy is notified and robots holding position (``stay``) re-decide at
-once. The mission ends at the time limit, when the rules say it is over, or when
-every active robot chose to stay with no event left that could change anything
-(the team has nothing left it is willing to do).
+Decisions are joint. A robot that becomes free waits for the instant's decision
+epoch, which runs after every other event of that instant: the policy is asked
+once for all the robots free then. Guided robots queue for the supervisor by the
+value the policy puts on their guidance, not by their place in the team list.
+Ties between robots at one instant go by robot id (``Rules.canonical``), and
+each robot draws its outcomes from its own stream keyed by its id, so a team
+listed in another order runs the same episode.
+
+When an event fires, the policy is notified and robots holding position (``stay``)
+re-decide. A robot that loses its mobility stops at once and frees the
+supervisor. The mission ends at the time limit, when the rules say it is over, or
+when every active robot chose to stay with no event left that could change
+anything (the team has nothing left it is willing to do).
 """
 
 from __future__ import annotations
@@ -23,9 +31,16 @@ import simpy
 
 from ctaf.mission.actions import GUIDED, SEARCH, STAY, Action
 from ctaf.mission.model import MissionModel
-from ctaf.mission.rules import collapse
-from ctaf.mission.state import FAILED, MOBILE, MissionState
+from ctaf.mission.rules import (MOBILITY_FAILURE, PERCEPTION_FAILURE, collapse,
+                                event_robot, event_time)
+from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, MissionState
 from ctaf.planning.policy import Policy
+from ctaf.seeding import stream_rng
+
+LATE = 2  # a SimPy priority that sorts after every normal event of the same instant
+# Streams of an episode (ctaf.seeding.stream_rng keys).
+POLICY_STREAM, EVENT_STREAM, ROBOT_STREAM, FAILURE_STREAM = 1, 2, 3, 4
+_FAILURE_NAMES = {MOBILITY_FAILURE: "mobility", PERCEPTION_FAILURE: "perception"}
 
 
 @dataclass
@@ -40,6 +55,7 @@ class EpisodeResult:
     artifacts_total: int
     decisions: int
     supervised_actions: int
+    events_fired: int = 0
     log: list[dict] = field(default_factory=list, repr=False)
 
     def row(self) -> dict:
@@ -54,7 +70,8 @@ class MissionWorld:
     Args:
         model: the mission model (its rules decide every outcome).
         policy: the policy asked at each decision epoch.
-        rng: the episode's generator (truth draw, outcomes, policy randomness).
+        rng: the episode's generator: it draws the truth, and the streams of the
+            policy, the events and each robot derive from its SeedSequence.
         record: keep an event log (time, robot, action, outcome).
     """
 
@@ -63,17 +80,27 @@ class MissionWorld:
         self.model = model
         self.rules = model.rules
         self.policy = policy
-        self.rng = rng
         self.record = record
         self.env = simpy.Environment()
-        self.supervisor = simpy.Resource(self.env, capacity=model.capacity)
+        self.supervisor = simpy.PriorityResource(self.env, capacity=model.capacity)
         self.state: MissionState = model.initial_state(rng)
+        ids = self.rules.robot_ids
+        self.policy_rng = stream_rng(rng, POLICY_STREAM)
+        self.event_rng = stream_rng(rng, EVENT_STREAM)
+        self.robot_rng = [stream_rng(rng, ROBOT_STREAM, rid) for rid in ids]
+        self.failure_rng = {(i, kind): stream_rng(rng, FAILURE_STREAM, ids[i], kind)
+                            for i in self.rules.rate_robots for kind in _FAILURE_NAMES}
         self.artifacts_total = sum(self.state.remaining)
         self.committed: dict[int, Action] = {}
+        self.waiting: dict[int, simpy.Event] = {}   # free robots awaiting the epoch
+        self.queue_priority: dict[int, tuple] = {}
         self.staying: dict[int, simpy.Process] = {}
+        self.processes: dict[int, simpy.Process] = {}
+        self.epoch_scheduled = False
         self.pending_events = 0
         self.decisions = 0
         self.supervised = 0
+        self.events_fired = 0
         self.log: list[dict] = []
         self.done = self.env.event()
         self.outage_token = 0
@@ -86,7 +113,7 @@ class MissionWorld:
 
     def _note(self, robot: int, action: str, outcome: str) -> None:
         if self.record:
-            rid = self.model.scenario.robots[robot].id if robot >= 0 else "-"
+            rid = self.rules.robot_ids[robot] if robot >= 0 else "-"
             self.log.append({"t": round(self.env.now, 3), "robot": rid, "action": action,
                              "outcome": outcome})
 
@@ -100,11 +127,11 @@ class MissionWorld:
             self.done.succeed("rules")
 
     def _check_stalled(self) -> None:
-        if self.done.triggered or self.pending_events:
+        if self.done.triggered or self.pending_events or self.committed or self.waiting:
             return
         active = [i for i in range(self.model.n_robots)
                   if self.state.robots[i].status & MOBILE]
-        if not active or not all(i in self.staying for i in active) or self.committed:
+        if not active or not all(i in self.staying for i in active):
             return
         # the question is whether anyone would act if free: holding is not a task
         state = self._sync()
@@ -112,54 +139,97 @@ class MissionWorld:
         if self.policy.finished(self.model.belief(state._replace(tasks=free))):
             self.done.succeed("nothing left to do")
 
+    # -- decision epochs -------------------------------------------------------
+    def _await_decision(self, i: int) -> simpy.Event:
+        """Robot i is free: it waits for this instant's (joint) decision epoch."""
+        self.waiting[i] = decided = self.env.event()
+        if not self.epoch_scheduled:
+            self.epoch_scheduled = True
+            epoch = self.env.event()
+            epoch._ok, epoch._value = True, None  # triggered; fires after this instant
+            epoch.callbacks.append(self._decide)
+            self.env.schedule(epoch, priority=LATE)
+        return decided
+
+    def _decide(self, _epoch) -> None:
+        """Ask the policy once for every robot free at this instant."""
+        self.epoch_scheduled = False
+        if self.done.triggered or not self.waiting:
+            return
+        idle = [i for i in self.rules.canonical if i in self.waiting]
+        belief = self.model.belief(self._sync())
+        actions = self.policy.decide(belief, idle, dict(self.committed), self.policy_rng)
+        self.decisions += len(idle)
+        rank = self.rules.rank
+        guided = [i for i in idle if actions[i].kind == GUIDED]
+        for i in guided:
+            value = self.policy.queue_priority(belief, i, actions[i])
+            self.queue_priority[i] = (-value, rank[i])
+        # guided robots ask for the supervisor in order of value, the others after
+        order = sorted(guided, key=self.queue_priority.__getitem__) + \
+            [i for i in idle if actions[i].kind != GUIDED]
+        for i in order:
+            self.waiting.pop(i).succeed(actions[i])
+
     # -- processes -------------------------------------------------------------
     def _robot(self, i: int):
         start = self.rules.start_time[i]
         if start > 0:
             yield self.env.timeout(start)
-        self.pending_events -= 1 if start > 0 else 0
+            self.pending_events -= 1
         self._note(i, "deploy", "ok")
         while not self.done.triggered and self.state.robots[i].status & MOBILE:
-            self._sync()
-            belief = self.model.belief(self.state)
-            action = self.policy.decide(belief, [i], dict(self.committed), self.rng)[i]
-            self.decisions += 1
-            yield from self._execute(i, action)
+            try:
+                action = yield self._await_decision(i)
+                yield from self._execute(i, action)
+            except simpy.Interrupt:  # lost mobility: stop where it is
+                self._abandon(i)
+
+    def _abandon(self, i: int) -> None:
+        self.waiting.pop(i, None)
+        self.committed.pop(i, None)
+        self.staying.pop(i, None)
+        if self.state.tasks[i] is not None:
+            self.state = self.rules.finish(self._sync(), i, self.robot_rng[i])
 
     def _execute(self, i: int, action: Action):
         """Carry out one action: the rules start it, SimPy waits, the rules finish it."""
-        rules = self.rules
-        request = None
-        if action.kind == GUIDED:
-            self.committed[i] = action
-            request = self.supervisor.request()
-            yield request
-            self.supervised += 1
-        self.state = rules.begin(self._sync(), i, action, self.rng)
-        task = self.state.tasks[i]
-        if task.kind == STAY:
-            if request is not None:
-                self.supervisor.release(request)
-            self.committed.pop(i, None)
-            yield from self._stay(i, "hold" if action.kind == STAY else "no target")
+        if action.kind != GUIDED:
+            yield from self._carry_out(i, action)
             return
         self.committed[i] = action
+        with self.supervisor.request(priority=self.queue_priority.pop(i)) as request:
+            yield request
+            self.supervised += 1
+            task = yield from self._carry_out(i, action, stay=False)
+        if task.kind == STAY:  # the passage was gone: the supervisor is free again
+            self.committed.pop(i, None)
+            yield from self._stay(i, "no target")
+
+    def _carry_out(self, i: int, action: Action, stay: bool = True):
+        rng = self.robot_rng[i]
+        self.state = self.rules.begin(self._sync(), i, action, rng)
+        task = self.state.tasks[i]
+        if task.kind == STAY:
+            if stay:
+                self.committed.pop(i, None)
+                yield from self._stay(i, "hold" if action.kind == STAY else "no target")
+            return task
+        self.committed[i] = action
         yield self.env.timeout(task.finish_s - self.env.now)
-        if request is not None:
-            self.supervisor.release(request)
         del self.committed[i]
         before = self.state.robots[i]
-        self.state = rules.finish(self._sync(), i, self.rng)
-        if before.status & MOBILE:
-            after = self.state.robots[i]
-            if task.kind == SEARCH:
-                self._note(i, "search", f"found {after.unreported - before.unreported}")
-            else:
-                target_id = self.model.scenario.sectors[task.target].id
-                name = "guided" if task.kind == GUIDED else "frontier"
-                self._note(i, f"{name}->{target_id}",
-                           "failed" if after.status & FAILED else "arrived")
+        self.state = self.rules.finish(self._sync(), i, rng)
+        after = self.state.robots[i]
+        if task.kind == SEARCH:
+            self._note(i, "search", f"found {after.unreported - before.unreported}")
+        else:
+            target_id = self.model.scenario.sectors[task.target].id
+            name = "guided" if task.kind == GUIDED else "frontier"
+            self._note(i, f"{name}->{target_id}",
+                       "failed" if after.status & FAILED else "arrived")
         self._after_change()
+        return task
 
     def _stay(self, i: int, why: str):
         """Hold position for a stay (a task in the state); an event cuts it short."""
@@ -170,7 +240,7 @@ class MissionWorld:
         except simpy.Interrupt:
             pass
         self.staying.pop(i, None)
-        self.state = self.rules.finish(self._sync(), i, self.rng)
+        self.state = self.rules.finish(self._sync(), i, self.robot_rng[i])
         self._note(i, "stay", why)
         self._after_change()
 
@@ -180,16 +250,35 @@ class MissionWorld:
                 proc.interrupt("event")
         self.staying.clear()
 
-    def _event(self, event):
-        yield self.env.timeout(event.time_s)
+    def _stop_immobile(self) -> None:
+        """Interrupt every robot that has just lost its mobility (frees the supervisor)."""
+        for i in self.rules.canonical:
+            proc = self.processes.get(i)
+            if proc is not None and proc.is_alive and not self.state.robots[i].status & MOBILE \
+                    and proc is not self.env.active_process and i not in self.staying:
+                proc.interrupt("immobile")
+
+    def _react(self, kind: str) -> None:
+        """After an event: stop lost robots, tell the policy, wake the holding ones."""
+        self._stop_immobile()
+        self.policy.notify(kind, self.model.belief(self.state))
+        self._wake_staying()
+        self._after_change()
+
+    def _event(self, event, time_s: float):
+        yield self.env.timeout(time_s)
         self.pending_events -= 1
         self._sync()
         kind = event.kind
         rules = self.rules
-        if kind == "perception_failure":
-            self.state = rules.fail_perception(self.state, event.robot)
-        elif kind == "mobility_failure":
-            self.state = rules.fail_mobility(self.state, event.robot)
+        robot = -1
+        if kind in ("perception_failure", "mobility_failure"):
+            robot = event_robot(rules, self.state, event, self.event_rng)
+            if robot is None:
+                self._note(-1, f"event:{kind}", "no robot it names operates")
+                return
+            fail = rules.fail_perception if kind == "perception_failure" else rules.fail_mobility
+            self.state = fail(self.state, robot)
         elif kind == "collapse":
             self.state = collapse(self.state, event.passage)
         elif kind == "comms_outage":
@@ -198,11 +287,9 @@ class MissionWorld:
             self.outage_token += 1
             self.pending_events += 1
             self.env.process(self._outage_end(event.duration_s, self.outage_token))
-        robot = self.model.scenario.robots[event.robot].id if event.robot >= 0 else "-"
-        self._note(event.robot, f"event:{kind}", robot)
-        self.policy.notify(kind, self.model.belief(self.state))
-        self._wake_staying()
-        self._after_change()
+        self.events_fired += 1
+        self._note(robot, f"event:{kind}", rules.robot_ids[robot] if robot >= 0 else "-")
+        self._react(kind)
 
     def _outage_end(self, duration: float, token: int):
         yield self.env.timeout(duration)
@@ -210,9 +297,27 @@ class MissionWorld:
         if token == self.outage_token:
             self.state = self._sync()._replace(comms=0)
             self._note(-1, "event:comms_restored", "-")
-            self.policy.notify("comms_restored", self.model.belief(self.state))
-            self._wake_staying()
-            self._after_change()
+            self._react("comms_restored")
+
+    def _rate_failure(self, i: int, kind: int):
+        """Robot i's failure of ``kind`` at its rate: a Poisson arrival (the first counts)."""
+        rules = self.rules
+        at = rules.start_time[i] + rules.failure_delay(i, kind, self.failure_rng[(i, kind)])
+        if at >= rules.time_limit:
+            return
+        yield self.env.timeout(at)
+        robot = self._sync().robots[i]
+        if not robot.status & MOBILE or kind == PERCEPTION_FAILURE \
+                and not robot.status & PERCEIVING:
+            return
+        if kind == MOBILITY_FAILURE:
+            self.state = rules.fail_mobility(self.state, i)
+        else:
+            self.state = rules.fail_perception(self.state, i)
+        name = f"{_FAILURE_NAMES[kind]}_failure"
+        self.events_fired += 1
+        self._note(i, f"rate:{name}", rules.robot_ids[i])
+        self._react(name)
 
     def _battery(self, i: int, deadline: float):
         yield self.env.timeout(deadline)
@@ -220,6 +325,7 @@ class MissionWorld:
         self.state = self.rules.apply_battery(self._sync())
         self._note(i, "event:battery", "docked" if not self.state.robots[i].status & FAILED
                    else "lost")
+        self._stop_immobile()
         self._wake_staying()
         self._after_change()
 
@@ -231,19 +337,25 @@ class MissionWorld:
     # -- run -------------------------------------------------------------------
     def run(self) -> EpisodeResult:
         """Simulate the episode to its end and return its metrics."""
-        self.policy.reset(self.model, self.rng)
-        for i in range(self.model.n_robots):
-            if self.rules.start_time[i] > 0:
+        rules = self.rules
+        self.policy.reset(self.model, self.policy_rng)
+        for event in self.model.scenario.events:  # canonically sorted by the loader
+            time_s = event_time(event, self.event_rng)
+            if time_s < rules.time_limit:
                 self.pending_events += 1
-            self.env.process(self._robot(i))
-            deadline = self.rules.battery_deadline[i]
-            if np.isfinite(deadline) and deadline < self.rules.time_limit:
+                self.env.process(self._event(event, time_s))
+        for i in rules.canonical:
+            if rules.start_time[i] > 0:
+                self.pending_events += 1
+            self.processes[i] = self.env.process(self._robot(i))
+            deadline = rules.battery_deadline[i]
+            if np.isfinite(deadline) and deadline < rules.time_limit:
                 self.pending_events += 1
                 self.env.process(self._battery(i, deadline))
-        for event in self.model.scenario.events:
-            if event.time_s < self.rules.time_limit:
-                self.pending_events += 1
-                self.env.process(self._event(event))
+        for i in rules.rate_robots:
+            for kind in _FAILURE_NAMES:
+                if rules.failure_rates[i][kind] > 0:
+                    self.env.process(self._rate_failure(i, kind))
         self.env.process(self._time_limit())
         reason = self.env.run(until=self.done)
         self._sync()
@@ -255,7 +367,7 @@ class MissionWorld:
                              found_unreported=s.lost + s.unreported,
                              artifacts_total=int(self.artifacts_total),
                              decisions=self.decisions, supervised_actions=self.supervised,
-                             log=self.log)
+                             events_fired=self.events_fired, log=self.log)
 
 
 def run_episode(model: MissionModel, policy: Policy, rng: np.random.Generator,
