@@ -178,6 +178,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--workers", type=_positive_int, default=1)
     sim.add_argument("--team", help="replace the team, e.g. legged:1,wheeled:1")
+    _add_events_option(sim)
     sim.add_argument("--calibration", help="capability calibration JSON (default: shipped)")
     sim.add_argument("--prior", action="store_true",
                      help="use the labelled PRIOR capability table instead of calibration")
@@ -198,6 +199,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--seed", type=int, default=0)
     cmp_.add_argument("--workers", type=_positive_int, default=1)
     cmp_.add_argument("--team")
+    _add_events_option(cmp_)
     cmp_.add_argument("--calibration")
     cmp_.add_argument("--prior", action="store_true")
     cmp_.add_argument("--out", help="folder for compare.csv, compare.md, paired.csv, compare.png and rows.jsonl")
@@ -207,11 +209,11 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     sw = sub.add_parser("sweep", help="run a parameter sweep file (ctaf-sweep/1)")
     sw.add_argument("spec", help="sweep TOML (see ctaf/experiments/sweep.py)")
     sw.add_argument("--out", help="output folder (default out/<name>)")
-    sw.add_argument("--workers", type=_positive_int, default=1,
-                    help="parallel workers (with a cluster backend: jobs in flight)")
-    sw.add_argument("--backend", default="loky", choices=["loky", "dask", "ray"],
-                    help="joblib backend: local processes, or a Dask / Ray cluster")
-    sw.add_argument("--scheduler", help="cluster address (dask scheduler or ray head)")
+    sw.add_argument("--workers", type=_positive_int,
+                    help="parallel workers (with a cluster backend: jobs in flight; "
+                         "default: the sweep file's workers, else 1)")
+    _add_backend_options(sw)
+    _add_events_option(sw, "added to every grid point after the sweep file's own events")
     sw.set_defaults(func=_sweep)
 
     pl = sub.add_parser("plan", help="nominal deployment plan and contingencies")
@@ -236,13 +238,22 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_table1)
     p = esub.add_parser("formations", help="team formation analysis (paper Table II)")
     p.add_argument("scenario", nargs="?", default="urban")
-    p.add_argument("--policy", default="supervision",
-                   choices=POLICY_NAMES)
-    p.add_argument("--teams", help="name=spec;name=spec (default: the paper's five)")
+    p.add_argument("--policies", help="comma-separated policies (default: mcts)")
+    p.add_argument("--policy", choices=POLICY_NAMES,
+                   help="a single policy (the same as --policies P)")
+    p.add_argument("--teams", help="NAME=SPEC,NAME=SPEC, e.g. hybrid=wheeled:1,legged:1,"
+                                   "legged=legged:2 (';' also separates teams; SPEC "
+                                   "'scenario' = the scenario's own robots). Default: the "
+                                   "paper's five and the scenario's team")
     p.add_argument("--episodes", type=_positive_int, default=1000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=1)
+    _add_events_option(p, "added to every team's scenario")
+    p.add_argument("--calibration")
+    p.add_argument("--prior", action="store_true")
+    _add_backend_options(p)
     p.add_argument("--out", default="out/formations")
+    _add_mcts_option(p)
     p.set_defaults(func=_formations)
     p = esub.add_parser("subt", help="compare policies on every SubT world in a folder")
     p.add_argument("worlds", help="folder of SubT worlds (.dot with .sdf), searched recursively")
@@ -259,6 +270,33 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="out/subt")
     _add_mcts_option(p)
     p.set_defaults(func=_subt_survey)
+
+
+def _add_events_option(parser: argparse.ArgumentParser, what: str = "") -> None:
+    parser.add_argument("--events", action="append", metavar="FILE",
+                        help="events file (ctaf-events/1), added after the team is set"
+                             + (f"; {what}" if what else "") + " (repeatable)")
+
+
+def _add_backend_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--backend", default="loky", choices=["loky", "dask", "ray"],
+                        help="joblib backend: local processes, or a Dask / Ray cluster")
+    parser.add_argument("--scheduler", help="cluster address (dask scheduler or ray head; "
+                                            "default: a local cluster)")
+
+
+def _check_backend(args) -> None:
+    if args.backend == "loky" and args.scheduler:
+        raise InputError("argument", "--scheduler", "only with --backend dask or ray")
+
+
+def _connect(args):
+    """The cluster handle for ``--backend``/``--scheduler`` (None for loky)."""
+    _check_backend(args)
+    if args.backend == "loky":
+        return None
+    from ctaf.experiments.runner import use_cluster
+    return use_cluster(args.backend, args.scheduler)
 
 
 def _add_mcts_option(parser: argparse.ArgumentParser) -> None:
@@ -325,12 +363,15 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _load(spec: str, team: str | None = None):
-    from ctaf.world.scenario import load_scenario
+def _load(spec: str, team: str | None = None, events: list[str] | None = None):
+    """Load a scenario, replace its team, then add events files (checked against that team)."""
+    from ctaf.world.scenario import load_scenario, with_events
     scenario = load_scenario(spec)
     if team:
         from ctaf.experiments.formations import team_scenario
         scenario = team_scenario(scenario, team)
+    for path in events or []:
+        scenario = with_events(scenario, path)
     return scenario
 
 
@@ -396,7 +437,7 @@ def _simulate(args) -> int:
     from ctaf.capability.defaults import load_model
     from ctaf.experiments.metrics import METRICS, fmt_ci, format_table, summarize
     from ctaf.experiments.runner import run_episodes
-    scenario = _load(args.scenario, args.team)
+    scenario = _load(args.scenario, args.team, args.events)
     capability = load_model(args.calibration, args.prior)  # validates the file early
     options = {}
     if args.policy == "mcts":
@@ -435,7 +476,7 @@ def _compare(args) -> int:
     from ctaf.capability.defaults import load_model
     from ctaf.experiments.compare import compare_policies
     policies = _policy_list(args.policies)
-    scenario = _load(args.scenario, args.team)
+    scenario = _load(args.scenario, args.team, args.events)
     capability = load_model(args.calibration, args.prior)
     options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
     if args.mcts and "mcts" not in policies:
@@ -450,22 +491,39 @@ def _compare(args) -> int:
 
 
 def _formations(args) -> int:
-    from ctaf.experiments.formations import PAPER_FORMATIONS, run_formations
+    from ctaf.experiments.formations import (check_writable, default_formations,
+                                             formation_scenarios, parse_teams, run_formations)
+    _check_backend(args)
+    if args.policy and args.policies:
+        raise InputError("argument", "--policy", "give --policy or --policies, not both")
+    policies = _policy_list(args.policies or args.policy or "mcts")
+    if args.mcts and "mcts" not in policies:
+        raise InputError("argument", "--mcts", "given but mcts is not in --policies")
+    options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
+    formations = parse_teams(args.teams) if args.teams else None
     scenario = _load(args.scenario)
-    formations = dict(PAPER_FORMATIONS)
-    if args.teams:
-        formations = {}
-        for item in args.teams.split(";"):
-            name, sep, spec = item.partition("=")
-            if not sep or not spec.strip():
-                raise InputError("argument", "--teams", f"expected name=spec, got {item!r}")
-            formations[name.strip()] = spec.strip()
-    table, _ = run_formations(scenario, formations, args.policy, args.episodes, args.seed,
-                              args.workers, args.out)
-    print(f"{scenario.name}: policy {args.policy}, {args.episodes} episodes per formation, "
-          f"seed {args.seed}")
+    if formations is None:
+        formations = default_formations(scenario)
+    events = args.events or []
+    formation_scenarios(scenario, formations, events)  # every team and event file, now
+    from ctaf.capability.defaults import load_model
+    capability = load_model(args.calibration, args.prior)
+    check_writable(args.out)
+    cluster = _connect(args)
+    try:
+        table, _ = run_formations(scenario, formations, policies, args.episodes, args.seed,
+                                  args.workers, args.out, policy_options=options,
+                                  events=events, backend=args.backend,
+                                  calibration=args.calibration, prior=args.prior)
+    finally:
+        if cluster is not None and hasattr(cluster, "close"):
+            cluster.close()
+    print(f"{scenario.name}: policies {','.join(policies)}, {args.episodes} paired episodes "
+          f"per team, seed {args.seed}, capability {capability.label}"
+          + (f", events {','.join(events)}" if events else ""))
     print(table)
-    print(f"wrote {args.out}/formations.csv, formations.md, formations.png")
+    print(f"wrote {args.out}/formations.csv, formations.md, formations.png "
+          f"(rows in {args.out}/rows/)")
     return 0
 
 
@@ -492,13 +550,16 @@ def _subt_survey(args) -> int:
 
 
 def _sweep(args) -> int:
-    from ctaf.experiments.sweep import load_sweep, run_sweep
-    from ctaf.experiments.runner import use_cluster
+    from ctaf.experiments.sweep import load_sweep, point_scenarios, run_sweep
+    _check_backend(args)
     spec = load_sweep(args.spec)
     out = args.out or f"out/{spec['name']}"
-    cluster = use_cluster(args.backend, args.scheduler) if args.backend != "loky" else None
+    events = args.events or []
+    point_scenarios(spec, events)  # every point's team and events, before any episode
+    workers = args.workers or spec.get("workers") or 1
+    cluster = _connect(args)
     try:
-        table, _ = run_sweep(spec, out, args.workers, backend=args.backend)
+        table, _ = run_sweep(spec, out, workers, backend=args.backend, events=events)
     finally:
         if cluster is not None and hasattr(cluster, "close"):
             cluster.close()

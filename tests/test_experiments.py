@@ -28,8 +28,11 @@ def test_formations_diversity_beats_wheeled_only(urban, tmp_path):
     """Wheeled-only teams cannot take the stairs: they score less than any team with legs."""
     table, summaries = run_formations(
         urban, {"wheeled": "wheeled:2", "hybrid": "wheeled:1,legged:1"}, "supervision",
-        episodes=150, seed=3, out_dir=tmp_path)
-    assert summaries["hybrid"]["reward"]["ci95"][0] > summaries["wheeled"]["reward"]["ci95"][1]
+        episodes=150, seed=3, out_dir=tmp_path, progress=False)
+    by = {s["formation"]: s for s in summaries}
+    assert by["hybrid"]["reward"]["ci95"][0] > by["wheeled"]["reward"]["ci95"][1]
+    assert by["hybrid"]["best"] and not by["wheeled"]["best"]
+    assert by["wheeled"]["paired_diff"]["ci95"][1] < 0
     assert (tmp_path / "formations.png").stat().st_size > 1000
     with open(tmp_path / "formations.csv") as f:
         rows = list(csv.DictReader(f))
@@ -71,3 +74,12 @@ def test_cli_compare_rejects_unknown_policy():
                            "naive,greedy"], capture_output=True, text=True)
     assert proc.returncode == 2 and "--policies" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_paired_diff_pairs_by_seed_and_index():
+    from ctaf.experiments.metrics import paired_diff
+    a = [{"seed": 0, "index": k, "reward": r} for k, r in enumerate([3, 1, 4])]
+    b = [{"seed": 0, "index": k, "reward": r} for k, r in enumerate([1, 1, 1])]
+    assert paired_diff(a, b)["mean"] == pytest.approx(5 / 3)
+    with pytest.raises(ValueError):
+        paired_diff(a, b[::-1])

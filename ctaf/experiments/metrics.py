@@ -32,6 +32,18 @@ def summarize(rows: Iterable[dict], metrics: Sequence[str] = METRICS) -> dict:
     return {m: mean_ci([r[m] for r in rows]) for m in metrics}
 
 
+def paired_diff(rows: Sequence[dict], reference: Sequence[dict], metric: str = "reward") -> dict:
+    """Mean and 95% CI of the per-episode differences ``rows - reference``.
+
+    Episode ``k`` of both lists must share its seed and index (the same truth draw);
+    otherwise ``ValueError``.
+    """
+    if len(rows) != len(reference) or any((a["seed"], a["index"]) != (b["seed"], b["index"])
+                                          for a, b in zip(rows, reference)):
+        raise ValueError("episodes do not pair up (different seeds, indices or counts)")
+    return mean_ci([a[metric] - b[metric] for a, b in zip(rows, reference)])
+
+
 def format_table(headers: Sequence[str], body: Sequence[Sequence], markdown=False) -> str:
     """Render a table as aligned text or as Markdown."""
     cells = [list(map(str, headers))] + [[str(c) for c in row] for row in body]

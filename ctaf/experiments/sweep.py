@@ -17,7 +17,17 @@ count and seed, and a ``[grid]`` of parameters to vary::
 Grid keys: ``team`` (a --team spec), ``comms.range_m``, ``supervisor.capacity``,
 ``supervisor.command_time_s``,
 ``mission.time_limit_s``, ``detection.search_probability``,
-``detection.pass_probability`` and ``robots.<capability>`` (set on every robot).
+``detection.pass_probability`` and ``robots.<capability>`` (set on every robot;
+values obey the scenario's rule for that capability, e.g. perception in [0, 1],
+``robots.mobility_failure_rate_per_h`` >= 0). A ``team`` value replaces the team
+as ``--team`` does, so robot events are kept, turned into type events or refused
+(:meth:`Scenario.with_team`).
+
+Optional top-level keys: ``workers`` (default for ``--workers``) and ``events``, an
+events file (``ctaf-events/1``, path relative to the sweep file) added to every
+point's scenario after its team is set; ``ctaf sweep --events FILE`` adds another.
+Every point's scenario is built and checked before any episode runs.
+
 Every grid point runs the same episode seeds (common random numbers), so points
 differ only by their parameters. Rows go to one append-only JSONL store per point
 under the output folder; a rerun resumes.
@@ -36,7 +46,7 @@ from ctaf.capability.model import DEFAULT_CAPABILITIES
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
-from ctaf.world.scenario import Scenario, load_scenario
+from ctaf.world.scenario import Scenario, _Reader, capability_rule, load_scenario, with_events
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -65,7 +75,7 @@ def load_sweep(path: str | Path) -> dict:
         raise InputError(src, "format", f"must be {FORMAT!r}, got {data.get('format')!r}")
     for key in data:
         if key not in ("format", "name", "scenario", "policies", "episodes", "seed", "grid",
-                       "workers"):
+                       "workers", "events"):
             raise InputError(src, key, "unknown key")
     if not isinstance(data.get("name"), str) or not data["name"]:
         raise InputError(src, "name", "is required (a string)")
@@ -75,10 +85,15 @@ def load_sweep(path: str | Path) -> dict:
     if not isinstance(policies, list) or not policies or \
             any(p not in POLICIES for p in policies):
         raise InputError(src, "policies", f"must be a list drawn from {', '.join(POLICIES)}")
-    for key, kind in (("episodes", int), ("seed", int)):
+    for key, least in (("episodes", 1), ("seed", 0), ("workers", 1)):
         if key in data and (not isinstance(data[key], int) or isinstance(data[key], bool)
-                            or data[key] < (1 if key == "episodes" else 0)):
-            raise InputError(src, key, "must be a non-negative integer (episodes >= 1)")
+                            or data[key] < least):
+            raise InputError(src, key, f"must be an integer >= {least}")
+    events = []
+    if "events" in data:
+        if not isinstance(data["events"], str) or not data["events"]:
+            raise InputError(src, "events", "must be the path of an events file (a string)")
+        events.append(str(Path(path).parent / data["events"]))
     grid = data.get("grid", {})
     if not isinstance(grid, dict):
         raise InputError(src, "grid", "must be a table of lists")
@@ -93,12 +108,16 @@ def load_sweep(path: str | Path) -> dict:
                                     and key[7:] in CAPABILITY_KEYS):
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
                 raise InputError(src, field, "values must be numbers")
+            if key.startswith("robots."):
+                for v in values:  # the scenario's own rule for this capability
+                    _Reader(src, {key[7:]: float(v)}, "grid.robots").get(
+                        key[7:], float, **capability_rule(key[7:]))
         else:
             raise InputError(src, field, "unknown grid parameter (known: team, "
                              + ", ".join(SCALAR_KEYS) + ", robots.<capability>)")
     return {"name": data["name"], "scenario": data["scenario"], "policies": policies,
             "episodes": int(data.get("episodes", 100)), "seed": int(data.get("seed", 0)),
-            "grid": grid, "source": src}
+            "grid": grid, "source": src, "workers": data.get("workers"), "events": events}
 
 
 def grid_points(grid: dict) -> list[dict]:
@@ -138,16 +157,35 @@ def point_id(point: dict) -> str:
     return hashlib.sha1(json.dumps(point, sort_keys=True).encode()).hexdigest()[:10]
 
 
-def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
-              progress: bool | None = None, backend: str = "loky") -> tuple[str, list[dict]]:
-    """Run every (grid point, policy); write summary.csv / summary.md; return the table."""
+def point_scenarios(spec: dict, events: list[str] | tuple[str, ...] = ()) -> list[tuple]:
+    """``(point, scenario)`` for every grid point, teams set and events added.
+
+    Everything is checked here, so a bad team or events file stops the sweep before
+    any episode runs. ``events`` are more events files, after the sweep file's own.
+    """
     base = load_scenario(spec["scenario"])
+    files = list(spec.get("events") or []) + list(events)
+    out = []
+    for point in grid_points(spec["grid"]) or [{}]:
+        scenario = apply_point(base, point, spec["source"])
+        for path in files:
+            scenario = with_events(scenario, path)
+        out.append((point, scenario))
+    return out
+
+
+def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
+              progress: bool | None = None, backend: str = "loky",
+              events: list[str] | tuple[str, ...] = ()) -> tuple[str, list[dict]]:
+    """Run every (grid point, policy); write summary.csv / summary.md; return the table.
+
+    ``events``: events files added to every point (after the sweep file's ``events``).
+    """
+    scenarios = point_scenarios(spec, events)
     out = Path(out_dir)
     (out / "points").mkdir(parents=True, exist_ok=True)
     summary_rows = []
-    points = grid_points(spec["grid"]) or [{}]
-    for point in points:
-        scenario = apply_point(base, point, spec["source"])
+    for point, scenario in scenarios:
         pid = point_id(point)
         for policy in spec["policies"]:
             rows = run_episodes(scenario, policy, spec["episodes"], spec["seed"], workers,
@@ -166,7 +204,8 @@ def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
     (out / "summary.md").write_text(format_table(headers, body, markdown=True) + "\n")
     flat_keys = [k for k in summary_rows[0] if k != "_stats"]
     write_csv(out / "summary.csv", flat_keys, [[r[k] for k in flat_keys] for r in summary_rows])
-    (out / "sweep.json").write_text(json.dumps({k: v for k, v in spec.items()}, indent=2))
+    (out / "sweep.json").write_text(json.dumps(
+        {**spec, "events": list(spec.get("events") or []) + list(events)}, indent=2))
     if keys:
         plot_sweep(summary_rows, keys, out / "summary.png", spec["name"])
     for r in summary_rows:

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ctaf.capability.model import (DEFAULT_CAPABILITIES, HAZARD_PARAMETERS, HAZARD_TYPES,
-                                   ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
+from ctaf.capability.model import (DEFAULT_CAPABILITIES, FAILURE_RATES, HAZARD_PARAMETERS,
+                                   HAZARD_TYPES, ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
 from ctaf.errors import InputError
 
 if sys.version_info >= (3, 11):
@@ -23,7 +24,11 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 FORMAT = "ctaf-scenario/1"
+EVENTS_FORMAT = "ctaf-events/1"
 EVENT_KINDS = ("perception_failure", "mobility_failure", "comms_outage", "collapse")
+ROBOT_EVENT_KINDS = ("perception_failure", "mobility_failure")
+TIME_DISTS = ("fixed", "uniform", "exponential")
+ANY_ROBOT = "any"  # ``robot = "any"`` in an event; not allowed as a robot id
 COMMS_MODELS = ("geometric", "subt")
 
 
@@ -86,7 +91,18 @@ class CommsSpec:
 
 @dataclass(frozen=True)
 class Event:
-    """A timed event (robot index, passage index and sector indices resolved)."""
+    """A timed event (robot index, passage index and sector indices resolved).
+
+    A robot event (perception_failure, mobility_failure) strikes exactly one of:
+    the robot at index ``robot`` (written ``robot = "<id>"``), one operating robot of
+    type ``robot_type`` (``type = "legged"``) or any operating robot (``any_robot``,
+    ``robot = "any"``); the last two are picked when the event fires.
+
+    Its time is ``time_dist``: "fixed" (at ``time_s``), "uniform" (``time_params`` =
+    (lo, hi); ``time_s`` = lo) or "exponential" (``time_params`` = (mean,);
+    ``time_s`` = 0.0). ``label`` (e.g. ``events[2]``) names the event in error lines;
+    it takes no part in equality.
+    """
 
     time_s: float
     kind: str
@@ -95,6 +111,11 @@ class Event:
     range_factor: float = 1.0
     sectors: tuple[int, ...] = ()
     passage: int = -1
+    robot_type: str = ""
+    any_robot: bool = False
+    time_dist: str = "fixed"
+    time_params: tuple[float, ...] = ()
+    label: str = field(default="", compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -127,9 +148,47 @@ class Scenario:
         raise KeyError(sector_id)
 
     def with_team(self, robots: tuple[RobotSpec, ...] | list[RobotSpec]) -> "Scenario":
-        """Return a copy with another team; robot events are dropped."""
-        events = tuple(e for e in self.events if e.robot < 0)
-        return replace(self, robots=tuple(robots), events=events)
+        """Return a copy with another team, its robot events carried over.
+
+        An event naming a robot id the new team has is kept (index remapped); one
+        naming an id the team lacks becomes a type event (one operating robot of the
+        old robot's type, picked at fire time) if the team has that type, with one
+        warning; otherwise :class:`InputError`. Type events need the type in the new
+        team; ``any`` events are always kept. Events stay canonically sorted.
+        """
+        robots = tuple(robots)
+        index = {r.id: i for i, r in enumerate(robots)}
+        types = {r.type for r in robots}
+        team = _team_text(robots)
+        kept: list[Event] = []
+        converted: list[str] = []
+        for e in self.events:
+            label = e.label or "events"
+            if e.robot >= 0:
+                old = self.robots[e.robot]
+                if old.id in index:
+                    kept.append(replace(e, robot=index[old.id]))
+                elif old.type in types:
+                    kept.append(replace(e, robot=-1, robot_type=old.type))
+                    converted.append(f"{label} ({old.id} -> any {old.type})")
+                else:
+                    raise InputError(self.source, f"{label}.robot",
+                                     f"names robot {old.id!r}, but the team ({team}) has "
+                                     f"neither that robot nor a {old.type} robot")
+            elif e.robot_type:
+                if e.robot_type not in types:
+                    raise InputError(self.source, f"{label}.type",
+                                     f"needs a {e.robot_type} robot, but the team ({team}) "
+                                     "has none")
+                kept.append(e)
+            else:
+                kept.append(e)
+        if converted:
+            warnings.warn(f"{self.source}: the team ({team}) lacks robots named by events; "
+                          f"each now strikes a robot of the same type picked when it fires: "
+                          + ", ".join(converted), stacklevel=2)
+        new = replace(self, robots=robots, events=())
+        return replace(new, events=canonical_events(kept, new))
 
     @property
     def total_artifacts_expected(self) -> float:
@@ -245,9 +304,24 @@ def _table_list(top: _Reader, key: str, required: bool) -> list[_Reader]:
     return readers
 
 
+def capability_rule(key: str) -> dict:
+    """The bound a capability value must meet, as keyword flags of ``_Reader.get``.
+
+    ``perception`` is within [0, 1]; the failure rates (per hour) are >= 0; every
+    other capability is > 0. Sweep grid values go through the same rule.
+    """
+    if key == "perception":
+        return {"unit_interval": True}
+    if key in FAILURE_RATES:
+        return {"nonnegative": True}
+    return {"positive": True}
+
+
 def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
     """Parse one ``[[robots]]`` table."""
     rid = r.get("id", str)
+    if rid == ANY_ROBOT:
+        r.fail("id", f"{ANY_ROBOT!r} is reserved (robot = \"any\" in an event means any robot)")
     if rid in ids:
         r.fail("id", f"duplicate robot id {rid!r}")
     ids.add(rid)
@@ -260,11 +334,192 @@ def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
             if key not in DEFAULT_CAPABILITIES[rtype]:
                 c.fail(key, f"unknown capability for a {rtype} robot (known: "
                        f"{', '.join(sorted(DEFAULT_CAPABILITIES[rtype]))})")
-            unit = key == "perception"
-            overrides[key] = c.get(key, float, unit_interval=unit, positive=not unit)
+            overrides[key] = c.get(key, float, **capability_rule(key))
         c.finish()
     r.finish()
     return RobotSpec(rid, RobotCapability.make(rtype, **overrides), start)
+
+
+def _team_text(robots) -> str:
+    return ", ".join(f"{r.id}:{r.type}" for r in robots) or "no robots"
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _parse_time(r: _Reader) -> tuple[float, str, tuple[float, ...]]:
+    """``time_s``: a number, ``{uniform = [lo, hi]}`` or ``{exponential_mean = M}``."""
+    forms = "a number of seconds, {uniform = [lo, hi]} or {exponential_mean = M}"
+    raw = r.table.get("time_s")
+    if not isinstance(raw, dict):
+        if raw is not None and not _number(raw):
+            r.fail("time_s", f"must be {forms}, got {raw!r}")
+        t = r.get("time_s", float, nonnegative=True)
+        return t, "fixed", ()
+    r.used.add("time_s")
+    if len(raw) != 1 or next(iter(raw)) not in ("uniform", "exponential_mean"):
+        extra = sorted(set(raw) - {"uniform", "exponential_mean"})
+        what = f"unknown key {extra[0]!r}" if extra else "give exactly one distribution"
+        r.fail("time_s", f"{what}; must be {forms}")
+    if "uniform" in raw:
+        pair = raw["uniform"]
+        if not (isinstance(pair, list) and len(pair) == 2 and all(map(_number, pair))
+                and all(math.isfinite(v) for v in pair)):
+            r.fail("time_s", f"uniform must be two finite numbers [lo, hi], got {pair!r}")
+        lo, hi = float(pair[0]), float(pair[1])
+        if lo < 0:
+            r.fail("time_s", f"uniform lo must be >= 0, got {lo:g}")
+        if hi < lo:
+            r.fail("time_s", f"uniform hi must be >= lo, got [{lo:g}, {hi:g}]")
+        return lo, "uniform", (lo, hi)
+    mean = raw["exponential_mean"]
+    if not _number(mean) or not math.isfinite(mean) or not mean > 0:
+        r.fail("time_s", f"exponential_mean must be a finite number > 0, got {mean!r}")
+    return 0.0, "exponential", (float(mean),)
+
+
+def parse_events(source: str, tables: list, scenario_like,
+                 label_prefix: str = "") -> tuple[Event, ...]:
+    """Validate ``[[events]]`` tables against a scenario's team and map.
+
+    Args:
+        source: the file the tables come from (named in errors).
+        tables: the raw event tables.
+        scenario_like: anything with ``robots``, ``sectors`` and ``passages`` as in
+            :class:`Scenario`.
+        label_prefix: put before ``events[i]`` in each event's label (e.g. a file name).
+
+    Returns:
+        The events in canonical order (:func:`canonical_events`).
+
+    Raises:
+        InputError: naming ``source`` and the field, e.g. ``events[3].robot``.
+    """
+    robots, sectors, passages = scenario_like.robots, scenario_like.sectors, scenario_like.passages
+    robot_index = {rb.id: i for i, rb in enumerate(robots)}
+    team_types = sorted({rb.type for rb in robots})
+    index_of = {s.id: s.index for s in sectors}
+    passage_of = {(min(p.a, p.b), max(p.a, p.b)): p.index for p in passages}
+    events: list[Event] = []
+    if not isinstance(tables, list):
+        raise InputError(source, "events", "must be a list of [[events]] tables")
+    for i, table in enumerate(tables):
+        r = _Reader(source, table, f"events[{i}]")
+        label = f"{label_prefix}events[{i}]"
+        t, dist, params = _parse_time(r)
+        kind = r.choice("kind", EVENT_KINDS)
+        common = dict(time_dist=dist, time_params=params, label=label)
+        if kind in ROBOT_EVENT_KINDS:
+            given = [k for k in ("robot", "type") if k in r.table]
+            if len(given) != 1:
+                r.fail("robot", f'give exactly one of robot = "<id>", robot = "{ANY_ROBOT}" '
+                       'or type = "<robot type>"')
+            if given == ["robot"]:
+                rid = r.get("robot", str)
+                if rid == ANY_ROBOT:
+                    events.append(Event(t, kind, any_robot=True, **common))
+                elif rid not in robot_index:
+                    r.fail("robot", f"unknown robot {rid!r} (team: {_team_text(robots)})")
+                else:
+                    events.append(Event(t, kind, robot=robot_index[rid], **common))
+            else:
+                rtype = r.choice("type", ROBOT_TYPES)
+                if rtype not in team_types:
+                    r.fail("type", f"the team has no {rtype} robot (team: {_team_text(robots)})")
+                events.append(Event(t, kind, robot_type=rtype, **common))
+        else:
+            for key in ("robot", "type"):
+                if key in r.table:
+                    r.fail(key, f"only for {' and '.join(ROBOT_EVENT_KINDS)} events")
+            if kind == "comms_outage":
+                duration = r.get("duration_s", float, positive=True)
+                factor = r.get("range_factor", float, 1.0, unit_interval=True)
+                cut = r.get("sectors", list, [])
+                for s in cut:
+                    if not isinstance(s, str) or s not in index_of:
+                        r.fail("sectors", f"unknown sector {s!r}")
+                if factor == 1.0 and not cut:
+                    r.fail("range_factor", "a comms outage needs range_factor < 1 or sectors")
+                events.append(Event(t, kind, duration_s=duration, range_factor=factor,
+                                    sectors=tuple(sorted({index_of[s] for s in cut})), **common))
+            else:
+                pair = r.get("passage", list)
+                if len(pair) != 2 or any(not isinstance(x, str) or x not in index_of
+                                         for x in pair):
+                    r.fail("passage", f"must be two known sector ids, got {pair!r}")
+                a, b = index_of[pair[0]], index_of[pair[1]]
+                match = passage_of.get((min(a, b), max(a, b)))
+                if match is None:
+                    r.fail("passage", f"no passage between {pair[0]} and {pair[1]}")
+                events.append(Event(t, kind, passage=match, **common))
+        r.finish()
+    return canonical_events(events, scenario_like)
+
+
+def event_sort_key(event: Event, scenario_like) -> tuple:
+    """A key that orders events by content only, never by their place in a file.
+
+    (time_dist, time_s, time_params, kind, robot id / type / any, the passage's
+    sector ids, the sector ids, duration, range factor).
+    """
+    sectors = scenario_like.sectors
+    if event.robot >= 0:
+        who = ("id", scenario_like.robots[event.robot].id)
+    elif event.robot_type:
+        who = ("type", event.robot_type)
+    elif event.any_robot:
+        who = ("any", "")
+    else:
+        who = ("", "")
+    passage: tuple[str, ...] = ()
+    if event.passage >= 0:
+        p = scenario_like.passages[event.passage]
+        passage = tuple(sorted((sectors[p.a].id, sectors[p.b].id)))
+    cut = tuple(sorted(sectors[k].id for k in event.sectors))
+    return (event.time_dist, event.time_s, event.time_params, event.kind, who, passage, cut,
+            event.duration_s, event.range_factor)
+
+
+def canonical_events(events, scenario_like) -> tuple[Event, ...]:
+    """``events`` sorted by :func:`event_sort_key`."""
+    return tuple(sorted(events, key=lambda e: event_sort_key(e, scenario_like)))
+
+
+def load_events(path: str | Path) -> list[dict]:
+    """Read an events file (``ctaf-events/1``): its raw ``[[events]]`` tables.
+
+    The file holds an optional ``format = "ctaf-events/1"`` and ``[[events]]``
+    tables as in a scenario; any other top-level key is an error.
+    """
+    src = str(path)
+    try:
+        text = Path(path).read_text()
+    except FileNotFoundError:
+        raise InputError(src, "file", "no such events file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(src, "file", f"cannot read ({exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(src, "toml", f"not valid TOML ({exc})") from None
+    top = _Reader(src, data, "")
+    fmt = top.get("format", str, EVENTS_FORMAT)
+    if fmt != EVENTS_FORMAT:
+        top.fail("format", f"unsupported version {fmt!r} (this ctaf reads {EVENTS_FORMAT!r})")
+    tables = top.get("events", list, [])
+    for i, table in enumerate(tables):
+        if not isinstance(table, dict):
+            raise InputError(src, f"events[{i}]", "must be a table ([[events]])")
+    top.finish()
+    return tables
+
+
+def with_events(scenario: Scenario, path: str | Path) -> Scenario:
+    """``scenario`` plus the events of the file at ``path``, checked against its team and map."""
+    tables = load_events(path)
+    added = parse_events(str(path), tables, scenario, label_prefix=f"{Path(path).name}:")
+    return replace(scenario, events=canonical_events(scenario.events + added, scenario))
 
 
 def parse_scenario(data: dict, source: str) -> Scenario:
@@ -390,47 +645,15 @@ def parse_scenario(data: dict, source: str) -> Scenario:
         robots.append(parse_robot(source, r, ids))
     if not robots:
         top.fail("robots", "the team needs at least one robot")
-    robot_index = {rb.id: i for i, rb in enumerate(robots)}
-
-    events: list[Event] = []
-    for r in _table_list(top, "events", False):
-        t = r.get("time_s", float, nonnegative=True)
-        kind = r.choice("kind", EVENT_KINDS)
-        if kind in ("perception_failure", "mobility_failure"):
-            rid = r.get("robot", str)
-            if rid not in robot_index:
-                r.fail("robot", f"unknown robot {rid!r}")
-            events.append(Event(t, kind, robot=robot_index[rid]))
-        elif kind == "comms_outage":
-            duration = r.get("duration_s", float, positive=True)
-            factor = r.get("range_factor", float, 1.0, unit_interval=True)
-            cut = r.get("sectors", list, [])
-            for s in cut:
-                if s not in index_of:
-                    r.fail("sectors", f"unknown sector {s!r}")
-            if factor == 1.0 and not cut:
-                r.fail("range_factor", "a comms outage needs range_factor < 1 or sectors")
-            events.append(Event(t, kind, duration_s=duration, range_factor=factor,
-                                 sectors=tuple(index_of[s] for s in cut)))
-        else:
-            pair = r.get("passage", list)
-            if len(pair) != 2 or any(p not in index_of for p in pair):
-                r.fail("passage", "must be two known sector ids")
-            key = (min(index_of[pair[0]], index_of[pair[1]]),
-                   max(index_of[pair[0]], index_of[pair[1]]))
-            match = [p.index for p in passages if (min(p.a, p.b), max(p.a, p.b)) == key]
-            if not match:
-                r.fail("passage", f"no passage between {pair[0]} and {pair[1]}")
-            events.append(Event(t, kind, passage=match[0]))
-        r.finish()
-    events.sort(key=lambda e: e.time_s)
+    event_tables = top.get("events", list, [])
     top.finish()
 
-    return Scenario(name=name, description=description, source=source,
-                    sectors=tuple(sectors), passages=tuple(passages),
-                    base_sector=base_sector, base_position=base_pos, comms=comms,
-                    supervisor_capacity=capacity, pass_detection=pass_p,
-                    search_detection=search_p, robots=tuple(robots),
-                    time_limit_s=time_limit, planning_horizon=horizon,
-                    stay_time_s=stay_time, events=tuple(events),
-                    supervisor_command_s=command_s, homing_margin=homing_margin)
+    scenario = Scenario(name=name, description=description, source=source,
+                        sectors=tuple(sectors), passages=tuple(passages),
+                        base_sector=base_sector, base_position=base_pos, comms=comms,
+                        supervisor_capacity=capacity, pass_detection=pass_p,
+                        search_detection=search_p, robots=tuple(robots),
+                        time_limit_s=time_limit, planning_horizon=horizon,
+                        stay_time_s=stay_time, events=(),
+                        supervisor_command_s=command_s, homing_margin=homing_margin)
+    return replace(scenario, events=parse_events(source, event_tables, scenario))

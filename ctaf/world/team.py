@@ -1,4 +1,4 @@
-"""Parse ``--team`` specifications such as ``legged:4,wheeled:2,flying:1``."""
+"""Parse ``--team`` specifications such as ``legged:4,wheeled:2,flying:1``; compare teams."""
 
 from __future__ import annotations
 
@@ -54,3 +54,27 @@ def parse_team(spec: str, source: str = "--team") -> list[dict]:
             counters[rtype] = counters.get(rtype, 0) + 1
             robots.append({"id": f"{rtype}{counters[rtype]}", "type": rtype, "start_s": 0.0})
     return robots
+
+
+def team_counts(types) -> tuple[tuple[str, int], ...]:
+    """The team as a multiset of robot types: sorted ``(type, count)`` pairs.
+
+    ``types`` is an iterable of type names or of objects with a ``type``
+    attribute (robot specs). Two teams are the same formation when these agree,
+    whatever the order their robots are listed in.
+    """
+    counts: dict[str, int] = {}
+    for t in types:
+        name = t if isinstance(t, str) else t.type
+        counts[name] = counts.get(name, 0) + 1
+    return tuple(sorted(counts.items()))
+
+
+def spec_key(spec: str, source: str = "--team") -> tuple[tuple[str, int], ...]:
+    """:func:`team_counts` of a team spec (validated with :func:`parse_team`)."""
+    return team_counts(r["type"] for r in parse_team(spec, source))
+
+
+def team_spec(types) -> str:
+    """A canonical spec for a team, e.g. ``legged:1,wheeled:1`` (types sorted)."""
+    return ",".join(f"{t}:{n}" for t, n in team_counts(types))
