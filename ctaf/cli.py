@@ -491,6 +491,7 @@ def _compare(args) -> int:
 
 
 def _formations(args) -> int:
+    from pathlib import Path
     from ctaf.experiments.formations import (check_writable, default_formations,
                                              formation_scenarios, parse_teams, run_formations)
     _check_backend(args)
@@ -511,10 +512,17 @@ def _formations(args) -> int:
     check_writable(args.out)
     cluster = _connect(args)
     try:
-        table, _ = run_formations(scenario, formations, policies, args.episodes, args.seed,
-                                  args.workers, args.out, policy_options=options,
-                                  events=events, backend=args.backend,
-                                  calibration=args.calibration, prior=args.prior)
+        table, summaries = run_formations(scenario, formations, policies, args.episodes,
+                                          args.seed, args.workers, args.out,
+                                          policy_options=options, events=events,
+                                          backend=args.backend,
+                                          calibration=args.calibration, prior=args.prior)
+        nominal = None
+        if events:  # the same teams and seeds without the events: how the ranking moves
+            nominal_table, nominal = run_formations(
+                scenario, formations, policies, args.episodes, args.seed, args.workers,
+                f"{args.out}/nominal", policy_options=options, backend=args.backend,
+                calibration=args.calibration, prior=args.prior)
     finally:
         if cluster is not None and hasattr(cluster, "close"):
             cluster.close()
@@ -524,6 +532,14 @@ def _formations(args) -> int:
     print(table)
     print(f"wrote {args.out}/formations.csv, formations.md, formations.png "
           f"(rows in {args.out}/rows/)")
+    if nominal is not None:
+        from ctaf.experiments.formations import ranking_shift, write_ranking
+        print("nominal (no events), same seeds:")
+        print(nominal_table)
+        write_ranking(ranking_shift(nominal, summaries), args.out,
+                      f"{scenario.name}: team ranking, nominal and under "
+                      f"{', '.join(Path(e).name for e in events)}")
+        print(f"wrote {args.out}/ranking.png, ranking.md (nominal tables in {args.out}/nominal/)")
     return 0
 
 

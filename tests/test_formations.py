@@ -167,3 +167,21 @@ def test_cli_formations_runs_with_events(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "best" in text and "h " in text
     assert len(list(csv.DictReader((out / "formations.csv").read_text().splitlines()))) == 2
+    # with events, the same teams also run without them, and the ranking is compared
+    assert (out / "ranking.png").exists() and (out / "nominal" / "formations.csv").exists()
+    ranking = (out / "ranking.md").read_text()
+    assert ranking.count("| naive") == 2
+
+
+def test_ranking_shift_ranks_each_policy_by_reward():
+    from ctaf.experiments.formations import ranking_shift
+
+    def summary(policy, name, reward):
+        return {"policy": policy, "formation": name, "team": name,
+                "reward": {"mean": reward, "ci95": [reward, reward]}}
+    nominal = [summary("p", "a", 3.0), summary("p", "b", 2.0), summary("q", "a", 1.0)]
+    events = [summary("p", "a", 1.0), summary("p", "b", 1.5), summary("q", "a", 0.5)]
+    shift = {(r["policy"], r["formation"]): r for r in ranking_shift(nominal, events)}
+    assert (shift["p", "a"]["nominal_rank"], shift["p", "a"]["events_rank"]) == (1, 2)
+    assert (shift["p", "b"]["nominal_rank"], shift["p", "b"]["events_rank"]) == (2, 1)
+    assert shift["q", "a"]["events_rank"] == 1

@@ -251,3 +251,78 @@ def plot_formations(summaries: list[dict], path: str | Path, title: str) -> Path
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def ranking_shift(nominal: list[dict], under_events: list[dict]) -> list[dict]:
+    """Per (policy, formation): reward and rank nominal and under events (1 = best)."""
+    def ranks(summaries):
+        out = {}
+        for policy in dict.fromkeys(s["policy"] for s in summaries):
+            mine = [s for s in summaries if s["policy"] == policy]
+            order = sorted(mine, key=lambda s: (-s["reward"]["mean"], s["formation"]))
+            out.update({(policy, s["formation"]): (k + 1, s) for k, s in enumerate(order)})
+        return out
+    before, after = ranks(nominal), ranks(under_events)
+    return [{"policy": p, "formation": f, "team": s["team"],
+             "nominal_rank": before[p, f][0], "nominal_reward": before[p, f][1]["reward"],
+             "events_rank": rank, "events_reward": s["reward"]}
+            for (p, f), (rank, s) in after.items() if (p, f) in before]
+
+
+def write_ranking(shift: list[dict], out_dir: str | Path, title: str) -> Path:
+    """ranking.md and ranking.png: how each team's rank and reward move under events."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    out = Path(out_dir)
+    headers = ["policy", "formation", "team", "nominal rank", "nominal reward",
+               "rank under events", "reward under events"]
+    body = [[r["policy"], r["formation"], r["team"], r["nominal_rank"],
+             fmt_ci(r["nominal_reward"]), r["events_rank"], fmt_ci(r["events_reward"])]
+            for r in sorted(shift, key=lambda r: (r["policy"], r["events_rank"]))]
+    (out / "ranking.md").write_text(format_table(headers, body, markdown=True) + "\n")
+    policies = list(dict.fromkeys(r["policy"] for r in shift))
+    fig, axes = plt.subplots(1, len(policies), figsize=(5.2 * len(policies), 4.8),
+                             squeeze=False)
+    for ax, policy in zip(axes[0], policies):
+        mine = sorted((r for r in shift if r["policy"] == policy),
+                      key=lambda r: r["nominal_rank"])
+        gap = 0.045 * max(max(r[k]["mean"] for r in mine for k in ("nominal_reward",
+                                                                   "events_reward")), 1.0)
+        label_y = {side: _spread([r[f"{side}_reward"]["mean"] for r in mine], gap)
+                   for side in ("nominal", "events")}
+        for k, r in enumerate(mine):
+            ys = [r["nominal_reward"]["mean"], r["events_reward"]["mean"]]
+            errs = [[y - c["ci95"][0] for y, c in zip(ys, (r["nominal_reward"],
+                                                           r["events_reward"]))],
+                    [c["ci95"][1] - y for y, c in zip(ys, (r["nominal_reward"],
+                                                           r["events_reward"]))]]
+            line = ax.errorbar([0, 1], ys, yerr=errs, marker="o", capsize=3)
+            color = line[0].get_color()
+            ax.annotate(f"{r['nominal_rank']}. {r['formation']}",
+                        (-0.08, label_y["nominal"][k]), ha="right", va="center",
+                        fontsize=8, color=color)
+            ax.annotate(f"{r['events_rank']}. {r['formation']}",
+                        (1.08, label_y["events"][k]), ha="left", va="center",
+                        fontsize=8, color=color)
+        ax.set_xlim(-0.9, 1.9)
+        ax.set_xticks([0, 1])
+        ax.set_xticklabels(["nominal", "under events"])
+        ax.set_ylabel("artifacts reported (mean, 95% CI)")
+        ax.set_title(policy)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = out / "ranking.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _spread(ys: list[float], gap: float) -> list[float]:
+    """Label heights near ``ys`` kept at least ``gap`` apart (same order as ``ys``)."""
+    order = sorted(range(len(ys)), key=ys.__getitem__)
+    out = list(ys)
+    for a, b in zip(order, order[1:]):
+        out[b] = max(out[b], out[a] + gap)
+    return out
