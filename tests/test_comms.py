@@ -49,10 +49,11 @@ def test_urban_vo_is_derived_m0_to_m5(urban):
 def test_line_of_sight_blocked_around_corner(tmp_path):
     s = load_scenario(write_toml(tmp_path, CORNER))
     comms = CommsModel(s)
-    assert comms.in_comms_sectors() == [0, 1]  # "around" is within range but not in sight
+    ids = [s.sectors[i].id for i in comms.in_comms_sectors()]
+    assert ids == ["a", "corner"]  # "around" is within range but not in sight
     no_los = load_scenario(write_toml(tmp_path, CORNER.replace(
         "range_m = 100.0", "range_m = 100.0\nline_of_sight = false"), "b.toml"))
-    assert CommsModel(no_los).in_comms_sectors() == [0, 1, 2]
+    assert len(CommsModel(no_los).in_comms_sectors()) == 3
 
 
 def test_relay_chain_extends_coverage(tmp_path, urban):

@@ -228,3 +228,23 @@ def test_mcts_results_do_not_depend_on_the_listing_order(urban):
         d = np.array([b[metric] - a[metric] for a, b in zip(first, second)])
         half = stats.t.ppf(0.9995, len(d) - 1) * d.std(ddof=1) / math.sqrt(len(d))
         assert abs(d.mean()) <= half, (metric, d.mean(), half)
+
+
+def test_the_order_sectors_and_passages_are_listed_in_changes_nothing(tmp_path):
+    """The same course written with sectors, passages and events in another order."""
+    import tomli_w
+    from ctaf.world.scenario import resolve, tomllib
+    data = tomllib.loads(resolve("urban").read_text())
+    data["events"] = [
+        {"kind": "mobility_failure", "robot": "any", "time_s": {"uniform": [100.0, 900.0]}},
+        {"kind": "comms_outage", "time_s": 200.0, "duration_s": 300.0, "range_factor": 0.5}]
+    shuffled = dict(data, sectors=data["sectors"][::-1], passages=[
+        dict(p, between=p["between"][::-1]) for p in data["passages"][::-1]],
+        events=data["events"][::-1])
+    runs = []
+    for name, d in (("a.toml", data), ("b.toml", shuffled)):
+        path = tmp_path / name
+        path.write_text(tomli_w.dumps(d))
+        runs.append(run_episodes(load_scenario(path), "naive", 30, 2, progress=False))
+    assert [[r[k] for k in ROW_KEYS] for r in runs[0]] == [[r[k] for k in ROW_KEYS]
+                                                         for r in runs[1]]

@@ -522,6 +522,10 @@ def with_events(scenario: Scenario, path: str | Path) -> Scenario:
     return replace(scenario, events=canonical_events(scenario.events + added, scenario))
 
 
+def _sector_id(sector: Sector) -> str:
+    return sector.id
+
+
 def parse_scenario(data: dict, source: str) -> Scenario:
     """Validate parsed TOML ``data`` (from file ``source``) into a :class:`Scenario`."""
     top = _Reader(source, data, "")
@@ -571,6 +575,10 @@ def parse_scenario(data: dict, source: str) -> Scenario:
         sectors.append(Sector(sid, len(sectors), pos, terrain, extent, count, prob, search))
     if len(sectors) < 2:
         top.fail("sectors", "need at least 2 sectors")
+    # Sectors are indexed in id order, passages by their sector ids, so that results
+    # do not depend on the order the file lists them in.
+    sectors = [replace(sec, index=k) for k, sec in enumerate(sorted(sectors, key=_sector_id))]
+    index_of = {sec.id: sec.index for sec in sectors}
 
     passages: list[Passage] = []
     seen_pairs: set[tuple[int, int]] = set()
@@ -603,7 +611,9 @@ def parse_scenario(data: dict, source: str) -> Scenario:
             h.finish()
             hazard = Hazard.make(htype, **params)
         r.finish()
-        passages.append(Passage(len(passages), a, b, length, hazard, vis))
+        passages.append(Passage(len(passages), min(a, b), max(a, b), length, hazard, vis))
+    passages = [replace(p, index=k) for k, p in enumerate(sorted(passages, key=lambda p: (
+        sectors[p.a].id, sectors[p.b].id)))]
 
     base = _Reader(source, top.get("base", dict), "base")
     base_id = base.get("sector", str)
