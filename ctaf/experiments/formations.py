@@ -245,7 +245,7 @@ def plot_formations(summaries: list[dict], path: str | Path, title: str) -> Path
         ax.set_ylabel(f"{label} (mean, 95% CI)")
         ax.set_title(label)
         ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(title="policy", fontsize=8)
+    axes[-1].legend(title="policy", fontsize=8, loc="upper right")
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
