@@ -157,6 +157,9 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_scenario_list)
     p = ssub.add_parser("check", help="validate a scenario and print a summary")
     p.add_argument("scenario", help="built-in name or TOML path")
+    p.add_argument("--team", help="check it with this team, e.g. legged:1,wheeled:1")
+    p.add_argument("--events", action="append", metavar="FILE",
+                   help="check these events files against the scenario (repeatable)")
     p.set_defaults(func=_scenario_check)
     p = ssub.add_parser("show", help="draw the map to a PNG")
     p.add_argument("scenario")
@@ -386,7 +389,7 @@ def _scenario_list(args) -> int:
 def _scenario_check(args) -> int:
     from collections import Counter
     from ctaf.world.comms import CommsModel
-    s = _load(args.scenario)
+    s = _load(args.scenario, args.team, args.events)
     comms = CommsModel(s)
     hazards = Counter(p.hazard.type for p in s.passages if p.hazard.type != "none")
     team = Counter(r.type for r in s.robots)
@@ -406,7 +409,31 @@ def _scenario_check(args) -> int:
     homing = f"{s.homing_margin:g} x the way home" if s.homing_margin else "off"
     print(f"events     {len(s.events)}; time limit {s.time_limit_s:g} s; "
           f"supervisor capacity {s.supervisor_capacity}; homing {homing}")
+    for e in s.events:
+        print(f"  {_describe_event(s, e)}")
+    from ctaf.capability.model import FAILURE_RATES
+    rates = [f"{r.id} {name.split('_')[0]} {r.capability.param(name):g}/h"
+             for r in s.robots for name in FAILURE_RATES if r.capability.param(name) > 0]
+    if rates:
+        print(f"failures   at a rate: {', '.join(rates)}")
     return 0
+
+
+def _describe_event(s, e) -> str:
+    """One line: when, what, and whom or where."""
+    when = {"fixed": f"at {e.time_s:g} s",
+            "uniform": f"uniform in [{e.time_params[0]:g}, {e.time_params[-1]:g}] s",
+            "exponential": f"exponential, mean {e.time_params[0]:g} s"}[e.time_dist]
+    if e.kind in ("perception_failure", "mobility_failure"):
+        what = s.robots[e.robot].id if e.robot >= 0 else \
+            f"any {e.robot_type} robot" if e.robot_type else "any robot"
+    elif e.kind == "collapse":
+        p = s.passages[e.passage]
+        what = f"{s.sectors[p.a].id}-{s.sectors[p.b].id}"
+    else:
+        cut = ",".join(s.sectors[k].id for k in e.sectors)
+        what = f"{e.duration_s:g} s, range x{e.range_factor:g}" + (f", cut {cut}" if cut else "")
+    return f"{e.kind:18s} {when}: {what}"
 
 
 def _scenario_show(args) -> int:

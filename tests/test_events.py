@@ -246,3 +246,15 @@ def test_any_is_not_a_robot_id(tmp_path):
     with pytest.raises(InputError) as err:
         load_scenario(scenario_with(tmp_path, "", base=URBAN.replace('"wheeled1"', '"any"')))
     assert err.value.field == "robots[1].id"
+
+
+def test_scenario_check_lists_the_events_of_a_file(capsys):
+    from pathlib import Path
+    from ctaf.cli import main
+    events = Path(__file__).resolve().parents[1] / "experiments" / "formations_under_events.toml"
+    assert main(["scenario", "check", "urban", "--team", "wheeled:2", "--events",
+                 str(events)]) == 0
+    out = capsys.readouterr().out
+    assert "events     4" in out and "collapse           uniform in [0, 1200] s: m1-m4" in out
+    assert main(["scenario", "check", "urban", "--events", "no/such.toml"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
