@@ -349,16 +349,21 @@ class JointActionSampler:
                 a = STAY_ACTION
             joint[i] = a
         elif supervised:  # several at once: one joint assignment, the queue by value
-            sup = self._supervision
-            sup.model = model
-            taken = {s for s in range(rules.n_sectors) if claimed >> s & 1}
-            plan = sup.assign(state, supervised, taken)
+            plan = self._memo(model, ("assign", state, tuple(supervised), claimed),
+                              self._assignment, model, state, supervised, claimed)
             queue = sorted((i for i in supervised if plan[i][0].kind == GUIDED),
                            key=lambda i: (-plan[i][2], rules.rank[i]))
             waiting = set(queue[max(0, model.capacity - guided):])
             for i in supervised:
                 joint[i] = STAY_ACTION if i in waiting else plan[i][0]
         return tuple(joint)
+
+    def _assignment(self, model: MissionModel, state: MissionState, robots: list[int],
+                    claimed: int) -> dict:
+        sup = self._supervision
+        sup.model = model
+        taken = {s for s in range(model.rules.n_sectors) if claimed >> s & 1}
+        return sup.assign(state, robots, taken)
 
     fixed_at = staticmethod(fixed_at)
 
