@@ -86,7 +86,7 @@ class MissionWorld:
         self.state: MissionState = model.initial_state(rng)
         ids = self.rules.robot_ids
         self.policy_rng = stream_rng(rng, POLICY_STREAM)
-        self.event_rng = stream_rng(rng, EVENT_STREAM)
+        self.event_rng = stream_rng(rng, EVENT_STREAM) if model.scenario.events else None
         self.robot_rng = [stream_rng(rng, ROBOT_STREAM, rid) for rid in ids]
         self.failure_rng = {(i, kind): stream_rng(rng, FAILURE_STREAM, ids[i], kind)
                             for i in self.rules.rate_robots for kind in _FAILURE_NAMES}
