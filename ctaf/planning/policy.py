@@ -73,7 +73,7 @@ def joint_action(policy: Policy, model: MissionModel, state: MissionState,
     rules = model.rules
     idle = [i for i in rules.canonical if rules.is_active(state, i)]
     chosen = policy.decide(state, idle, {}, rng)
-    guided = sorted((i for i in idle if chosen[i].kind == GUIDED),
+    guided = sorted((i for i in idle if chosen.get(i, STAY_ACTION).kind == GUIDED),
                     key=lambda i: (-policy.queue_priority(state, i, chosen[i]), rules.rank[i]))
     waiting = set(guided[model.capacity:])
     return tuple(STAY_ACTION if i in waiting else chosen.get(i, STAY_ACTION)
