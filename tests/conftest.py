@@ -28,6 +28,19 @@ def _subt_data() -> Path:
 SUBT_DATA = _subt_data()
 
 
+def require(path: Path, what: str = "SubT data") -> Path:
+    """``path``, or a failure (never a skip) when shared data the tests read is missing."""
+    if not path.exists():
+        pytest.fail(f"{what} not found at {path} (set CTAF_SUBT_DATA)", pytrace=False)
+    return path
+
+
+@pytest.fixture
+def subt_worlds() -> Path:
+    """The SubT worlds folder; a test that uses it fails when the data is missing."""
+    return require(SUBT_DATA / "worlds")
+
+
 @pytest.fixture(scope="session")
 def urban():
     return load_scenario("urban")

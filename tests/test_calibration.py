@@ -8,6 +8,8 @@ import warnings
 
 import pytest
 
+from conftest import require
+
 from ctaf import cli
 from ctaf.capability import calibration as cal
 from ctaf.capability.defaults import DEFAULT_CALIBRATION, load_model
@@ -122,8 +124,7 @@ def test_load_model_default_and_opt_in_prior(tmp_path):
 
 
 def test_shipped_default_table_is_valid_and_complete():
-    if not DEFAULT_CALIBRATION.exists():
-        pytest.skip("calibration/default.json not produced yet")
+    require(DEFAULT_CALIBRATION, "the shipped calibration table")
     doc = cal.load(DEFAULT_CALIBRATION)
     pairs = {(e["proxy"], e["hazard"]) for e in doc["entries"]}
     proxies = {p for p, _ in pairs}
@@ -149,8 +150,7 @@ def _shipped_entry(doc, proxy, hazard, x):
 
 
 def test_shipped_table_contrasts():
-    if not DEFAULT_CALIBRATION.exists():
-        pytest.skip("calibration/default.json not produced yet")
+    require(DEFAULT_CALIBRATION, "the shipped calibration table")
     doc = cal.load(DEFAULT_CALIBRATION)
     proxies = {e["proxy"] for e in doc["entries"]}
     stairs = sorted((e for e in doc["entries"] if e["proxy"] == "wheeled"
@@ -168,8 +168,7 @@ def test_shipped_table_contrasts():
 
 
 def test_shipped_table_rubble_hurts_wheeled_more_than_legged():
-    if not DEFAULT_CALIBRATION.exists():
-        pytest.skip("calibration/default.json not produced yet")
+    require(DEFAULT_CALIBRATION, "the shipped calibration table")
     doc = cal.load(DEFAULT_CALIBRATION)
     rubble = {(e["proxy"], e["params"]["height_m"]): e["p"] for e in doc["entries"]
               if e["hazard"] == "rubble" and e["proxy"] in ("wheeled", "legged")}

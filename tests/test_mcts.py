@@ -548,12 +548,10 @@ def test_large_teams_trust_autonomy_more(big, urban):
 @pytest.mark.filterwarnings("ignore:.*not calibrated")  # slopes use the labelled prior
 def test_mcts_beats_naive_on_an_imported_subt_world_with_seven_robots():
     """final_event_07, 7 robots, one supervisor: paired episodes, same seeds."""
-    from conftest import SUBT_DATA
+    from conftest import SUBT_DATA, require
     from ctaf.experiments.runner import EpisodeSpec, run_spec
     from ctaf.world.subt import import_subt
-    dot = SUBT_DATA / "worlds" / "final_event" / "07" / "final_event_07.dot"
-    if not dot.is_file():
-        pytest.skip(f"SubT data not found at {dot}")
+    dot = require(SUBT_DATA / "worlds" / "final_event" / "07" / "final_event_07.dot")
     data, _ = import_subt(dot, team="legged:4,wheeled:2,flying:1")
     scenario = parse_scenario(data, str(dot))
     assert len(scenario.robots) == 7 and scenario.supervisor_capacity == 1

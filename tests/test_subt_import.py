@@ -16,8 +16,7 @@ from ctaf.world.team import parse_team
 
 from conftest import SUBT_DATA as DATA
 WORLDS = DATA / "worlds"
-needs_data = pytest.mark.skipif(not WORLDS.is_dir(),
-                                reason=f"SubT data not found at {DATA} (set CTAF_SUBT_DATA)")
+needs_data = pytest.mark.usefixtures("subt_worlds")  # fails, never skips, without the data
 
 ARTIFACT_WORDS = ("backpack", "rescue_randy", "phone", "extinguisher", "drill", "vent", "gas",
                   "helmet", "rope", "cube", "electrical_box", "radio", "toolbox", "valve")

@@ -16,8 +16,7 @@ from ctaf.world.subt import DEFAULT_TEAM
 
 from conftest import SUBT_DATA as DATA
 WORLDS = DATA / "worlds"
-needs_data = pytest.mark.skipif(not WORLDS.is_dir(),
-                                reason=f"SubT data not found at {DATA} (set CTAF_SUBT_DATA)")
+needs_data = pytest.mark.usefixtures("subt_worlds")  # fails, never skips, without the data
 
 # a mesh-based world (derived poses), a tiled one, and one without artifacts
 SMALL = ["final_event_06", "urban_circuit_02", "simple_tunnel_01"]

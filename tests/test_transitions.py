@@ -9,7 +9,7 @@ from ctaf.planning.baselines import BASELINES
 from ctaf.planning.policy import joint_action
 from ctaf.planning.transitions import Replay, insert, replay
 
-from conftest import SUBT_DATA
+from conftest import SUBT_DATA, require
 
 
 def _pairs(model, n, seed):
@@ -48,9 +48,7 @@ def subt7(prior_model):
     from ctaf.world.scenario import parse_scenario
     from ctaf.world.subt import import_subt
 
-    dot = SUBT_DATA / "worlds/final_event/07/final_event_07.dot"
-    if not dot.exists():
-        pytest.skip(f"SubT data not found at {dot}")
+    dot = require(SUBT_DATA / "worlds/final_event/07/final_event_07.dot")
     data, _ = import_subt(dot, team="legged:4,wheeled:2,flying:1")
     return MissionModel(parse_scenario(data, str(dot)), prior_model)
 
