@@ -172,6 +172,17 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--out", required=True, help="scenario TOML to write")
     p.add_argument("--team", help="e.g. legged:4,wheeled:2,flying:1")
     p.set_defaults(func=_scenario_import)
+    p = ssub.add_parser("generate", help="write a synthetic SubT-like course")
+    p.add_argument("--sectors", type=int, required=True, help="number of sectors (2..5000)")
+    p.add_argument("--hazards", required=True,
+                   help="passage hazard shares, e.g. stairs:0.1,rubble:0.1,shaft:0.05 (or none)")
+    p.add_argument("--artifacts", type=int, required=True,
+                   help="artifacts, one each in distinct non-base sectors (<= sectors-1)")
+    p.add_argument("--seed", type=int, default=0, help="course seed (default 0)")
+    p.add_argument("--team", help="e.g. legged:1,wheeled:1 (the default)")
+    p.add_argument("--name", help="scenario name (default generated-N-sSEED)")
+    p.add_argument("-o", "--out", required=True, help="scenario TOML to write")
+    p.set_defaults(func=_scenario_generate)
 
     sim = sub.add_parser("simulate", help="run episodes of a scenario under a policy")
     sim.add_argument("scenario")
@@ -185,6 +196,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--calibration", help="capability calibration JSON (default: shipped)")
     sim.add_argument("--prior", action="store_true",
                      help="use the labelled PRIOR capability table instead of calibration")
+    _add_epistemic_option(sim)
     sim.add_argument("--iterations", type=_positive_int, help="mcts: iterations per decision")
     sim.add_argument("--depth", type=_positive_int, help="mcts: tree depth (default: horizon)")
     sim.add_argument("--max-time", type=float, help="mcts: seconds per decision")
@@ -205,6 +217,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     _add_events_option(cmp_)
     cmp_.add_argument("--calibration")
     cmp_.add_argument("--prior", action="store_true")
+    _add_epistemic_option(cmp_)
     cmp_.add_argument("--out", help="folder for compare.csv, compare.md, paired.csv, compare.png and rows.jsonl")
     _add_mcts_option(cmp_)
     cmp_.set_defaults(func=_compare)
@@ -254,10 +267,32 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     _add_events_option(p, "added to every team's scenario")
     p.add_argument("--calibration")
     p.add_argument("--prior", action="store_true")
+    _add_epistemic_option(p)
     _add_backend_options(p)
     p.add_argument("--out", default="out/formations")
     _add_mcts_option(p)
     p.set_defaults(func=_formations)
+    p = esub.add_parser("formation-search",
+                        help="which team to build: every composition within a budget, raced")
+    p.add_argument("scenario")
+    p.add_argument("--types", required=True, help="robot types to combine, e.g. legged,wheeled")
+    p.add_argument("--max-robots", type=int, required=True, help="largest team (>= 1)")
+    p.add_argument("--cost", required=True, help="cost per robot, e.g. legged=3,wheeled=1")
+    p.add_argument("--budget", type=float, help="largest team cost (default: no limit)")
+    p.add_argument("--policy", default="mcts", choices=POLICY_NAMES)
+    p.add_argument("--min-episodes", type=_positive_int, default=20,
+                   help="episodes per team in the first round (doubled each round)")
+    p.add_argument("--max-episodes", type=_positive_int, default=320,
+                   help="episodes per team at most")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    _add_events_option(p, "added to every team's scenario")
+    p.add_argument("--calibration")
+    p.add_argument("--prior", action="store_true")
+    _add_backend_options(p)
+    p.add_argument("--out", default="out/formation_search")
+    _add_mcts_option(p)
+    p.set_defaults(func=_formation_search)
     p = esub.add_parser("subt", help="compare policies on every SubT world in a folder")
     p.add_argument("worlds", help="folder of SubT worlds (.dot with .sdf), searched recursively")
     p.add_argument("--policies", default="mcts,naive",
@@ -279,6 +314,24 @@ def _add_events_option(parser: argparse.ArgumentParser, what: str = "") -> None:
     parser.add_argument("--events", action="append", metavar="FILE",
                         help="events file (ctaf-events/1), added after the team is set"
                              + (f"; {what}" if what else "") + " (repeatable)")
+
+
+def _add_epistemic_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--epistemic", nargs="?", const=10, type=_positive_int, metavar="E",
+                        help="calibration uncertainty: E episodes (default 10) per posterior "
+                             "draw of the calibration (docs/calibration.md)")
+
+
+def _check_epistemic(args, capability) -> None:
+    """``--epistemic E``: E divides --episodes into >= 2 draws; the calibration has counts."""
+    if args.epistemic is None:
+        return
+    e, n = args.epistemic, args.episodes
+    if n % e or n // e < 2:
+        raise InputError("argument", "--epistemic", f"{e} episodes per posterior draw must "
+                         f"divide --episodes ({n}) into at least 2 draws")
+    from ctaf.capability.epistemic import check
+    check(capability)
 
 
 def _add_backend_options(parser: argparse.ArgumentParser) -> None:
@@ -459,6 +512,23 @@ def _scenario_import(args) -> int:
     return 0
 
 
+def _scenario_generate(args) -> int:
+    from ctaf.world.generate import (check_output, generate_scenario, hazard_counts,
+                                     parse_hazard_shares)
+    from ctaf.world.subt import write_scenario
+    shares = parse_hazard_shares(args.hazards)
+    check_output(args.out)
+    data = generate_scenario(args.sectors, shares, args.artifacts, args.seed, team=args.team,
+                             name=args.name)
+    write_scenario(data, args.out)
+    counts = hazard_counts(data)
+    drawn = ", ".join(f"{t}: {counts.get(t, 0)}" for t in shares)
+    artifacts = sum(sec["artifacts"] for sec in data["sectors"])
+    print(f"wrote {args.out}: {len(data['sectors'])} sectors, {len(data['passages'])} "
+          f"passages, {artifacts} artifacts, hazards {{{drawn}}}")
+    return 0
+
+
 def _simulate(args) -> int:
     import json
     from ctaf.capability.defaults import load_model
@@ -471,21 +541,33 @@ def _simulate(args) -> int:
         options = _mcts_options(args)
     elif args.mcts:
         raise InputError("argument", "--mcts", f"only for --policy mcts, not {args.policy}")
+    _check_epistemic(args, capability)
     rows = run_episodes(scenario, args.policy, args.episodes, args.seed, args.workers,
                         policy_options=options, calibration=args.calibration,
-                        prior=args.prior, log_dir=args.log)
+                        prior=args.prior, log_dir=args.log, epistemic=args.epistemic)
     summary = summarize(rows)
     team = ",".join(f"{r.id}:{r.type}" for r in scenario.robots)
     print(f"{scenario.name}: policy {args.policy}, {args.episodes} episodes, seed {args.seed}, "
           f"team {team}, capability {capability.label}")
     body = [[m, fmt_ci(summary[m])] for m in METRICS]
     print(format_table(["metric", "mean [95% CI]"], body))
+    shares = {}
+    if args.epistemic is not None:
+        from ctaf.experiments.metrics import epistemic_share, fmt_share
+        shares = {m: epistemic_share(rows, m) for m in METRICS}
+        print(f"calibration uncertainty: {args.epistemic} episodes per posterior draw "
+              "(CIs above treat draws as the units)")
+        for m in METRICS:
+            print(f"{m}: {fmt_share(shares[m])}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"scenario": scenario.name, "policy": args.policy,
                        "episodes": args.episodes, "seed": args.seed,
                        "team": [{"id": r.id, "type": r.type} for r in scenario.robots],
-                       "capability": capability.label, "metrics": summary}, fh, indent=2)
+                       "capability": capability.label, "metrics": summary,
+                       **({"epistemic": {"episodes_per_draw": args.epistemic,
+                                         "metrics": shares}} if shares else {})},
+                      fh, indent=2)
     return 0
 
 
@@ -508,9 +590,10 @@ def _compare(args) -> int:
     options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
     if args.mcts and "mcts" not in policies:
         raise InputError("argument", "--mcts", "given but mcts is not in --policies")
+    _check_epistemic(args, capability)
     table, _ = compare_policies(scenario, policies, args.episodes, args.seed, args.workers,
                                 args.out, args.calibration, args.prior,
-                                policy_options=options)
+                                policy_options=options, epistemic=args.epistemic)
     print(f"{scenario.name}: {args.episodes} episodes per policy, seed {args.seed}, "
           f"capability {capability.label}")
     print(table)
@@ -536,6 +619,7 @@ def _formations(args) -> int:
     formation_scenarios(scenario, formations, events)  # every team and event file, now
     from ctaf.capability.defaults import load_model
     capability = load_model(args.calibration, args.prior)
+    _check_epistemic(args, capability)
     check_writable(args.out)
     cluster = _connect(args)
     try:
@@ -543,13 +627,14 @@ def _formations(args) -> int:
                                           args.seed, args.workers, args.out,
                                           policy_options=options, events=events,
                                           backend=args.backend,
-                                          calibration=args.calibration, prior=args.prior)
+                                          calibration=args.calibration, prior=args.prior,
+                                          epistemic=args.epistemic)
         nominal = None
         if events:  # the same teams and seeds without the events: how the ranking moves
             nominal_table, nominal = run_formations(
                 scenario, formations, policies, args.episodes, args.seed, args.workers,
                 f"{args.out}/nominal", policy_options=options, backend=args.backend,
-                calibration=args.calibration, prior=args.prior)
+                calibration=args.calibration, prior=args.prior, epistemic=args.epistemic)
     finally:
         if cluster is not None and hasattr(cluster, "close"):
             cluster.close()
@@ -567,6 +652,41 @@ def _formations(args) -> int:
                       f"{scenario.name}: team ranking, nominal and under "
                       f"{', '.join(Path(e).name for e in events)}")
         print(f"wrote {args.out}/ranking.png, ranking.md (nominal tables in {args.out}/nominal/)")
+    return 0
+
+
+def _formation_search(args) -> int:
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.formations import check_writable
+    from ctaf.experiments.search import candidates, parse_costs, parse_types, run_search
+    types = parse_types(args.types)
+    costs = parse_costs(args.cost, types)
+    if args.budget is not None and not args.budget >= 0:
+        raise InputError("argument", "--budget", f"must be >= 0, got {args.budget:g}")
+    teams = candidates(types, args.max_robots, costs, args.budget)
+    if args.min_episodes > args.max_episodes:
+        raise InputError("argument", "--min-episodes", "must not exceed --max-episodes")
+    if args.mcts and args.policy != "mcts":
+        raise InputError("argument", "--mcts", f"only for --policy mcts, not {args.policy}")
+    options = _mcts_options(args) if args.policy == "mcts" else None
+    scenario = _load(args.scenario, None, args.events)
+    capability = load_model(args.calibration, args.prior)
+    check_writable(args.out)
+    cluster = _connect(args)
+    try:
+        text, _, _ = run_search(scenario, types, args.max_robots, costs, args.budget,
+                                args.policy, args.min_episodes, args.max_episodes, args.seed,
+                                args.workers, args.out, args.events or (), options,
+                                args.backend, args.calibration, args.prior)
+    finally:
+        if cluster is not None and hasattr(cluster, "close"):
+            cluster.close()
+    print(f"{scenario.name}: {len(teams)} teams of {', '.join(types)} (at most "
+          f"{args.max_robots} robots" + (f", cost <= {args.budget:g}" if args.budget is not None
+                                         else "") + f"), policy {args.policy}, seed "
+          f"{args.seed}, capability {capability.label}")
+    print(text)
+    print(f"wrote {args.out}/search.csv, search.md, search.png (rows in {args.out}/rows/)")
     return 0
 
 

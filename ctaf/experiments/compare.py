@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ctaf.experiments.metrics import METRICS, fmt_ci, format_table, mean_ci, summarize, write_csv
+from ctaf.experiments.metrics import (METRICS, epistemic_share, fmt_ci, fmt_pct, format_table,
+                                      rows_ci, summarize, write_csv)
 from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import Scenario
 
@@ -35,7 +36,8 @@ def paired_differences(rows: dict[str, list[dict]], policies: list[str]) -> list
         pairs = list(zip(rows[first], rows[name]))
         if len(rows[first]) != len(rows[name]) or any(a["index"] != b["index"] for a, b in pairs):
             raise ValueError(f"episodes of {first} and {name} do not pair up")
-        diff = {m: mean_ci([a[m] - b[m] for a, b in pairs])
+        # draws as the units when the rows are nested (epistemic)
+        diff = {m: rows_ci([a[m] - b[m] for a, b in pairs], rows[first])
                 for m in ("reward", "robot_failures", "mission_time_s")}
         out.append({"policy": first, "against": name, "episodes": len(pairs), **diff})
     return out
@@ -44,25 +46,37 @@ def paired_differences(rows: dict[str, list[dict]], policies: list[str]) -> list
 def compare_policies(scenario: Scenario, policies: list[str], episodes: int, seed: int,
                      workers: int = 1, out_dir: str | Path | None = None,
                      calibration: str | None = None, prior: bool = False,
-                     policy_options: dict[str, dict] | None = None) -> tuple[str, dict]:
+                     policy_options: dict[str, dict] | None = None,
+                     epistemic: int | None = None) -> tuple[str, dict]:
     """Run each policy for ``episodes`` episodes; return the printed tables and summaries.
 
     The text holds the table of means and, with two or more policies, the paired
     differences of the first policy to the others (:func:`paired_differences`). With
     ``out_dir``, writes ``compare.csv``, ``compare.md``, ``paired.csv``, ``compare.png``
     (:func:`plot_compare`) and appends the raw rows to ``rows.jsonl`` (rerunning
-    resumes from it).
+    resumes from it). With ``epistemic`` (episodes per posterior draw, see
+    :func:`run_episodes`) the CIs treat draws as units and a column
+    ``reward_calibration_share`` gives the calibration's share of the reward variance
+    (``summaries[name]["epistemic"]``, :func:`epistemic_share`).
     """
     summaries, all_rows = {}, {}
     store = Path(out_dir) / "rows.jsonl" if out_dir else None
     for name in policies:
         rows = run_episodes(scenario, name, episodes, seed, workers,
                             policy_options=(policy_options or {}).get(name),
-                            calibration=calibration, prior=prior, store=store)
+                            calibration=calibration, prior=prior, store=store,
+                            epistemic=epistemic)
         all_rows[name] = rows
         summaries[name] = summarize(rows)
+        if epistemic is not None:
+            summaries[name]["epistemic"] = epistemic_share(rows, "reward")
     body = [[name] + [fmt_ci(summaries[name][m]) for m in METRICS] for name in policies]
-    table = format_table(HEADERS, body)
+    headers = HEADERS
+    if epistemic is not None:
+        headers = HEADERS + ["reward_calibration_share"]
+        body = [row[:len(HEADERS)] + [fmt_pct(summaries[name]["epistemic"]["share"])]
+                for row, name in zip(body, policies)]
+    table = format_table(headers, body)
     paired = paired_differences(all_rows, policies) if len(policies) > 1 else []
     paired_body = [[f"{d['policy']} - {d['against']}"]
                    + [fmt_ci(d[m]) for m in PAIRED_HEADERS[1:-1]] + [d["episodes"]]
@@ -75,9 +89,14 @@ def compare_policies(scenario: Scenario, policies: list[str], episodes: int, see
         flat = [[name] + [f"{summaries[name][m][k]:.4f}" if k == "mean" else
                           f"{summaries[name][m]['ci95'][0]:.4f}..{summaries[name][m]['ci95'][1]:.4f}"
                           for m in METRICS for k in ("mean", "ci")] for name in policies]
+        share_col = []
+        if epistemic is not None:
+            share_col = ["reward_calibration_share"]
+            flat = [row + [f"{summaries[name]['epistemic']['share']:.4f}"]
+                    for row, name in zip(flat, policies)]
         write_csv(out / "compare.csv", ["policy"] + [f"{m}_{k}" for m in METRICS
-                                                     for k in ("mean", "ci95")], flat)
-        md = format_table(HEADERS, body, markdown=True) + "\n"
+                                                     for k in ("mean", "ci95")] + share_col, flat)
+        md = format_table(headers, body, markdown=True) + "\n"
         if paired:
             md += ("\nPaired by episode (same seeds):\n\n"
                    + format_table(PAIRED_HEADERS, paired_body, markdown=True) + "\n")

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from ctaf.errors import InputError
-from ctaf.experiments.metrics import fmt_ci, format_table, paired_diff, summarize, write_csv
+from ctaf.experiments.metrics import (epistemic_share, fmt_ci, fmt_pct, format_table,
+                                      paired_diff, summarize, write_csv)
 from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import Scenario, _Reader, parse_robot, with_events
 from ctaf.world.team import parse_team, team_counts, team_spec
@@ -156,7 +157,8 @@ def run_formations(scenario: Scenario, formations: dict[str, str] | None = None,
                    policy_options: dict[str, dict] | None = None,
                    events: Iterable[str] = (), backend: str = "loky",
                    calibration: str | None = None, prior: bool = False,
-                   progress: bool | None = None) -> tuple[str, list[dict]]:
+                   progress: bool | None = None,
+                   epistemic: int | None = None) -> tuple[str, list[dict]]:
     """Run every (policy, formation); return the printed table and one summary per row.
 
     Args:
@@ -169,6 +171,10 @@ def run_formations(scenario: Scenario, formations: dict[str, str] | None = None,
             store per (policy, formation) under ``out_dir/rows``.
         policy_options: ``{policy: options}``, e.g. ``{"mcts": {"iterations": 200}}``.
         events: events files added to every formation's scenario after its team.
+        epistemic: episodes per posterior draw of the calibration (nested design of
+            :func:`run_episodes`; episode k of every team shares its draw): CIs treat
+            draws as units and ``reward_calibration_share`` (a column, and a key of
+            each summary) is :func:`epistemic_share` of the reward.
 
     Returns:
         The text table and dicts ``{"policy", "formation", "team", "episodes", "best",
@@ -187,8 +193,10 @@ def run_formations(scenario: Scenario, formations: dict[str, str] | None = None,
                 sc, policy, episodes, seed, workers,
                 policy_options=(policy_options or {}).get(policy), calibration=calibration,
                 prior=prior, store=store_path(out, policy, name) if out else None,
-                progress=progress, backend=backend)
+                progress=progress, backend=backend, epistemic=epistemic)
         stats = {name: summarize(r, METRICS) for name, r in rows.items()}
+        shares = ({name: epistemic_share(r, "reward")["share"] for name, r in rows.items()}
+                  if epistemic is not None else {})
         best = min(scenarios, key=lambda n: (-stats[n]["reward"]["mean"],
                                              team_counts(scenarios[n].robots), n))
         for name, sc in scenarios.items():
@@ -197,20 +205,28 @@ def run_formations(scenario: Scenario, formations: dict[str, str] | None = None,
             summaries.append({"policy": policy, "formation": name,
                               "team": team_spec(sc.robots), "episodes": episodes,
                               "best": name == best, **stats[name], "paired_diff": diff})
+            if epistemic is not None:
+                summaries[-1]["reward_calibration_share"] = shares[name]
     body = [[s["policy"], s["formation"], s["team"]] + [fmt_ci(s[m]) for m in METRICS]
             + ["best" if s["best"] else fmt_ci(s["paired_diff"])] for s in summaries]
-    table = format_table(HEADERS, body)
+    headers = HEADERS
+    if epistemic is not None:
+        headers = HEADERS + ["reward_calibration_share"]
+        body = [row + [fmt_pct(s["reward_calibration_share"])] for row, s in zip(body, summaries)]
+    table = format_table(headers, body)
     if out is not None:
         flat = ["policy", "formation", "team"] + [f"{m}_{k}" for m in METRICS + ("paired_diff",)
                                                   for k in ("mean", "lo", "hi")] + ["best"]
-        write_csv(out / "formations.csv", flat,
+        share_col = ["reward_calibration_share"] if epistemic is not None else []
+        write_csv(out / "formations.csv", flat + share_col,
                   [[s["policy"], s["formation"], s["team"]]
                    + [f"{v:.4f}" for m in METRICS + ("paired_diff",)
                       for v in (s[m]["mean"], *s[m]["ci95"])] + [int(s["best"])]
+                   + [f"{s[c]:.4f}" for c in share_col]
                    for s in summaries])
         (out / "formations.md").write_text(
             f"{scenario.name}: {episodes} paired episodes per team and policy, seed {seed}\n\n"
-            + format_table(HEADERS, body, markdown=True) + "\n")
+            + format_table(headers, body, markdown=True) + "\n")
         plot_formations(summaries, out / "formations.png",
                         f"{scenario.name}: team formations, {episodes} episodes each "
                         "(mean, 95% CI)")

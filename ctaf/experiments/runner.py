@@ -7,6 +7,11 @@ does not depend on the worker count or on scheduling order. Batches run through
 joblib (loky); a Dask or Ray backend plugs in through ``joblib.parallel_backend``
 without changing callers. With a results store, rows are appended as chunks finish
 and a rerun only runs the missing episodes.
+
+With ``epistemic = E`` the design is nested: episode ``k`` runs under posterior
+draw ``k // E`` of the calibration (:mod:`ctaf.capability.epistemic`), whose
+generator is ``SeedSequence(s, spawn_key=(DRAW_KEY, k // E))``; its row carries
+``physics_draw``.
 """
 
 from __future__ import annotations
@@ -37,31 +42,48 @@ class EpisodeSpec:
     policy_options: tuple[tuple[str, Any], ...] = ()
     calibration: str | None = None
     prior: bool = False
+    epistemic: int | None = None  # episodes per posterior draw of the calibration
+
+    @property
+    def draw(self) -> int | None:
+        """The posterior draw this episode runs under (None: the point calibration)."""
+        return None if self.epistemic is None else self.index // self.epistemic
 
 
-def _model_for(scenario: Scenario, calibration: str | None, prior: bool) -> MissionModel:
-    return MissionModel(scenario, load_model(calibration, prior))
+def _model_for(scenario: Scenario, calibration: str | None, prior: bool,
+               seed: int = 0, draw: int | None = None) -> MissionModel:
+    capability = load_model(calibration, prior)
+    if draw is not None:
+        from ctaf.capability.epistemic import draw_rng, posterior_model
+        capability = posterior_model(capability, draw_rng(seed, draw))
+    return MissionModel(scenario, capability)
 
 
 def run_spec(scenario: Scenario, spec: EpisodeSpec, model: MissionModel | None = None,
              log_dir: str | None = None) -> dict:
     """Run one episode and return its result row."""
     from ctaf.sim.world import run_episode, write_log
-    model = model or _model_for(scenario, spec.calibration, spec.prior)
+    model = model or _model_for(scenario, spec.calibration, spec.prior, spec.seed, spec.draw)
     policy = make_policy(spec.policy, **dict(spec.policy_options))
     result = run_episode(model, policy, episode_rng(spec.seed, spec.index),
                          record=log_dir is not None)
     if log_dir is not None:
         write_log(result, Path(log_dir) / f"{spec.policy}-{spec.seed}-{spec.index:06d}.jsonl")
     row = {"policy": spec.policy, "seed": spec.seed, "index": spec.index}
+    if spec.draw is not None:
+        row["physics_draw"] = spec.draw
     row.update(result.row())
     return row
 
 
 def _run_chunk(scenario: Scenario, specs: list[EpisodeSpec], log_dir: str | None) -> list[dict]:
-    first = specs[0]
-    model = _model_for(scenario, first.calibration, first.prior)
-    return [run_spec(scenario, s, model, log_dir) for s in specs]
+    models: dict[int | None, MissionModel] = {}  # by posterior draw; specs come in order,
+    rows = []                                    # so only the current draw is kept
+    for s in specs:
+        if s.draw not in models:
+            models = {s.draw: _model_for(scenario, s.calibration, s.prior, s.seed, s.draw)}
+        rows.append(run_spec(scenario, s, models[s.draw], log_dir))
+    return rows
 
 
 class ResultsStore:
@@ -107,7 +129,8 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
                  policy_options: dict | None = None, calibration: str | None = None,
                  prior: bool = False, store: str | Path | None = None,
                  log_dir: str | None = None, progress: bool | None = None,
-                 chunk_size: int | None = None, backend: str = "loky") -> list[dict]:
+                 chunk_size: int | None = None, backend: str = "loky",
+                 epistemic: int | None = None) -> list[dict]:
     """Run episodes ``0..episodes-1`` of ``policy`` and return their rows in order.
 
     Args:
@@ -125,11 +148,19 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
         chunk_size: episodes per task (default: a few tasks per worker).
         backend: joblib backend: "loky" (local processes) or a cluster backend
             registered with :func:`use_cluster` ("dask", "ray").
+        epistemic: E episodes per posterior draw of the calibration (nested design,
+            module doc); None uses the calibration's point estimate.
     """
+    if epistemic is not None:
+        if int(epistemic) < 1:
+            raise ValueError(f"epistemic must be >= 1 episodes per draw, got {epistemic}")
+        from ctaf.capability.epistemic import check
+        check(load_model(calibration, prior))  # the prior, or a fit without counts
     options = tuple(sorted((policy_options or {}).items()))
-    specs = [EpisodeSpec(policy, seed, k, options, calibration, prior) for k in range(episodes)]
+    specs = [EpisodeSpec(policy, seed, k, options, calibration, prior, epistemic)
+             for k in range(episodes)]
     results_store = ResultsStore(store) if store else None
-    run = run_fingerprint(scenario, policy, options, calibration, prior)
+    run = run_fingerprint(scenario, policy, options, calibration, prior, epistemic)
     done = results_store.load() if results_store else {}
     todo = [s for s in specs if (run, s.policy, s.seed, s.index) not in done]
     if log_dir:
@@ -164,18 +195,21 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
 
 
 def run_fingerprint(scenario: Scenario, policy: str, options: tuple, calibration: str | None,
-                    prior: bool) -> str:
+                    prior: bool, epistemic: int | None = None) -> str:
     """What a stored row depends on besides its seed: scenario, policy, capability source.
 
     Rows of a results store are reused only under the same fingerprint, so changing
     the scenario, the team, the options or the calibration table reruns episodes
-    instead of silently mixing in stale ones.
+    instead of silently mixing in stale ones. The episodes per posterior draw
+    (``epistemic``) enter only when set, so point-calibration fingerprints are as before.
     """
     import hashlib
     from ctaf.capability.defaults import load_model
     digest = hashlib.sha256()
     digest.update(repr(replace(scenario, source="")).encode())
     digest.update(repr((policy, options, bool(prior))).encode())
+    if epistemic is not None:
+        digest.update(repr(("epistemic", int(epistemic))).encode())
     capability = load_model(calibration, prior)
     source = getattr(capability.source, "path", None)
     if source is not None and Path(source).exists():

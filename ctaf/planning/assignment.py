@@ -2,9 +2,9 @@
 
 Each robot has a value for each sector it could take (search it, or head for it);
 a sector goes to at most one robot and a robot takes at most one sector, and the
-total value is maximised (``scipy.optimize.linear_sum_assignment``). Robots enter
-as rows in id order (``Rules.canonical``), so even exact ties do not depend on
-how the team was listed.
+total value is maximised (``scipy.optimize.linear_sum_assignment``). The order in
+which robots enter as rows breaks exact ties; callers pass them in id order
+(``Rules.canonical``) or in a random order drawn over it, never in list order.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ def assign(robots: Sequence[int], values: Mapping[int, Mapping[int, float]]) -> 
     """Sector per robot maximising the total value; robots with no positive value stay out.
 
     Args:
-        robots: the robots to assign, in id order (ties go to the earlier one).
+        robots: the robots to assign, in the order that breaks exact ties.
         values: per robot, value of each sector it may take (only values > 0 count).
 
     Returns:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import deque
 
+import numpy as np
 
 from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH_ACTION, STAY_ACTION,
                                   Action)
@@ -52,7 +53,7 @@ class FullSupervision(Policy):
     The free robots are assigned jointly (:func:`ctaf.planning.assignment.assign`):
     a robot standing where coverage can still rise searches there (one robot per
     sector), the others head for distinct sectors so that the total value is
-    highest. A robot carrying unreported artifacts outside radio coverage is
+    highest; exact ties between robots are broken at random. A robot carrying unreported artifacts outside radio coverage is
     brought back. Robots queue for the supervisor by the value of their target.
     """
 
@@ -69,7 +70,7 @@ class FullSupervision(Policy):
         claimed = {a.target for a in committed.values() if a.kind == GUIDED}
         claimed |= {state.robots[j].location for j, a in committed.items()
                     if a == SEARCH_ACTION}
-        plan = self.assign(state, idle, claimed)
+        plan = self.assign(state, idle, claimed, rng)
         self.values = {i: value for i, (_, _, value) in plan.items()}
         return {i: action for i, (action, _, _) in plan.items()}
 
@@ -102,11 +103,14 @@ class FullSupervision(Policy):
         bonus = self.explore_value if not state.visited >> s & 1 else 0.0
         return expected + bonus
 
-    def assign(self, state: MissionState, robots, claimed: set[int]
+    def assign(self, state: MissionState, robots, claimed: set[int],
+               rng: np.random.Generator | None = None
                ) -> dict[int, tuple[Action, int, float]]:
         """Robot -> (action, goal sector or -1, value) for ``robots``, decided jointly.
 
-        ``claimed``: sectors a teammate is already heading to or searching.
+        ``claimed``: sectors a teammate is already heading to or searching. With
+        ``rng``, exact ties between robots are broken at random (the robots enter the
+        assignment in a random order drawn over their id order); without, by robot id.
         """
         rank = self.model.rules.rank
         out: dict[int, tuple[Action, int, float]] = {}
@@ -125,6 +129,8 @@ class FullSupervision(Policy):
             values[i] = table
             first_steps[i] = {goal: first for goal, (_, first) in targets.items()}
         free = [i for i in sorted(robots, key=rank.__getitem__) if i in values]
+        if rng is not None and len(free) > 1:
+            free = [free[k] for k in rng.permutation(len(free))]
         chosen = assign(free, values) if free else {}
         for i in free:
             goal = chosen.get(i)
