@@ -289,6 +289,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     _add_events_option(p, "added to every team's scenario")
     p.add_argument("--calibration")
     p.add_argument("--prior", action="store_true")
+    _add_epistemic_option(p)
     _add_backend_options(p)
     p.add_argument("--out", default="out/formation_search")
     _add_mcts_option(p)
@@ -671,13 +672,22 @@ def _formation_search(args) -> int:
     options = _mcts_options(args) if args.policy == "mcts" else None
     scenario = _load(args.scenario, None, args.events)
     capability = load_model(args.calibration, args.prior)
+    if args.epistemic is not None:
+        for flag, n in (("--min-episodes", args.min_episodes),
+                        ("--max-episodes", args.max_episodes)):
+            if n % args.epistemic or n // args.epistemic < 2:
+                raise InputError("argument", "--epistemic", f"{args.epistemic} episodes per "
+                                 f"posterior draw must divide {flag} {n} into >= 2 draws")
+        from ctaf.capability.epistemic import check
+        check(capability)
     check_writable(args.out)
     cluster = _connect(args)
     try:
         text, _, _ = run_search(scenario, types, args.max_robots, costs, args.budget,
                                 args.policy, args.min_episodes, args.max_episodes, args.seed,
                                 args.workers, args.out, args.events or (), options,
-                                args.backend, args.calibration, args.prior)
+                                args.backend, args.calibration, args.prior,
+                                epistemic=args.epistemic)
     finally:
         if cluster is not None and hasattr(cluster, "close"):
             cluster.close()

@@ -93,3 +93,14 @@ def test_cli_rejections_are_one_line(tmp_path, capsys, extra, field):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and field in err
+
+
+def test_epistemic_search_says_how_often_each_pareto_team_stays_best(urban):
+    _, summaries, _ = run_search(urban, ["legged", "wheeled"], 1, COSTS, policy="naive",
+                                 min_episodes=20, max_episodes=40, epistemic=10,
+                                 progress=False)
+    by = {s["team"]: s for s in summaries}
+    assert by["wheeled:1"]["stays_best"] == {"share": 1.0, "draws": by["wheeled:1"]["stays_best"]
+                                             ["draws"], "rivals": 1}
+    legged = by["legged:1"]["stays_best"]
+    assert legged["rivals"] == 2 and legged["draws"] >= 2 and 0.0 <= legged["share"] <= 1.0

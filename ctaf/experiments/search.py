@@ -32,7 +32,7 @@ from scipy import stats
 from ctaf.capability.model import ROBOT_TYPES
 from ctaf.errors import InputError
 from ctaf.experiments.formations import formation_scenarios
-from ctaf.experiments.metrics import fmt_ci, format_table, mean_ci, write_csv
+from ctaf.experiments.metrics import fmt_ci, format_table, rows_ci, write_csv
 from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import Scenario
 
@@ -113,8 +113,15 @@ def candidates(types: Sequence[str], max_robots: int, costs: dict[str, float],
 
 
 def _paired(a: list[dict], b: list[dict], metric: str, level: float) -> tuple[float, float]:
-    """(lo, hi) of the mean paired difference a - b at confidence ``level``."""
+    """(lo, hi) of the mean paired difference a - b at confidence ``level``.
+
+    With calibration draws (``physics_draw`` in the rows) the draws are the units:
+    the interval is over the per-draw mean differences.
+    """
     d = np.array([x[metric] - y[metric] for x, y in zip(a, b)], dtype=float)
+    if a and "physics_draw" in a[0]:
+        _, index = np.unique([x["physics_draw"] for x in a], return_inverse=True)
+        d = np.bincount(index, weights=d) / np.bincount(index)
     if len(d) < 2:
         return -math.inf, math.inf
     sd = d.std(ddof=1)
@@ -149,7 +156,8 @@ def race(scenario: Scenario, teams: list[Candidate], policy: str = "mcts",
          out_dir: str | Path | None = None, events: Sequence[str] = (),
          policy_options: dict | None = None, backend: str = "loky",
          calibration: str | None = None, prior: bool = False, level: float = 0.95,
-         progress: bool | None = None) -> tuple[dict, dict, list[dict]]:
+         progress: bool | None = None, epistemic: int | None = None
+         ) -> tuple[dict, dict, list[dict]]:
     """Race ``teams``; return (rows per team, the round each was dropped in, the rounds).
 
     The confidence ``level`` is Bonferroni-corrected over the teams.
@@ -167,7 +175,8 @@ def race(scenario: Scenario, teams: list[Candidate], policy: str = "mcts",
             rows[team] = run_episodes(scenarios[team.spec], policy, n, seed, workers,
                                       policy_options=policy_options, calibration=calibration,
                                       prior=prior, store=_store(out, policy, team),
-                                      progress=progress, backend=backend)
+                                      progress=progress, backend=backend,
+                                      epistemic=epistemic)
         best = leader(alive, rows)
         gone = [t for t in alive if t != best and significantly_worse(t, best, rows, corrected)]
         for team in gone:
@@ -206,6 +215,27 @@ def best_per_cost(summaries: list[dict]) -> dict[float, str]:
     return out
 
 
+def stays_best(summary: dict, summaries: list[dict], rows: dict) -> dict:
+    """How often ``summary``'s team is the best buy at its cost when the physics is redrawn.
+
+    Over the posterior draws that the team and every team costing no more all ran,
+    the share of draws in which its mean reward is the highest of them. Each draw's
+    mean is over its few episodes, so episode noise is mixed in: the share is a
+    conservative reading of how sure the calibration leaves the answer.
+    """
+    by_spec = {t.spec: r for t, r in rows.items()}
+    rivals = [s["team"] for s in summaries if s["cost"] <= summary["cost"] + 1e-9]
+    common = min(len(by_spec[t]) for t in rivals)
+    means = {}
+    for t in rivals:
+        r = by_spec[t][:common]
+        _, index = np.unique([x["physics_draw"] for x in r], return_inverse=True)
+        means[t] = np.bincount(index, weights=[x["reward"] for x in r]) / np.bincount(index)
+    table = np.array([means[t] for t in rivals])
+    wins = table.argmax(axis=0) == rivals.index(summary["team"])
+    return {"share": float(wins.mean()), "draws": int(len(wins)), "rivals": len(rivals)}
+
+
 HEADERS = ["team", "cost", "episodes", "reward", "robot failures", "mission time (s)",
            "explored", "Pareto", "dropped"]
 
@@ -216,62 +246,83 @@ def run_search(scenario: Scenario, types: Sequence[str], max_robots: int,
                workers: int = 1, out_dir: str | Path | None = None,
                events: Sequence[str] = (), policy_options: dict | None = None,
                backend: str = "loky", calibration: str | None = None, prior: bool = False,
-               progress: bool | None = None) -> tuple[str, list[dict], list[dict]]:
+               progress: bool | None = None, epistemic: int | None = None
+               ) -> tuple[str, list[dict], list[dict]]:
     """Enumerate, race and summarise; return (text, one summary per team, the rounds).
 
-    With ``out_dir``: search.csv, search.md and search.png, and rows under rows/.
+    With ``epistemic = E``, episodes come in groups of E per draw of the calibration's
+    posterior (the same draws for every team); intervals treat draws as the units,
+    and each Pareto team gets the share of draws in which it is the best buy at its
+    cost (:func:`stays_best`). With ``out_dir``: search.csv, search.md and search.png,
+    and rows under rows/.
     """
     teams = candidates(types, max_robots, costs, budget)
     rows, dropped, rounds = race(scenario, teams, policy, min_episodes, max_episodes, seed,
                                  workers, out_dir, events, policy_options, backend,
-                                 calibration, prior, progress=progress)
+                                 calibration, prior, progress=progress, epistemic=epistemic)
     summaries = []
     for team in teams:
         r = rows[team]
         s = {"team": team.spec, "cost": team.cost, "robots": team.size, "episodes": len(r),
              "dropped": dropped.get(team)}
         for m in METRICS:
-            s[m] = mean_ci([x[m] for x in r])
+            s[m] = rows_ci([x[m] for x in r], r)
         summaries.append(s)
     front = pareto_front(summaries)
     best = best_per_cost(summaries)
     for s in summaries:
         s["pareto"] = s["team"] in front
         s["best_at_cost"] = [c for c, t in best.items() if t == s["team"]]
+        s["stays_best"] = stays_best(s, summaries, rows) if epistemic and s["pareto"] \
+            else None
+    headers = HEADERS + (["best at its cost, physics redrawn"] if epistemic else [])
     body = [[s["team"], f"{s['cost']:g}", s["episodes"]] + [fmt_ci(s[m]) for m in METRICS]
             + ["yes" if s["pareto"] else "",
                "" if not s["dropped"] else
                f"round {s['dropped']['round']} (by {s['dropped']['by']})"]
+            + ([_fmt_stays(s["stays_best"])] if epistemic else [])
             for s in summaries]
     total = sum(s["episodes"] for s in summaries)
-    lines = [format_table(HEADERS, body), "",
+    lines = [format_table(headers, body), "",
              "best team for a budget of: " + "; ".join(f"{c:g}: {t}" for c, t in best.items()),
              f"episodes: {total} in {len(rounds)} rounds (exhaustive at {max_episodes} per "
              f"team: {max_episodes * len(teams)})"]
     text = "\n".join(lines)
     if out_dir is not None:
-        _write(Path(out_dir), summaries, rounds, best, text, scenario.name, policy)
+        _write(Path(out_dir), summaries, rounds, best, text, scenario.name, policy,
+               bool(epistemic))
     return text, summaries, rounds
 
 
-def _write(out: Path, summaries, rounds, best, text, name, policy) -> None:
+def _fmt_stays(stays: dict | None) -> str:
+    if stays is None:
+        return ""
+    teams = "team" if stays["rivals"] == 1 else "teams"
+    return f"{stays['share']:.0%} of {stays['draws']} draws ({stays['rivals']} {teams})"
+
+
+def _write(out: Path, summaries, rounds, best, text, name, policy, epistemic) -> None:
     flat = ["team", "cost", "robots", "episodes"] + [f"{m}_{k}" for m in METRICS
                                                      for k in ("mean", "lo", "hi")] \
-        + ["pareto", "dropped_round", "dropped_by"]
+        + ["pareto", "dropped_round", "dropped_by", "stays_best_share"]
     write_csv(out / "search.csv", flat, [
         [s["team"], s["cost"], s["robots"], s["episodes"]]
         + [f"{v:.4f}" for m in METRICS for v in (s[m]["mean"], *s[m]["ci95"])]
         + [int(s["pareto"]), (s["dropped"] or {}).get("round", ""),
-           (s["dropped"] or {}).get("by", "")] for s in summaries])
+           (s["dropped"] or {}).get("by", ""),
+           "" if not s.get("stays_best") else f"{s['stays_best']['share']:.4f}"]
+        for s in summaries])
+    headers = HEADERS + (["best at its cost, physics redrawn"] if epistemic else [])
     body = [[s["team"], f"{s['cost']:g}", s["episodes"]] + [fmt_ci(s[m]) for m in METRICS]
             + ["yes" if s["pareto"] else "", "" if not s["dropped"] else
-               f"round {s['dropped']['round']}"] for s in summaries]
+               f"round {s['dropped']['round']}"]
+            + ([_fmt_stays(s["stays_best"])] if epistemic else []) for s in summaries]
     rounds_md = "\n".join(f"- round {r['round']}: {r['episodes']} episodes per team, "
                           f"{r['alive']} left" + (f", dropped {', '.join(r['dropped'])}"
                                                   if r["dropped"] else "") for r in rounds)
     (out / "search.md").write_text(
         f"# Formation search on {name} ({policy})\n\n"
-        + format_table(HEADERS, body, markdown=True) + "\n\nBest team for a budget of:\n\n"
+        + format_table(headers, body, markdown=True) + "\n\nBest team for a budget of:\n\n"
         + "\n".join(f"- {c:g}: {t}" for c, t in best.items()) + "\n\nRounds:\n\n"
         + rounds_md + "\n\n" + text.splitlines()[-1] + "\n")
     plot_front(summaries, out / "search.png", f"{name}: formation search ({policy})")
