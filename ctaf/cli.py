@@ -262,15 +262,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
                                    "'scenario' = the scenario's own robots). Default: the "
                                    "paper's five and the scenario's team")
     p.add_argument("--episodes", type=_positive_int, default=1000)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=_positive_int, default=1)
-    _add_events_option(p, "added to every team's scenario")
-    p.add_argument("--calibration")
-    p.add_argument("--prior", action="store_true")
-    _add_epistemic_option(p)
-    _add_backend_options(p)
-    p.add_argument("--out", default="out/formations")
-    _add_mcts_option(p)
+    _add_team_run_options(p, "out/formations")
     p.set_defaults(func=_formations)
     p = esub.add_parser("formation-search",
                         help="which team to build: every composition within a budget, raced")
@@ -284,15 +276,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
                    help="episodes per team in the first round (doubled each round)")
     p.add_argument("--max-episodes", type=_positive_int, default=320,
                    help="episodes per team at most")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=_positive_int, default=1)
-    _add_events_option(p, "added to every team's scenario")
-    p.add_argument("--calibration")
-    p.add_argument("--prior", action="store_true")
-    _add_epistemic_option(p)
-    _add_backend_options(p)
-    p.add_argument("--out", default="out/formation_search")
-    _add_mcts_option(p)
+    _add_team_run_options(p, "out/formation_search")
     p.set_defaults(func=_formation_search)
     p = esub.add_parser("subt", help="compare policies on every SubT world in a folder")
     p.add_argument("worlds", help="folder of SubT worlds (.dot with .sdf), searched recursively")
@@ -354,6 +338,19 @@ def _connect(args):
         return None
     from ctaf.experiments.runner import use_cluster
     return use_cluster(args.backend, args.scheduler)
+
+
+def _add_team_run_options(p: argparse.ArgumentParser, out: str) -> None:
+    """The options shared by the commands that run many teams (formations, the search)."""
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    _add_events_option(p, "added to every team's scenario")
+    p.add_argument("--calibration")
+    p.add_argument("--prior", action="store_true")
+    _add_epistemic_option(p)
+    _add_backend_options(p)
+    p.add_argument("--out", default=out)
+    _add_mcts_option(p)
 
 
 def _add_mcts_option(parser: argparse.ArgumentParser) -> None:
