@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import simpy
 
-from ctaf.mission.actions import GUIDED, SEARCH, STAY, Action
+from ctaf.mission.actions import FRONTIER, GUIDED, SEARCH, STAY, Action
 from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import (MOBILITY_FAILURE, PERCEPTION_FAILURE, collapse,
                                 event_robot, event_time)
@@ -111,18 +111,25 @@ class MissionWorld:
             self.state = self.state._replace(time_s=self.env.now)
         return self.state
 
-    def _note(self, robot: int, action: str, outcome: str) -> None:
+    def _note(self, robot: int, action: str, outcome: str, **extra) -> None:
+        """Log one entry (time, robot id, action, outcome, and ``extra`` fields)."""
         if self.record:
             rid = self.rules.robot_ids[robot] if robot >= 0 else "-"
-            self.log.append({"t": round(self.env.now, 3), "robot": rid, "action": action,
-                             "outcome": outcome})
+            entry = {"t": round(self.env.now, 3), "robot": rid, "action": action,
+                     "outcome": outcome}
+            entry.update(extra)
+            self.log.append(entry)
 
     def _after_change(self) -> None:
         """Report over comms and check for the end of the mission."""
         self._sync()
+        before = self.state
         self.state, gained = self.rules.report(self.state)
         if gained:
-            self._note(-1, "report", f"+{gained}")
+            ids = self.rules.robot_ids
+            by = {ids[i]: r.unreported for i, r in enumerate(before.robots)
+                  if r.unreported and not self.state.robots[i].unreported}
+            self._note(-1, "report", f"+{gained}", by=by, total=self.state.reported)
         if not self.done.triggered and self.rules.is_terminal(self.state):
             self.done.succeed("rules")
 
@@ -199,7 +206,10 @@ class MissionWorld:
             return
         self.committed[i] = action
         with self.supervisor.request(priority=self.queue_priority.pop(i)) as request:
+            if not request.triggered:
+                self._note(i, "supervisor", "queued", waiting=len(self.supervisor.queue))
             yield request
+            self._note(i, "supervisor", "guiding")
             self.supervised += 1
             task = yield from self._carry_out(i, action, stay=False)
         if task.kind == STAY:  # the passage was gone: the supervisor is free again
@@ -210,6 +220,13 @@ class MissionWorld:
         rng = self.robot_rng[i]
         self.state = self.rules.begin(self._sync(), i, action, rng)
         task = self.state.tasks[i]
+        if self.record:
+            sectors = self.model.scenario.sectors
+            here = sectors[self.state.robots[i].location].id
+            self._note(i, "begin", ("stay", "frontier", "guided", "search")[
+                (STAY, FRONTIER, GUIDED, SEARCH).index(task.kind)], at=here,
+                to=sectors[task.target].id if task.target >= 0 else here,
+                until=round(task.finish_s, 3))
         if task.kind == STAY:
             if stay:
                 self.committed.pop(i, None)
@@ -338,6 +355,9 @@ class MissionWorld:
     def run(self) -> EpisodeResult:
         """Simulate the episode to its end and return its metrics."""
         rules = self.rules
+        scenario = self.model.scenario
+        self._note(-1, "episode", scenario.name, scenario=scenario.source, policy=self.policy.name,
+                   robots={r.id: r.type for r in scenario.robots})
         self.policy.reset(self.model, self.policy_rng)
         for event in self.model.scenario.events:  # canonically sorted by the loader
             time_s = event_time(event, self.event_rng)
@@ -359,8 +379,8 @@ class MissionWorld:
         self.env.process(self._time_limit())
         reason = self.env.run(until=self.done)
         self._sync()
-        self._note(-1, "end", str(reason))
         s = self.state
+        self._note(-1, "end", str(reason), reward=s.reported, failures=s.failures)
         return EpisodeResult(reward=s.reported, robot_failures=s.failures,
                              mission_time_s=float(self.env.now),
                              explored_fraction=s.explored_fraction(),
