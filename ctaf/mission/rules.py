@@ -30,6 +30,12 @@ Rules in brief:
   The SimPy world waits in between; the MDP step runs to the next finish.
 * **Battery.** A flyer past ``start_s + endurance_s`` lands: DOCKED at the base,
   FAILED anywhere else.
+* **Failures at a rate.** A robot's ``mobility_failure_rate_per_h`` and
+  ``perception_failure_rate_per_h`` are Poisson processes over its deployment: the
+  MDP step draws them per interval (:meth:`Rules.random_failures`), the SimPy world
+  draws the arrival time (:meth:`Rules.failure_delay`), with the same law.
+* **Ties.** Robots that act at the same instant do so in robot-id order
+  (``Rules.canonical``), never in the order the team was listed.
 * **Termination.** Time limit; no robot left that is, or will be, mobile; or the
   map is explored (every known sector searched, no unvisited sector known) and no
   operational robot holds unreported artifacts.

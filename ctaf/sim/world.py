@@ -193,6 +193,7 @@ class MissionWorld:
                 self._abandon(i)
 
     def _abandon(self, i: int) -> None:
+        """Robot i stopped (lost its mobility): forget its plans and its task."""
         self.waiting.pop(i, None)
         self.committed.pop(i, None)
         self.staying.pop(i, None)
@@ -217,6 +218,8 @@ class MissionWorld:
             yield from self._stay(i, "no target")
 
     def _carry_out(self, i: int, action: Action, stay: bool = True):
+        """Begin ``action``, wait for its end, finish it; returns the task (``stay``:
+        also hold when it turned out to be a stay)."""
         rng = self.robot_rng[i]
         self.state = self.rules.begin(self._sync(), i, action, rng)
         task = self.state.tasks[i]
