@@ -5,7 +5,10 @@
         [--workers 2] [--out out/bench_search]
 
 Exhaustive evaluation runs every candidate team for ``--episodes`` episodes; the search
-races them with ``--max-episodes`` equal to that. Target (issue 22): the search finds the
+races them with ``--max-episodes`` equal to that. ``--search-only`` times the search
+alone against the SubT-scale target (its Pareto front in <= 30 min on 2 cores), e.g.
+on final_event_07 with 14 teams: ``--scenario out/final_event_07.toml --types
+legged,wheeled --max-robots 4 --episodes 320 --search-only``. Target (issue 22): the search finds the
 team exhaustive evaluation ranks best with at most 30% of its episodes. Both counts,
 both answers and the wall time of each are printed, and the last line checks the target.
 """
@@ -37,6 +40,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="out/bench_search")
+    ap.add_argument("--search-only", action="store_true",
+                    help="time the search alone against the 30-minute target (SubT scale)")
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
     types = parse_types(args.types)
@@ -44,6 +49,8 @@ def main(argv=None) -> int:
     teams = candidates(types, args.max_robots, costs)
     out = Path(args.out)
 
+    if args.search_only:
+        return search_only(args, scenario, types, costs, teams, out)
     start = time.perf_counter()
     scenarios = formation_scenarios(scenario, {t.spec: t.spec for t in teams})
     exhaustive = {}
@@ -80,6 +87,24 @@ def main(argv=None) -> int:
         "teams": len(teams), "exhaustive_episodes": total, "search_episodes": searched,
         "share": share, "best_exhaustive": best_exhaustive, "best_search": best_search,
         "exhaustive_s": exhaustive_s, "search_s": search_s, "rounds": rounds}, indent=2))
+    return 0 if ok else 1
+
+
+def search_only(args, scenario, types, costs, teams, out) -> int:
+    """The search alone, timed against the target: its Pareto front in <= 30 min."""
+    start = time.perf_counter()
+    text, summaries, rounds = run_search(scenario, types, args.max_robots, costs, None,
+                                         args.policy, max_episodes=args.episodes,
+                                         seed=args.seed, workers=args.workers,
+                                         out_dir=out / "search")
+    minutes = (time.perf_counter() - start) / 60
+    print(text)
+    ok = minutes <= 30
+    print(f"target: the Pareto front of {len(teams)} teams in <= 30 min on {args.workers} "
+          f"workers: {minutes:.1f} min, {'met' if ok else 'MISSED'}")
+    (out / "search_only.json").write_text(json.dumps({
+        "teams": len(teams), "minutes": minutes, "rounds": rounds,
+        "episodes": sum(s["episodes"] for s in summaries)}, indent=2))
     return 0 if ok else 1
 
 
