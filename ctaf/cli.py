@@ -589,6 +589,7 @@ def _compare(args) -> int:
     if args.mcts and "mcts" not in policies:
         raise InputError("argument", "--mcts", "given but mcts is not in --policies")
     _check_epistemic(args, capability)
+    _provenance(args, args.out, policy_options=options)
     table, _ = compare_policies(scenario, policies, args.episodes, args.seed, args.workers,
                                 args.out, args.calibration, args.prior,
                                 policy_options=options, epistemic=args.epistemic)
@@ -619,6 +620,7 @@ def _formations(args) -> int:
     capability = load_model(args.calibration, args.prior)
     _check_epistemic(args, capability)
     check_writable(args.out)
+    _provenance(args, args.out, formations=formations, policy_options=options)
     cluster = _connect(args)
     try:
         table, summaries = run_formations(scenario, formations, policies, args.episodes,
@@ -667,7 +669,7 @@ def _formation_search(args) -> int:
     if args.mcts and args.policy != "mcts":
         raise InputError("argument", "--mcts", f"only for --policy mcts, not {args.policy}")
     options = _mcts_options(args) if args.policy == "mcts" else None
-    scenario = _load(args.scenario, None, args.events)
+    scenario = _load(args.scenario)  # the events join each team in the race
     capability = load_model(args.calibration, args.prior)
     if args.epistemic is not None:
         for flag, n in (("--min-episodes", args.min_episodes),
@@ -678,6 +680,7 @@ def _formation_search(args) -> int:
         from ctaf.capability.epistemic import check
         check(capability)
     check_writable(args.out)
+    _provenance(args, args.out, types=types, costs=costs, policy_options={args.policy: options})
     cluster = _connect(args)
     try:
         text, _, _ = run_search(scenario, types, args.max_robots, costs, args.budget,
@@ -710,6 +713,7 @@ def _subt_survey(args) -> int:
     only = [w.strip() for w in args.only.split(",") if w.strip()] if args.only else None
     from ctaf.capability.defaults import load_model
     capability = load_model(args.calibration, args.prior)  # a bad file: one line, now
+    _provenance(args, args.out, team=team, only=only, policy_options=options)
     text, _ = run_survey(args.worlds, policies, args.episodes, args.seed, args.workers,
                          team, args.out, options, only, args.calibration, args.prior)
     print(f"SubT worlds under {args.worlds}: team {team}, {args.episodes} paired "
@@ -726,6 +730,7 @@ def _sweep(args) -> int:
     out = args.out or f"out/{spec['name']}"
     events = args.events or []
     point_scenarios(spec, events)  # every point's team and events, before any episode
+    _provenance(args, out, spec=spec)
     workers = args.workers or spec.get("workers") or 1
     cluster = _connect(args)
     try:
@@ -743,6 +748,7 @@ def _sweep(args) -> int:
 def _table1(args) -> int:
     from ctaf.experiments.table1 import format_rows, run_table1
     options = _mcts_options(args) or None
+    _provenance(args, args.out, policy_options={"mcts": options or {}})
     rows = run_table1(args.episodes, args.workers, args.seed, args.out, mcts_options=options)
     print(f"Table I (urban): {args.episodes} episodes per policy, seed {args.seed}")
     print(format_rows(rows))
@@ -762,12 +768,93 @@ def _plan(args) -> int:
 
 # --- end mission commands -----------------------------------------------------
 
+# --- report commands (report, results export) and provenance -------------------
+def _register_report(sub: argparse._SubParsersAction) -> None:
+    """Register ``report`` and ``results`` (issue 25)."""
+    p = sub.add_parser("report", help="one HTML page of an experiment's output folder")
+    p.add_argument("folder", help="output folder of experiment table1/formations/subt/"
+                                  "formation-search, compare --out or sweep")
+    p.add_argument("-o", "--out", help="HTML file to write (default FOLDER/report.html)")
+    p.add_argument("--replays", action="store_true",
+                   help="re-run the best, the worst and one lost-robot episode with a log "
+                        "and link their replays")
+    p.set_defaults(func=_report)
+    res = sub.add_parser("results", help="result stores")
+    rsub = res.add_subparsers(dest="results_command", required=True, parser_class=_Parser)
+    p = rsub.add_parser("export", help="every JSONL result store under a folder into Parquet")
+    p.add_argument("folder")
+    p.add_argument("-o", "--out", help="Parquet file to write (default FOLDER/rows.parquet)")
+    p.set_defaults(func=_results_export)
+
+
+def _report(args) -> int:
+    from pathlib import Path
+    from ctaf.report.experiment import detect, write_report
+    from ctaf.world.generate import check_output
+    detect(args.folder)
+    out = check_output(args.out or Path(args.folder) / "report.html")
+    info = write_report(args.folder, out, replays=args.replays)
+    print(f"wrote {out}: {info['kind']} report, {info['tables']} tables, "
+          f"{info['figures']} figures, {sum('href' in r for r in info['replays'])} replays")
+    for note in info["notes"] + [f"{r['label']}: {r['note']}" for r in info["replays"]
+                                 if "note" in r and r["label"] != "all"]:
+        print(f"note: {note}")
+    return 0
+
+
+def _results_export(args) -> int:
+    from pathlib import Path
+    from ctaf.report.experiment import export_parquet
+    from ctaf.world.generate import check_output
+    if not Path(args.folder).is_dir():
+        raise InputError(args.folder, "folder", "no such folder")
+    out = check_output(args.out or Path(args.folder) / "rows.parquet")
+    n = export_parquet(args.folder, out)
+    print(f"wrote {out}: {n} episode rows")
+    return 0
+
+
+def _provenance(args, out, **extra) -> None:
+    """Record the command line and configuration in ``out/provenance.json`` (out may be None)."""
+    from ctaf.experiments.provenance import write_provenance
+    write_provenance(out, getattr(args, "argv", None) or sys.argv, {**vars(args), **extra})
+
+
+# --- end report commands -------------------------------------------------------
+
+# --- replay command (issue 25, item 1) ----------------------------------------
+def _register_replay(sub: argparse._SubParsersAction) -> None:
+    """Register ``replay``: an episode log as an HTML page or an animation."""
+    p = sub.add_parser("replay", help="mission replay page (HTML) or animation (GIF, MP4) "
+                                      "of an episode log (simulate --log DIR)")
+    p.add_argument("log", help="one episode's JSONL log")
+    p.add_argument("--scenario", help="scenario (built-in name or path; default: the "
+                                      "log header's scenario file)")
+    _add_events_option(p, "the episode's events files, to show coverage during outages")
+    p.add_argument("-o", "--out", default="replay.html", help="replay.html, replay.gif or "
+                                                              "replay.mp4 (needs ffmpeg)")
+    p.set_defaults(func=_replay)
+
+
+def _replay(args) -> int:
+    from ctaf.report.replay import write_replay
+    replay = write_replay(args.log, args.out, args.scenario, args.events)
+    tl = replay.timeline
+    print(f"wrote {args.out} ({len(tl['robots'])} robots, {len(tl['map']['sectors'])} "
+          f"sectors, {tl['duration']:g} s)")
+    return 0
+
+
+# --- end replay command ---------------------------------------------------------
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ctaf", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _register_mission(sub)
     _register_physics(sub)
+    _register_report(sub)
+    _register_replay(sub)
     return parser
 
 
@@ -781,6 +868,7 @@ def main(argv: list[str] | None = None) -> int:
     warnings.simplefilter("once")
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = ["ctaf", *(sys.argv[1:] if argv is None else argv)]  # for provenance.json
     try:
         return int(args.func(args) or 0)
     except InputError as exc:

@@ -104,3 +104,20 @@ def test_epistemic_search_says_how_often_each_pareto_team_stays_best(urban):
                                              ["draws"], "rivals": 1}
     legged = by["legged:1"]["stays_best"]
     assert legged["rivals"] == 2 and legged["draws"] >= 2 and 0.0 <= legged["share"] <= 1.0
+
+
+def test_cli_search_adds_the_events_once(tmp_path, monkeypatch):
+    from pathlib import Path
+    from ctaf.experiments import search
+    events = Path(__file__).resolve().parents[1] / "experiments" / "formations_under_events.toml"
+    seen = []
+    real = search.run_episodes
+
+    def spy(scenario, *args, **kwargs):
+        seen.append(len(scenario.events))
+        return real(scenario, *args, **kwargs)
+    monkeypatch.setattr(search, "run_episodes", spy)
+    assert main(["experiment", "formation-search", "urban", "--types", "legged",
+                 "--max-robots", "1", "--cost", "legged=3", "--policy", "naive",
+                 "--max-episodes", "20", "--events", str(events), "--out", str(tmp_path)]) == 0
+    assert seen and set(seen) == {4}  # the file holds four events
