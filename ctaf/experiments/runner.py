@@ -86,6 +86,24 @@ def _run_chunk(scenario: Scenario, specs: list[EpisodeSpec], log_dir: str | None
     return rows
 
 
+def read_store(path: str | Path) -> dict[tuple, dict]:
+    """The rows of a JSONL store by (run, policy, seed, index), the last one written
+    winning; a line cut short by a kill is skipped (its episode runs again)."""
+    rows: dict[tuple, dict] = {}
+    with open(path) as fh:
+        for line in fh:
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            rows[(row.get("run", ""), row.get("policy"), row.get("seed"),
+                  row.get("index"))] = row
+    return rows
+
+
 class ResultsStore:
     """Append-only JSONL of result rows, keyed by (policy, seed, index)."""
 
@@ -94,21 +112,10 @@ class ResultsStore:
         self.path.parent.mkdir(parents=True, exist_ok=True)
 
     def load(self) -> dict[tuple, dict]:
-        rows: dict[tuple, dict] = {}
         if not self.path.exists():
-            return rows
+            return {}
         self._drop_partial_tail()
-        with open(self.path) as fh:
-            for line in fh:
-                line = line.strip()
-                if not line:
-                    continue
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:
-                    continue  # a line cut short by a kill: rerun that episode
-                rows[(row.get("run", ""), row["policy"], row["seed"], row["index"])] = row
-        return rows
+        return read_store(self.path)
 
     def _drop_partial_tail(self) -> None:
         """Cut a last line left unfinished by a kill, so appends start clean."""

@@ -70,21 +70,10 @@ class Store:
 
 
 def read_rows(path: str | Path) -> list[dict]:
-    """The rows of a store as :class:`ctaf.experiments.runner.ResultsStore` sees them:
-    one per (run, policy, seed, index), the last written; a line cut short is skipped."""
-    rows: dict[tuple, dict] = {}
-    with open(path) as fh:
-        for line in fh:
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            rows[(row.get("run", ""), row.get("policy"), row.get("seed"),
-                  row.get("index"))] = row
-    return list(rows.values())
+    """The rows of a store as :class:`ctaf.experiments.runner.ResultsStore` sees them
+    (:func:`ctaf.experiments.runner.read_store`), without touching the file."""
+    from ctaf.experiments.runner import read_store
+    return list(read_store(path).values())
 
 
 def find_stores(folder: str | Path) -> list[Store]:
