@@ -150,9 +150,28 @@ def test_timeline_follows_the_log(urban_run):
     assert len(tl["collapses"]) == 1 and 100 <= tl["collapses"][0][0] <= 400
 
 
-def test_outage_without_its_events_file_keeps_nominal_coverage(urban_run):
+def test_the_log_alone_gives_the_outage_and_the_collapse(urban_run):
+    """The log records an outage's range and cut sectors and the collapsed passage,
+    so the page needs no events file to draw them."""
+    log, events, _ = urban_run
+    alone = load_replay(log).timeline
+    with_file = load_replay(log, events=[str(events)]).timeline
+    assert alone["radio"] == with_file["radio"] and len(alone["radio"]["sets"]) == 2
+    assert alone["collapses"] == with_file["collapses"] and len(alone["collapses"]) == 1
+    assert "--events" not in alone["radio"]["outages"][0][2]
+
+
+def test_an_old_log_without_outage_details_keeps_nominal_coverage(urban_run, tmp_path):
     log, _, _ = urban_run
-    tl = load_replay(log).timeline
+    old = tmp_path / "old.jsonl"
+    lines = []
+    for line in log.read_text().splitlines():
+        entry = json.loads(line)
+        for key in ("range_factor", "duration_s", "sectors", "passage"):
+            entry.pop(key, None)
+        lines.append(json.dumps(entry))
+    old.write_text("\n".join(lines) + "\n")
+    tl = load_replay(old).timeline
     assert len(tl["radio"]["sets"]) == 1
     assert tl["radio"]["outages"][0][:2] == [200.0, 500.0]
     assert "--events" in tl["radio"]["outages"][0][2]

@@ -511,7 +511,18 @@ class _Builder:
         who = robot.id if robot is not None else entry["outcome"]
         random = action.startswith("rate:")
         text = kind.replace("_", " ")
-        if kind == "comms_outage":
+        if kind == "comms_outage" and "range_factor" in entry:  # the log says it all
+            index = {sec.id: sec.index for sec in self.scenario.sectors}
+            cut_ids = [x for x in entry.get("sectors", []) if x in index]
+            cut = ", ".join(cut_ids)
+            text = f"comms outage for {entry.get('duration_s', 0):g} s (range × " \
+                f"{entry['range_factor']:g}" + (f"; cut off: {cut})" if cut else ")")
+            self.radio(t, entry["range_factor"], tuple(sorted(index[x] for x in cut_ids)))
+            for o in self.outages:
+                if o[1] is None:
+                    o[1] = _r(t)
+            self.outages.append([_r(t), None, text])
+        elif kind == "comms_outage":
             e = self.match_event(kind, t)
             if e is not None:
                 cut = ", ".join(self.scenario.sectors[i].id for i in e.sectors)
@@ -531,6 +542,15 @@ class _Builder:
             for o in self.outages:
                 if o[1] is None:
                     o[1] = _r(t)
+        elif kind == "collapse" and "passage" in entry:
+            a, b = entry["passage"]
+            index = {sec.id: sec.index for sec in self.scenario.sectors}
+            pair = (min(index[a], index[b]), max(index[a], index[b])) \
+                if a in index and b in index else None
+            match = [p.index for p in self.scenario.passages if (p.a, p.b) == pair]
+            text = f"collapse of passage {a}–{b}"
+            if match:
+                self.collapses.append([_r(t), match[0]])
         elif kind == "collapse":
             e = self.match_event(kind, t)
             if e is not None:

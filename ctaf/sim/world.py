@@ -308,7 +308,16 @@ class MissionWorld:
             self.pending_events += 1
             self.env.process(self._outage_end(event.duration_s, self.outage_token))
         self.events_fired += 1
-        self._note(robot, f"event:{kind}", rules.robot_ids[robot] if robot >= 0 else "-")
+        sectors = self.model.scenario.sectors
+        details = {}
+        if kind == "comms_outage":
+            details = {"range_factor": event.range_factor, "duration_s": event.duration_s,
+                       "sectors": [sectors[k].id for k in event.sectors]}
+        elif kind == "collapse":
+            a, b = rules.passage_ends[event.passage]
+            details = {"passage": [sectors[a].id, sectors[b].id]}
+        self._note(robot, f"event:{kind}", rules.robot_ids[robot] if robot >= 0 else "-",
+                   **details)
         self._react(kind)
 
     def _outage_end(self, duration: float, token: int):
