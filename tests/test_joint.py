@@ -131,7 +131,7 @@ def test_the_mdp_draws_failures_with_the_law_the_world_uses(urban):
         p = rules.failure_probability(0, kind, seconds)
         assert p == pytest.approx(float(np.mean(np.array(delays) * (
             1.0 if kind == MOBILITY_FAILURE else 2.0) <= seconds)), abs=0.03)
-    state = rules.scenario and MissionModel(rules.scenario, load_model()).initial_state(rng)
+    state = MissionModel(rules.scenario, load_model()).initial_state(rng)
     lost = blind = 0
     n = 3000
     for _ in range(n):

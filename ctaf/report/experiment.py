@@ -44,7 +44,7 @@ def detect(folder: str | Path) -> str:
     kind = _kind(root)
     if kind is None:
         raise InputError(str(folder), "folder", "not an output folder of "
-                         + ", ".join(COMMANDS.values()) + f" (it has none of "
+                         + ", ".join(COMMANDS.values()) + " (it has none of "
                          + ", ".join(KINDS) + ")")
     return kind
 
