@@ -54,11 +54,11 @@ def nested_ci(values: Sequence[float], groups: Sequence, level: float = 0.95) ->
     return {"mean": mean, "ci95": [mean - half, mean + half]}
 
 
-def rows_ci(values: Sequence[float], rows: Sequence[dict]) -> dict:
+def rows_ci(values: Sequence[float], rows: Sequence[dict], level: float = 0.95) -> dict:
     """:func:`nested_ci` by ``physics_draw`` if the rows carry it, else :func:`mean_ci`."""
     if rows and all("physics_draw" in r for r in rows):
-        return nested_ci(values, [r["physics_draw"] for r in rows])
-    return mean_ci(values)
+        return nested_ci(values, [r["physics_draw"] for r in rows], level)
+    return mean_ci(values, level)
 
 
 def summarize(rows: Iterable[dict], metrics: Sequence[str] = METRICS) -> dict:

@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from scipy import stats
 
 from ctaf.capability.model import ROBOT_TYPES
 from ctaf.errors import InputError
@@ -113,22 +112,12 @@ def candidates(types: Sequence[str], max_robots: int, costs: dict[str, float],
 
 
 def _paired(a: list[dict], b: list[dict], metric: str, level: float) -> tuple[float, float]:
-    """(lo, hi) of the mean paired difference a - b at confidence ``level``.
-
-    With calibration draws (``physics_draw`` in the rows) the draws are the units:
-    the interval is over the per-draw mean differences.
-    """
-    d = np.array([x[metric] - y[metric] for x, y in zip(a, b)], dtype=float)
-    if a and "physics_draw" in a[0]:
-        _, index = np.unique([x["physics_draw"] for x in a], return_inverse=True)
-        d = np.bincount(index, weights=d) / np.bincount(index)
-    if len(d) < 2:
+    """(lo, hi) of the mean paired difference a - b at confidence ``level``; with
+    calibration draws in the rows the draws are the units (:func:`rows_ci`)."""
+    if len(a) < 2:
         return -math.inf, math.inf
-    sd = d.std(ddof=1)
-    if sd == 0:
-        return float(d.mean()), float(d.mean())
-    half = stats.t.ppf(0.5 + level / 2, len(d) - 1) * sd / math.sqrt(len(d))
-    return float(d.mean() - half), float(d.mean() + half)
+    ci = rows_ci([x[metric] - y[metric] for x, y in zip(a, b)], a, level)["ci95"]
+    return float(ci[0]), float(ci[1])
 
 
 def leader(teams: Sequence[Candidate], rows: dict) -> Candidate:
