@@ -300,6 +300,14 @@ class Rules:
         travel = self.travel_time[i][passage]
         return travel + self.command_time if guided else travel
 
+    def guidance_gain(self, state: MissionState, i: int, target: int) -> float:
+        """What guidance adds to robot i's chance of crossing to ``target`` (0 if not adjacent)."""
+        passage = self.passage_between.get((state.robots[i].location, target))
+        if passage is None:
+            return 0.0
+        unsupervised, supervised = self.p_cross[i][passage]
+        return supervised - unsupervised
+
     def cross(self, state: MissionState, i: int, target: int, passage: int, supervised: bool,
               rng: np.random.Generator) -> MissionState:
         """Robot i crosses ``passage`` to ``target``: success or loss, then arrival."""

@@ -187,11 +187,7 @@ class OptionModel:
             joint[i] = a
         if len(wanting) > self.capacity - guided:
             # the supervisor takes the hops that guidance helps most (ties by robot id)
-            def gain(i):
-                passage = rules.passage_between[(state.robots[i].location, joint[i].target)]
-                unsupervised, supervised = rules.p_cross[i][passage]
-                return unsupervised - supervised
-            wanting.sort(key=gain)
+            wanting.sort(key=lambda i: -rules.guidance_gain(state, i, joint[i].target))
             for i in wanting[max(0, self.capacity - guided):]:
                 joint[i] = self.primitive(state, i, goals[i], False, searching)
         return tuple(joint)

@@ -36,12 +36,7 @@ class Policy(ABC):
         By default the gain in crossing success that guidance brings on the move's
         passage; policies that score their targets give that score instead.
         """
-        rules = self.model.rules
-        passage = rules.passage_between.get((state.robots[i].location, action.target))
-        if passage is None:
-            return 0.0
-        unsupervised, supervised = rules.p_cross[i][passage]
-        return supervised - unsupervised
+        return self.model.rules.guidance_gain(state, i, action.target)
 
     def notify(self, event: str, state: MissionState) -> None:
         """A timed event fired (replanning policies drop stale plans)."""
@@ -49,6 +44,15 @@ class Policy(ABC):
     def finished(self, state: MissionState) -> bool:
         """Whether the policy has nothing left to do (ends a mission where all stay)."""
         return False
+
+
+def guidance_keys(policy: Policy, state: MissionState, actions: Mapping[int, Action],
+                  robots: Sequence[int]) -> dict[int, tuple[float, int]]:
+    """The guided robots among ``robots`` with the key the supervisor's queue sorts them
+    by: :meth:`Policy.queue_priority`, highest first, then robot id."""
+    rank = policy.model.rules.rank
+    return {i: (-policy.queue_priority(state, i, actions[i]), rank[i]) for i in robots
+            if actions.get(i, STAY_ACTION).kind == GUIDED}
 
 
 def fixed_actions(n_robots: int, idle: Sequence[int],
@@ -73,8 +77,7 @@ def joint_action(policy: Policy, model: MissionModel, state: MissionState,
     rules = model.rules
     idle = [i for i in rules.canonical if rules.is_active(state, i)]
     chosen = policy.decide(state, idle, {}, rng)
-    guided = sorted((i for i in idle if chosen.get(i, STAY_ACTION).kind == GUIDED),
-                    key=lambda i: (-policy.queue_priority(state, i, chosen[i]), rules.rank[i]))
-    waiting = set(guided[model.capacity:])
+    keys = guidance_keys(policy, state, chosen, idle)
+    waiting = set(sorted(keys, key=keys.__getitem__)[model.capacity:])
     return tuple(STAY_ACTION if i in waiting else chosen.get(i, STAY_ACTION)
                  for i in range(model.n_robots))

@@ -34,7 +34,7 @@ from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import (MOBILITY_FAILURE, PERCEPTION_FAILURE, collapse,
                                 event_robot, event_time)
 from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, MissionState
-from ctaf.planning.policy import Policy
+from ctaf.planning.policy import Policy, guidance_keys
 from ctaf.seeding import stream_rng
 
 LATE = 2  # a SimPy priority that sorts after every normal event of the same instant
@@ -125,7 +125,7 @@ class MissionWorld:
         self._sync()
         before = self.state
         self.state, gained = self.rules.report(self.state)
-        if gained:
+        if gained and self.record:
             ids = self.rules.robot_ids
             by = {ids[i]: r.unreported for i, r in enumerate(before.robots)
                   if r.unreported and not self.state.robots[i].unreported}
@@ -167,15 +167,11 @@ class MissionWorld:
         belief = self.model.belief(self._sync())
         actions = self.policy.decide(belief, idle, dict(self.committed), self.policy_rng)
         self.decisions += len(idle)
-        rank = self.rules.rank
-        guided = [i for i in idle if actions[i].kind == GUIDED]
-        for i in guided:
-            value = self.policy.queue_priority(belief, i, actions[i])
-            self.queue_priority[i] = (-value, rank[i])
-        # guided robots ask for the supervisor in order of value, the others after
-        order = sorted(guided, key=self.queue_priority.__getitem__) + \
-            [i for i in idle if actions[i].kind != GUIDED]
-        for i in order:
+        # guided robots ask for the supervisor in the order it serves them, the others after
+        keys = guidance_keys(self.policy, belief, actions, idle)
+        self.queue_priority.update(keys)
+        queue = sorted(keys, key=keys.__getitem__)
+        for i in queue + [i for i in idle if actions[i].kind != GUIDED]:
             self.waiting.pop(i).succeed(actions[i])
 
     # -- processes -------------------------------------------------------------
