@@ -307,14 +307,16 @@ def _add_epistemic_option(parser: argparse.ArgumentParser) -> None:
                              "draw of the calibration (docs/calibration.md)")
 
 
-def _check_epistemic(args, capability) -> None:
-    """``--epistemic E``: E divides --episodes into >= 2 draws; the calibration has counts."""
+def _check_epistemic(args, capability, counts: dict[str, int] | None = None) -> None:
+    """``--epistemic E``: E divides each episode count (default ``--episodes``) into
+    >= 2 draws; the calibration has counts."""
     if args.epistemic is None:
         return
-    e, n = args.epistemic, args.episodes
-    if n % e or n // e < 2:
-        raise InputError("argument", "--epistemic", f"{e} episodes per posterior draw must "
-                         f"divide --episodes ({n}) into at least 2 draws")
+    e = args.epistemic
+    for flag, n in (counts or {"--episodes": args.episodes}).items():
+        if n % e or n // e < 2:
+            raise InputError("argument", "--epistemic", f"{e} episodes per posterior draw "
+                             f"must divide {flag} ({n}) into at least 2 draws")
     from ctaf.capability.epistemic import check
     check(capability)
 
@@ -671,14 +673,8 @@ def _formation_search(args) -> int:
     options = _mcts_options(args) if args.policy == "mcts" else None
     scenario = _load(args.scenario)  # the events join each team in the race
     capability = load_model(args.calibration, args.prior)
-    if args.epistemic is not None:
-        for flag, n in (("--min-episodes", args.min_episodes),
-                        ("--max-episodes", args.max_episodes)):
-            if n % args.epistemic or n // args.epistemic < 2:
-                raise InputError("argument", "--epistemic", f"{args.epistemic} episodes per "
-                                 f"posterior draw must divide {flag} {n} into >= 2 draws")
-        from ctaf.capability.epistemic import check
-        check(capability)
+    _check_epistemic(args, capability, {"--min-episodes": args.min_episodes,
+                                        "--max-episodes": args.max_episodes})
     check_writable(args.out)
     _provenance(args, args.out, types=types, costs=costs, policy_options={args.policy: options})
     cluster = _connect(args)
