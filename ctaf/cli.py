@@ -7,6 +7,7 @@ calibration file, an argument) prints one line and exits with code 2.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from ctaf.errors import InputError
@@ -30,7 +31,7 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
     p = tsub.add_parser("build", help="write hazard OBJ meshes and a manifest")
     p.add_argument("--out", default="terrain_assets", help="output directory")
     p.add_argument("--levels", type=_phys_int(1), default=5, help="levels per hazard")
-    p.add_argument("--seed", type=int, default=0, help="terrain seed")
+    p.add_argument("--seed", type=_seed, default=0, help="terrain seed")
     p.set_defaults(func=_terrain_build)
 
     p = sub.add_parser("calibrate", help="run physics trials and write a calibration table")
@@ -39,7 +40,7 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--levels", type=_phys_int(2), default=5, help="levels per hazard")
     p.add_argument("--trials", type=_phys_int(1), default=40, help="trials per entry")
     p.add_argument("--workers", type=_phys_int(1), default=2)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--out", default="calibration/default.json")
     p.add_argument("--log", help="trial log JSONL (default: OUT with .trials.jsonl)")
     p.add_argument("--record", metavar="DIR", help="save a GIF of one trial per proxy x hazard")
@@ -55,16 +56,16 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file")
     p.add_argument("--sample", type=_phys_int(1), help="rerun K random entries (default all)")
     p.add_argument("--workers", type=_phys_int(1), default=2)
-    p.add_argument("--seed", type=int, default=0, help="seed choosing the sample")
+    p.add_argument("--seed", type=_seed, default=0, help="seed choosing the sample")
     p.set_defaults(func=_calibration_verify)
 
 
 def _phys_int(lo: int):
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        from ctaf.validation import _integer
+        value = _integer(text)
+        if value is None:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}")
         if value < lo:
             raise argparse.ArgumentTypeError(f"must be >= {lo}, got {value}")
         return value
@@ -173,12 +174,12 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--team", help="e.g. legged:4,wheeled:2,flying:1")
     p.set_defaults(func=_scenario_import)
     p = ssub.add_parser("generate", help="write a synthetic SubT-like course")
-    p.add_argument("--sectors", type=int, required=True, help="number of sectors (2..5000)")
+    p.add_argument("--sectors", type=_int, required=True, help="number of sectors (2..5000)")
     p.add_argument("--hazards", required=True,
                    help="passage hazard shares, e.g. stairs:0.1,rubble:0.1,shaft:0.05 (or none)")
-    p.add_argument("--artifacts", type=int, required=True,
+    p.add_argument("--artifacts", type=_int, required=True,
                    help="artifacts, one each in distinct non-base sectors (<= sectors-1)")
-    p.add_argument("--seed", type=int, default=0, help="course seed (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="course seed (default 0)")
     p.add_argument("--team", help="e.g. legged:1,wheeled:1 (the default)")
     p.add_argument("--name", help="scenario name (default generated-N-sSEED)")
     p.add_argument("-o", "--out", required=True, help="scenario TOML to write")
@@ -189,7 +190,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--policy", default="naive",
                      choices=POLICY_NAMES)
     sim.add_argument("--episodes", type=_positive_int, default=100)
-    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--seed", type=_seed, default=0)
     sim.add_argument("--workers", type=_positive_int, default=1)
     sim.add_argument("--team", help="replace the team, e.g. legged:1,wheeled:1")
     _add_events_option(sim)
@@ -199,7 +200,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     _add_epistemic_option(sim)
     sim.add_argument("--iterations", type=_positive_int, help="mcts: iterations per decision")
     sim.add_argument("--depth", type=_positive_int, help="mcts: tree depth (default: horizon)")
-    sim.add_argument("--max-time", type=float, help="mcts: seconds per decision")
+    sim.add_argument("--max-time", type=_positive_float, help="mcts: seconds per decision")
     sim.add_argument("--mcts", action="append", metavar="KEY=VALUE",
                      help="mcts: any DPWConfig field, e.g. min_autonomous_success=0.5 "
                           "(repeatable; see docs/planner.md)")
@@ -211,7 +212,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("scenario")
     cmp_.add_argument("--policies", default="supervision,naive,random")
     cmp_.add_argument("--episodes", type=_positive_int, default=1000)
-    cmp_.add_argument("--seed", type=int, default=0)
+    cmp_.add_argument("--seed", type=_seed, default=0)
     cmp_.add_argument("--workers", type=_positive_int, default=1)
     cmp_.add_argument("--team")
     _add_events_option(cmp_)
@@ -234,7 +235,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
 
     pl = sub.add_parser("plan", help="nominal deployment plan and contingencies")
     pl.add_argument("scenario", nargs="?", default="urban")
-    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--seed", type=_seed, default=0)
     pl.add_argument("-o", "--out", default="plan.png")
     pl.add_argument("--tries", type=_positive_int, default=50,
                     help="seeds tried for a nominal episode without a robot lost")
@@ -247,7 +248,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p = esub.add_parser("table1", help="the paper's Table I on urban (4 policies)")
     p.add_argument("--episodes", type=_positive_int, default=1000)
     p.add_argument("--workers", type=_positive_int, default=1)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--out", default="out/table1")
     p.add_argument("--iterations", type=_positive_int, help="mcts iterations per decision")
     _add_mcts_option(p)
@@ -268,9 +269,9 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
                         help="which team to build: every composition within a budget, raced")
     p.add_argument("scenario")
     p.add_argument("--types", required=True, help="robot types to combine, e.g. legged,wheeled")
-    p.add_argument("--max-robots", type=int, required=True, help="largest team (>= 1)")
+    p.add_argument("--max-robots", type=_positive_int, required=True, help="largest team (>= 1)")
     p.add_argument("--cost", required=True, help="cost per robot, e.g. legged=3,wheeled=1")
-    p.add_argument("--budget", type=float, help="largest team cost (default: no limit)")
+    p.add_argument("--budget", type=_nonnegative_float, help="largest team cost (default: no limit)")
     p.add_argument("--policy", default="mcts", choices=POLICY_NAMES)
     p.add_argument("--min-episodes", type=_positive_int, default=20,
                    help="episodes per team in the first round (doubled each round)")
@@ -283,7 +284,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policies", default="mcts,naive",
                    help="the first is compared with the second, paired by episode")
     p.add_argument("--episodes", type=_positive_int, default=12)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--workers", type=_positive_int, default=1)
     p.add_argument("--team", help="the team on every world (default: the importer's, "
                                   "legged:4,wheeled:2,flying:1)")
@@ -344,7 +345,7 @@ def _connect(args):
 
 def _add_team_run_options(p: argparse.ArgumentParser, out: str) -> None:
     """The options shared by the commands that run many teams (formations, the search)."""
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--workers", type=_positive_int, default=1)
     _add_events_option(p, "added to every team's scenario")
     p.add_argument("--calibration")
@@ -401,6 +402,8 @@ def _mcts_options(args) -> dict:
             if "float" not in kind and not isinstance(value, int):
                 raise InputError("argument", "--mcts", f"{key} must be an integer, "
                                  f"got {text!r}")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise InputError("argument", "--mcts", f"{key} must be finite, got {text!r}")
         options[key] = value
     try:
         make_policy("mcts", **options)
@@ -409,21 +412,51 @@ def _mcts_options(args) -> dict:
     return options
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+def _argument_type(parse, name: str):
+    """An argparse type from a :mod:`ctaf.validation` parser (its message on error)."""
+    def convert(text: str):
+        try:
+            return parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    convert.__name__ = name
+    return convert
+
+
+def _parse_float(lo: float, strict: bool):
+    def parse(text: str) -> float:
+        from ctaf.validation import finite_float
+        return finite_float(text, lo, strict)
+    return parse
+
+
+def _parse_int(text: str) -> int:
+    from ctaf.validation import _integer
+    value = _integer(text)
+    if value is None:
+        raise ValueError(f"expected an integer, got {text!r}")
     return value
+
+
+def _lazy(name: str):
+    def parse(text: str):
+        import ctaf.validation as v
+        return getattr(v, name)(text)
+    return parse
+
+
+_positive_int = _argument_type(_lazy("positive_int"), "positive integer")
+_seed = _argument_type(_lazy("seed_value"), "seed")
+_int = _argument_type(_parse_int, "integer")
+_positive_float = _argument_type(_parse_float(0.0, True), "positive number")
+_nonnegative_float = _argument_type(_parse_float(0.0, False), "number >= 0")
 
 
 def _load(spec: str, team: str | None = None, events: list[str] | None = None):
     """Load a scenario, replace its team, then add events files (checked against that team)."""
     from ctaf.world.scenario import load_scenario, with_events
     scenario = load_scenario(spec)
-    if team:
+    if team is not None:
         from ctaf.experiments.formations import team_scenario
         scenario = team_scenario(scenario, team)
     for path in events or []:
@@ -574,6 +607,8 @@ def _simulate(args) -> int:
 def _policy_list(text: str) -> list[str]:
     """A ``--policies`` list; an unknown name is one line and exit code 2."""
     policies = [p.strip() for p in text.split(",") if p.strip()]
+    if not policies:
+        raise InputError("argument", "--policies", f"no policy named in {text!r}")
     for p in policies:
         if p not in POLICY_NAMES:
             raise InputError("argument", "--policies", f"unknown policy {p!r} "
@@ -844,8 +879,50 @@ def _replay(args) -> int:
 # --- end replay command ---------------------------------------------------------
 
 
+# --- checks of every command's arguments, before any work (ctaf/validation.py) ---
+_OUTPUTS = {  # command function -> (attribute, flag, "file" or "dir")
+    "_terrain_build": [("out", "--out", "dir")],
+    "_calibrate": [("out", "--out", "file"), ("log", "--log", "file"),
+                   ("record", "--record", "dir")],
+    "_calibration_show": [("out", "-o", "file")],
+    "_scenario_show": [("out", "-o", "file")],
+    "_scenario_import": [("out", "-o", "file")],
+    "_scenario_generate": [("out", "-o", "file")],
+    "_simulate": [("json", "--json", "file"), ("log", "--log", "dir")],
+    "_compare": [("out", "--out", "dir")],
+    "_sweep": [("out", "--out", "dir")],
+    "_plan": [("out", "-o", "file")],
+    "_table1": [("out", "--out", "dir")],
+    "_formations": [("out", "--out", "dir")],
+    "_formation_search": [("out", "--out", "dir")],
+    "_subt_survey": [("out", "--out", "dir")],
+    "_report": [("out", "-o", "file")],
+    "_results_export": [("out", "-o", "file")],
+    "_replay": [("out", "-o", "file")],
+}
+_LIMITED = {"episodes": ("episodes", "--episodes"), "min_episodes": ("episodes", "--min-episodes"),
+            "max_episodes": ("episodes", "--max-episodes"), "max_robots": ("robots", "--max-robots"),
+            "sectors": ("sectors", "--sectors"), "workers": ("workers", "--workers")}
+
+
+def _check_arguments(args) -> None:
+    """Limits and output paths of the parsed arguments; outputs are created or refused now."""
+    from ctaf.validation import check_limit, output_dir, output_file
+    for attr, (key, flag) in _LIMITED.items():
+        value = getattr(args, attr, None)
+        if isinstance(value, int):
+            check_limit(key, value, "argument", flag)
+    for attr, flag, kind in _OUTPUTS.get(args.func.__name__, ()):
+        path = getattr(args, attr, None)
+        if path is not None:
+            (output_dir if kind == "dir" else output_file)(path, flag)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ctaf", description=__doc__.splitlines()[0])
+    parser.add_argument("--limit", action="append", metavar="KEY=N",
+                        help="raise a resource limit (repeatable; keys and defaults in "
+                             "docs/inputs.md), e.g. --limit episodes=5000000")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _register_mission(sub)
     _register_physics(sub)
@@ -866,6 +943,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.argv = ["ctaf", *(sys.argv[1:] if argv is None else argv)]  # for provenance.json
     try:
+        from ctaf.validation import set_limits
+        set_limits(args.limit)
+        _check_arguments(args)
         return int(args.func(args) or 0)
     except InputError as exc:
         sys.stderr.write(f"{exc}\n")

@@ -16,4 +16,5 @@ class InputError(Exception):
         self.source = str(source)
         self.field = field
         self.reason = reason
-        super().__init__(f"{self.source}: {field}: {reason}")
+        message = f"{self.source}: {field}: {reason}"
+        super().__init__(" ".join(message.splitlines()))  # always one line

@@ -29,6 +29,7 @@ from ctaf.capability.model import ROBOT_TYPES, Hazard, RobotCapability
 from ctaf.capability.prior import PriorTable
 from ctaf.capability.stats import LogisticFit, fit_logistic, jeffreys_interval
 from ctaf.errors import InputError
+from ctaf.validation import read_json
 
 FORMAT = 1
 HAZARD_NAMES = ("stairs", "rubble", "shaft", "passage")
@@ -96,16 +97,7 @@ def save(doc: dict[str, Any], path: str | Path) -> Path:
 def load(path: str | Path) -> dict[str, Any]:
     """Read and validate a calibration file; any problem raises :class:`InputError`."""
     src = str(path)
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise InputError(src, "(file)", "no such file") from None
-    except OSError as exc:
-        raise InputError(src, "(file)", f"cannot read ({exc.strerror})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(src, f"(json line {exc.lineno})", f"not valid JSON: {exc.msg}") from None
+    doc = read_json(path, "calibration file")
     validate(doc, src)
     return doc
 
@@ -116,6 +108,12 @@ def _num(src: str, field: str, value: Any, lo: float | None = None) -> float:
     if lo is not None and value < lo:
         raise InputError(src, field, f"must be >= {lo:g}, got {value!r}")
     return float(value)
+
+
+def _count(src: str, field: str, value: Any, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+        raise InputError(src, field, f"expected an integer >= {lo}, got {value!r}")
+    return value
 
 
 def validate(doc: Any, src: str) -> None:
@@ -151,23 +149,27 @@ def validate(doc: Any, src: str) -> None:
             _num(src, f"{f}.params.{k}", v)
         if FIT_PARAMETER[e["hazard"]] not in e["params"]:
             raise InputError(src, f"{f}.params.{FIT_PARAMETER[e['hazard']]}", "missing")
-        n = _num(src, f"{f}.trials", e["trials"], 1)
-        k = _num(src, f"{f}.successes", e["successes"], 0)
-        if k > n or int(n) != n or int(k) != k:
+        n = _count(src, f"{f}.trials", e["trials"], 1)
+        k = _count(src, f"{f}.successes", e["successes"], 0)
+        if k > n:
             raise InputError(src, f"{f}.successes", "must be an integer <= trials")
+        p = _num(src, f"{f}.p", e["p"], 0)
+        if abs(p - k / n) > 1e-3:
+            raise InputError(src, f"{f}.p", f"must be successes/trials ({k}/{n}), got {p!r}")
         if not isinstance(e["seed"], int) or isinstance(e["seed"], bool):
             raise InputError(src, f"{f}.seed", f"expected an integer, got {e['seed']!r}")
         for reason, count in e["failures"].items():
             if reason not in FAILURE_REASONS:
                 raise InputError(src, f"{f}.failures.{reason}", "unknown failure reason")
-            _num(src, f"{f}.failures.{reason}", count, 0)
+            _count(src, f"{f}.failures.{reason}", count, 0)
         if sum(e["failures"].values()) + k != n:
             raise InputError(src, f"{f}.failures", "successes + failures != trials")
         ci = e["ci95"]
         if not (isinstance(ci, list) and len(ci) == 2):
             raise InputError(src, f"{f}.ci95", "expected [low, high]")
-        _num(src, f"{f}.ci95[0]", ci[0], 0)
-        _num(src, f"{f}.ci95[1]", ci[1], 0)
+        lo, hi = _num(src, f"{f}.ci95[0]", ci[0], 0), _num(src, f"{f}.ci95[1]", ci[1], 0)
+        if not lo <= p <= hi <= 1:
+            raise InputError(src, f"{f}.ci95", f"must hold p within [0, 1], got {ci!r}")
     if not isinstance(doc["fits"], list):
         raise InputError(src, "fits", "expected a list")
     for i, fit in enumerate(doc["fits"]):
@@ -181,8 +183,20 @@ def validate(doc: Any, src: str) -> None:
             raise InputError(src, f"{f}.proxy", f"unknown proxy {fit['proxy']!r}")
         if fit["hazard"] not in HAZARD_NAMES:
             raise InputError(src, f"{f}.hazard", f"unknown hazard {fit['hazard']!r}")
+        if fit["parameter"] != FIT_PARAMETER[fit["hazard"]]:
+            raise InputError(src, f"{f}.parameter", f"must be "
+                             f"{FIT_PARAMETER[fit['hazard']]!r} for {fit['hazard']}, "
+                             f"got {fit['parameter']!r}")
         for key in ("intercept", "slope", "x_min", "x_max"):
             _num(src, f"{f}.{key}", fit[key])
+        if fit["x_min"] > fit["x_max"]:
+            raise InputError(src, f"{f}.x_min", "must not exceed x_max")
+        for key in ("pseudo", "x50"):
+            if fit.get(key) is not None:
+                _num(src, f"{f}.{key}", fit[key])
+    notes = doc.get("notes", [])
+    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+        raise InputError(src, "notes", "expected a list of strings")
 
 
 class CalibrationTable:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from ctaf.errors import InputError
+from ctaf.validation import safe_name
 from ctaf.experiments.metrics import (epistemic_share, fmt_ci, fmt_pct, format_table,
                                       paired_diff, summarize, write_csv)
 from ctaf.experiments.runner import run_episodes
@@ -77,6 +78,7 @@ def parse_teams(text: str, source: str = "--teams") -> dict[str, str]:
             name, _, spec = (x.strip() for x in item.partition("="))
             if not name:
                 raise InputError(source, "teams", f"{item!r} has an empty team name")
+            safe_name(name, source, "teams")  # it names the team's rows file
             if not spec:
                 raise InputError(source, name, "empty team spec")
             if name in parts:

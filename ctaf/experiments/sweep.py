@@ -38,7 +38,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -46,31 +45,19 @@ from ctaf.capability.model import DEFAULT_CAPABILITIES
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
-from ctaf.world.scenario import Scenario, _Reader, capability_rule, load_scenario, with_events
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ctaf.validation import check_limit, read_toml, safe_name
+from ctaf.world.scenario import FIELD_RULES, Scenario, check_field, load_scenario, with_events
 
 FORMAT = "ctaf-sweep/1"
 POLICIES = ("naive", "supervision", "random", "mcts")
-SCALAR_KEYS = {"comms.range_m": float, "supervisor.capacity": int,
-               "supervisor.command_time_s": float,
-               "mission.time_limit_s": float, "detection.search_probability": float,
-               "detection.pass_probability": float}
+SCALAR_KEYS = {key: kind for key, (kind, _) in FIELD_RULES.items()}
 CAPABILITY_KEYS = sorted({k for caps in DEFAULT_CAPABILITIES.values() for k in caps})
 
 
 def load_sweep(path: str | Path) -> dict:
     """Read and validate a sweep file; errors name the file and the field."""
     src = str(path)
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise InputError(src, "file", "no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(src, "toml", f"not valid TOML ({exc})") from None
+    data = read_toml(path, "sweep file")
     if data.get("format") != FORMAT:
         raise InputError(src, "format", f"must be {FORMAT!r}, got {data.get('format')!r}")
     for key in data:
@@ -79,11 +66,12 @@ def load_sweep(path: str | Path) -> dict:
             raise InputError(src, key, "unknown key")
     if not isinstance(data.get("name"), str) or not data["name"]:
         raise InputError(src, "name", "is required (a string)")
+    safe_name(data["name"], src, "name")  # it names the default output folder out/<name>
     if not isinstance(data.get("scenario"), str):
         raise InputError(src, "scenario", "is required (a built-in name or a path)")
     policies = data.get("policies", ["supervision"])
     if not isinstance(policies, list) or not policies or \
-            any(p not in POLICIES for p in policies):
+            any(not isinstance(p, str) or p not in POLICIES for p in policies):
         raise InputError(src, "policies", f"must be a list drawn from {', '.join(POLICIES)}")
     for key, least in (("episodes", 1), ("seed", 0), ("workers", 1)):
         if key in data and (not isinstance(data[key], int) or isinstance(data[key], bool)
@@ -91,7 +79,7 @@ def load_sweep(path: str | Path) -> dict:
             raise InputError(src, key, f"must be an integer >= {least}")
     events = []
     if "events" in data:
-        if not isinstance(data["events"], str) or not data["events"]:
+        if not isinstance(data["events"], str) or not data["events"].strip():
             raise InputError(src, "events", "must be the path of an events file (a string)")
         events.append(str(Path(path).parent / data["events"]))
     grid = data.get("grid", {})
@@ -106,15 +94,18 @@ def load_sweep(path: str | Path) -> dict:
                 raise InputError(src, field, "team values are --team specs (strings)")
         elif key in SCALAR_KEYS or (key.startswith("robots.")
                                     and key[7:] in CAPABILITY_KEYS):
-            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-                raise InputError(src, field, "values must be numbers")
-            if key.startswith("robots."):
-                for v in values:  # the scenario's own rule for this capability
-                    _Reader(src, {key[7:]: float(v)}, "grid.robots").get(
-                        key[7:], float, **capability_rule(key[7:]))
+            for i, v in enumerate(values):  # the scenario's own rule for this field
+                check_field(src, f"{field}[{i}]", key, v)
         else:
             raise InputError(src, field, "unknown grid parameter (known: team, "
                              + ", ".join(SCALAR_KEYS) + ", robots.<capability>)")
+    points = 1
+    for values in grid.values():
+        points *= len(values)
+    check_limit("grid", points, src, "grid")
+    for key in ("episodes", "workers"):
+        if key in data:
+            check_limit(key, data[key], src, key)
     return {"name": data["name"], "scenario": data["scenario"], "policies": policies,
             "episodes": int(data.get("episodes", 100)), "seed": int(data.get("seed", 0)),
             "grid": grid, "source": src, "workers": data.get("workers"), "events": events}

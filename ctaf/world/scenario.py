@@ -17,11 +17,7 @@ from typing import Any
 from ctaf.capability.model import (DEFAULT_CAPABILITIES, FAILURE_RATES, HAZARD_PARAMETERS,
                                    HAZARD_TYPES, ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
 from ctaf.errors import InputError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ctaf.validation import check_limit, read_toml, tomllib  # noqa: F401 (tomllib re-exported)
 
 FORMAT = "ctaf-scenario/1"
 EVENTS_FORMAT = "ctaf-events/1"
@@ -219,13 +215,7 @@ def resolve(spec: str) -> Path:
 def load_scenario(spec: str | Path) -> Scenario:
     """Load and validate a scenario from a built-in name or a TOML path."""
     path = resolve(str(spec))
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(path), "toml", f"not valid TOML ({exc})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), "file", f"cannot read ({exc})") from None
-    return parse_scenario(data, str(path))
+    return parse_scenario(read_toml(path, "scenario"), str(path))
 
 
 class _Reader:
@@ -273,9 +263,8 @@ class _Reader:
         value = self.get(key, list, default)
         if value is default and default is not ...:
             return value
-        if len(value) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                      for v in value):
-            self.fail(key, "must be a list of three numbers [x, y, z]")
+        if len(value) != 3 or not all(_number(v) and math.isfinite(v) for v in value):
+            self.fail(key, "must be a list of three finite numbers [x, y, z]")
         return tuple(float(v) for v in value)
 
     def choice(self, key: str, options: tuple[str, ...], default: Any = ...) -> str:
@@ -296,8 +285,14 @@ class _Reader:
         return " or ".join(names.get(k, k.__name__) for k in kinds)
 
 
+_LIMIT_OF = {"sectors": "sectors", "passages": "passages", "robots": "robots",
+             "events": "events"}
+
+
 def _table_list(top: _Reader, key: str, required: bool) -> list[_Reader]:
     raw = top.get(key, list, ... if required else [])
+    if key in _LIMIT_OF:
+        check_limit(_LIMIT_OF[key], len(raw), top.source, key)
     readers = []
     for i, item in enumerate(raw):
         readers.append(_Reader(top.source, item, f"{key}[{i}]"))
@@ -315,6 +310,29 @@ def capability_rule(key: str) -> dict:
     if key in FAILURE_RATES:
         return {"nonnegative": True}
     return {"positive": True}
+
+
+# The bounds of the scalar fields a sweep grid may set; parse_scenario reads the same.
+FIELD_RULES = {"mission.time_limit_s": (float, {"positive": True}),
+               "comms.range_m": (float, {"positive": True}),
+               "supervisor.capacity": (int, {"positive": True}),
+               "supervisor.command_time_s": (float, {"nonnegative": True}),
+               "detection.search_probability": (float, {"unit_interval": True}),
+               "detection.pass_probability": (float, {"unit_interval": True})}
+
+
+def check_field(source: str, where: str, dotted: str, value: Any):
+    """``value`` checked as scenario field ``dotted`` (a FIELD_RULES key or
+    ``robots.<capability>``); errors name ``where``, e.g. ``grid.comms.range_m[2]``."""
+    section, _, key = dotted.partition(".")
+    kind, rule = (float, capability_rule(key)) if section == "robots" else FIELD_RULES[dotted]
+    reader = _Reader(source, {key: value}, "")
+    reader.path = lambda _key: where
+    return reader.get(key, kind, **rule)
+
+
+def _rule(dotted: str) -> dict:
+    return FIELD_RULES[dotted][1]
 
 
 def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
@@ -493,21 +511,12 @@ def load_events(path: str | Path) -> list[dict]:
     tables as in a scenario; any other top-level key is an error.
     """
     src = str(path)
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise InputError(src, "file", "no such events file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(src, "file", f"cannot read ({exc})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(src, "toml", f"not valid TOML ({exc})") from None
-    top = _Reader(src, data, "")
+    top = _Reader(src, read_toml(path, "events file"), "")
     fmt = top.get("format", str, EVENTS_FORMAT)
     if fmt != EVENTS_FORMAT:
         top.fail("format", f"unsupported version {fmt!r} (this ctaf reads {EVENTS_FORMAT!r})")
     tables = top.get("events", list, [])
+    check_limit("events", len(tables), src, "events")
     for i, table in enumerate(tables):
         if not isinstance(table, dict):
             raise InputError(src, f"events[{i}]", "must be a table ([[events]])")
@@ -533,10 +542,12 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     if fmt != FORMAT:
         top.fail("format", f"unsupported version {fmt!r} (this ctaf reads {FORMAT!r})")
     name = top.get("name", str)
+    if not name.strip():
+        top.fail("name", "must not be empty")
     description = top.get("description", str, "")
 
     mission = _Reader(source, top.get("mission", dict), "mission")
-    time_limit = mission.get("time_limit_s", float, positive=True)
+    time_limit = mission.get("time_limit_s", float, **_rule("mission.time_limit_s"))
     horizon = mission.get("planning_horizon", int, 5, positive=True)
     default_search = mission.get("search_time_s", float, 120.0, positive=True)
     stay_time = mission.get("stay_time_s", float, 30.0, positive=True)
@@ -556,9 +567,10 @@ def parse_scenario(data: dict, source: str) -> Scenario:
             extent = (tuple(v - 1.0 for v in pos), tuple(v + 1.0 for v in pos))
         else:
             ok = (len(ext_raw) == 2 and all(isinstance(c, list) and len(c) == 3 for c in ext_raw)
-                  and all(isinstance(v, (int, float)) for c in ext_raw for v in c))
+                  and all(_number(v) and math.isfinite(v) for c in ext_raw for v in c))
             if not ok:
-                r.fail("extent_m", "must be [[xmin, ymin, zmin], [xmax, ymax, zmax]]")
+                r.fail("extent_m", "must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] "
+                       "(finite numbers)")
             lo, hi = (tuple(float(v) for v in c) for c in ext_raw)
             if any(a > b for a, b in zip(lo, hi)):
                 r.fail("extent_m", "min corner must not exceed max corner")
@@ -627,7 +639,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     defaults = CommsSpec()
     comms = CommsSpec(
         model=c.choice("model", COMMS_MODELS, "geometric"),
-        range_m=c.get("range_m", float, defaults.range_m, positive=True),
+        range_m=c.get("range_m", float, defaults.range_m, **_rule("comms.range_m")),
         line_of_sight=c.get("line_of_sight", bool, True),
         tx_power_dbm=c.get("tx_power_dbm", float, defaults.tx_power_dbm),
         noise_floor_dbm=c.get("noise_floor_dbm", float, defaults.noise_floor_dbm),
@@ -640,13 +652,14 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     c.finish()
 
     sup = _Reader(source, top.get("supervisor", dict, {}), "supervisor")
-    capacity = sup.get("capacity", int, 1, positive=True)
-    command_s = sup.get("command_time_s", float, 0.0, nonnegative=True)
+    capacity = sup.get("capacity", int, 1, **_rule("supervisor.capacity"))
+    command_s = sup.get("command_time_s", float, 0.0, **_rule("supervisor.command_time_s"))
     sup.finish()
 
     det = _Reader(source, top.get("detection", dict, {}), "detection")
-    pass_p = det.get("pass_probability", float, 0.3, unit_interval=True)
-    search_p = det.get("search_probability", float, 0.9, unit_interval=True)
+    pass_p = det.get("pass_probability", float, 0.3, **_rule("detection.pass_probability"))
+    search_p = det.get("search_probability", float, 0.9,
+                       **_rule("detection.search_probability"))
     det.finish()
 
     robots: list[RobotSpec] = []
@@ -656,6 +669,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     if not robots:
         top.fail("robots", "the team needs at least one robot")
     event_tables = top.get("events", list, [])
+    check_limit("events", len(event_tables), source, "events")
     top.finish()
 
     scenario = Scenario(name=name, description=description, source=source,

@@ -21,6 +21,7 @@ import numpy as np
 import tomli_w
 
 from ctaf.errors import InputError
+from ctaf.validation import check_regular, read_bytes, read_text
 from ctaf.world.team import parse_team
 
 FORMAT = "ctaf-scenario/1"
@@ -119,10 +120,7 @@ def normalize_tile_name(name: str) -> str:
 def load_tile_types(path: str | Path) -> dict[str, TileType]:
     """Read tile_types.csv into a map from normalized tile name to :class:`TileType`."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), "file", f"cannot read ({exc})") from None
+    text = read_text(path)
     reader = csv.DictReader(text.splitlines())
     needed = ("tile_type", "connection_type", "circuit_type", "connection_points_local_xyz_m")
     missing = [c for c in needed if c not in (reader.fieldnames or [])]
@@ -167,10 +165,7 @@ def parse_dot(path: str | Path, warnings: list[str]) -> _World:
     """Parse a dot_generator visibility graph (vertices with labels, ``--`` edges)."""
     path = Path(path)
     src = str(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(src, "file", f"cannot read ({exc})") from None
+    text = read_text(path)
     # Blank out comments but keep newlines so line numbers stay right.
     text = _COMMENT.sub(lambda m: "\n" * m.group(0).count("\n"), text)
     world = _World()
@@ -289,7 +284,7 @@ def parse_sdf(path: str | Path, warnings: list[str] | None = None) -> list[_Incl
     path = Path(path)
     src = str(path)
     try:
-        root = ET.parse(path).getroot()
+        root = ET.fromstring(read_bytes(path))
     except ET.ParseError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else "?"
         raise InputError(src, f"line {line}", f"not valid XML ({exc})") from None
@@ -585,23 +580,22 @@ def import_subt(dot_path: str | Path, sdf_path: str | Path | None = None,
     warnings: list[str] = []
     dot_path = Path(dot_path)
     dsrc = str(dot_path)
-    if not dot_path.is_file():
-        raise InputError(dsrc, "file", "no such file")
+    check_regular(dot_path, "file")
     if sdf_path is None:
         candidate = dot_path.with_suffix(".sdf")
         sdf_path = candidate if candidate.is_file() else None
         if sdf_path is None:
             warnings.append(f"{dsrc}: no {candidate.name} next to it; {_NO_SDF} there "
                             "are no tile poses, artifacts or rubble")
-    elif not Path(sdf_path).is_file():
-        raise InputError(str(sdf_path), "file", "no such file")
+    else:
+        check_regular(sdf_path, "file")
     if tile_types_path is None:
         tile_types_path = _find_tile_types(dot_path)
         if tile_types_path is None:
             warnings.append(f"{dsrc}: no tile_types.csv in its directory or above; every "
                             "tile is treated as a type missing from tile_types.csv")
-    elif not Path(tile_types_path).is_file():
-        raise InputError(str(tile_types_path), "file", "no such file")
+    else:
+        check_regular(tile_types_path, "file")
     tile_types = load_tile_types(tile_types_path) if tile_types_path else {}
     if isinstance(team, str) or team is None:
         robots = parse_team(DEFAULT_TEAM if team is None else team)

@@ -6,6 +6,7 @@ import re
 
 from ctaf.capability.model import ROBOT_TYPES
 from ctaf.errors import InputError
+from ctaf.validation import check_limit
 
 _ITEM = re.compile(r"^([A-Za-z]+)(?::(\S+))?$")
 
@@ -46,10 +47,12 @@ def parse_team(spec: str, source: str = "--team") -> list[dict]:
                              f"(known: {', '.join(ROBOT_TYPES)})")
         if count_text is None:
             count = 1
-        elif count_text.isdigit() and int(count_text) > 0:
+        elif count_text.isascii() and count_text.isdigit() and len(count_text) <= 30 \
+                and int(count_text) > 0:
             count = int(count_text)
         else:
             raise InputError(source, field, f"count {count_text!r} must be a positive integer")
+        check_limit("robots", len(robots) + count, source, "team")
         for _ in range(count):
             counters[rtype] = counters.get(rtype, 0) + 1
             robots.append({"id": f"{rtype}{counters[rtype]}", "type": rtype, "start_s": 0.0})

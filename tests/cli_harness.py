@@ -1,0 +1,77 @@
+"""Run ``ctaf`` in this process with its output captured and a time limit.
+
+The fuzz tests and the bad-input corpus call :func:`run_cli` instead of starting
+a subprocess per case, so thousands of cases fit in a few minutes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import signal
+import traceback
+from dataclasses import dataclass
+
+from ctaf import cli
+
+
+class CaseTimeout(Exception):
+    """A case ran past its time limit (a hang or a blow-up)."""
+
+
+@dataclass
+class Outcome:
+    code: int | None
+    out: str
+    err: str
+    crash: str = ""  # a traceback when ctaf raised instead of exiting
+
+    @property
+    def error_lines(self) -> list[str]:
+        """stderr lines that are not warnings."""
+        return [ln for ln in self.err.splitlines() if not ln.startswith("warning: ")]
+
+
+def _alarm(signum, frame):
+    raise CaseTimeout()
+
+
+def run_cli(argv: list[str], timeout_s: float = 20.0) -> Outcome:
+    """``cli.main(argv)`` with stdout/stderr captured; a crash or timeout is recorded."""
+    out, err = io.StringIO(), io.StringIO()
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, timeout_s)
+    code, crash = None, ""
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = cli.main(list(argv))
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else 1
+    except CaseTimeout:
+        crash = f"timeout after {timeout_s:g} s"
+    except BaseException:  # noqa: BLE001 - any escape is the failure being tested for
+        crash = traceback.format_exc()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    return Outcome(code, out.getvalue(), err.getvalue(), crash)
+
+
+def assert_clean_refusal(outcome: Outcome, *needles: str) -> None:
+    """Exit 2, exactly one error line holding every needle, no traceback."""
+    assert not outcome.crash, outcome.crash
+    assert outcome.code == 2, (outcome.code, outcome.err, outcome.out[-500:])
+    lines = outcome.error_lines
+    assert len(lines) == 1, outcome.err
+    assert "Traceback" not in outcome.err
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def assert_clean(outcome: Outcome) -> None:
+    """Exit 0, or exit 2 with one line; never a traceback or a hang."""
+    assert not outcome.crash, outcome.crash
+    assert outcome.code in (0, 2), (outcome.code, outcome.err)
+    if outcome.code == 2:
+        assert len(outcome.error_lines) == 1, outcome.err
