@@ -940,7 +940,10 @@ def main(argv: list[str] | None = None) -> int:
     warnings.formatwarning = _one_line_warning
     warnings.simplefilter("once")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a bad argument (one line written) or --help
+        return exc.code if isinstance(exc.code, int) else 2
     args.argv = ["ctaf", *(sys.argv[1:] if argv is None else argv)]  # for provenance.json
     try:
         from ctaf.validation import set_limits

@@ -18,7 +18,6 @@ import os
 import re
 import stat
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -103,7 +102,7 @@ def check_regular(path: str | Path, what: str = "file") -> bool:
     try:
         info = os.stat(path)
     except FileNotFoundError:
-        raise InputError(src, "file", f"no such {what}") from None
+        raise InputError(src, "file", f"no such file ({what})") from None
     except OSError as exc:
         raise InputError(src, "file", f"cannot read ({exc.strerror or exc})") from None
     if stat.S_ISDIR(info.st_mode):
@@ -179,38 +178,33 @@ def check_depth(value: Any, source: str, depth: int = 0) -> None:
 
 # --- outputs ---------------------------------------------------------------------
 def output_file(path: str | Path, flag: str) -> Path:
-    """A file path that can be written: its folder created, never a folder itself."""
+    """A file path that can be written now: its folder exists, it is not a folder."""
     out = Path(path)
     if str(path) == "" or out.is_dir():
         raise InputError("argument", flag, f"{str(path)!r} is a folder, not a file")
     if out.exists() and not out.is_file():
         raise InputError("argument", flag, f"{out} is not a regular file")
-    _writable_folder(out.parent, flag)
-    if out.exists() and not os.access(out, os.W_OK):
+    folder = out.parent
+    if not folder.is_dir():
+        raise InputError("argument", flag, f"folder {folder} does not exist")
+    if not os.access(folder, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
         raise InputError("argument", flag, f"cannot write to {out}")
     return out
 
 
 def output_dir(path: str | Path, flag: str) -> Path:
-    """An output folder, created now and checked writable (else InputError)."""
+    """An output folder that exists or can be created (nothing is created here)."""
     out = Path(path)
     if str(path) == "":
         raise InputError("argument", flag, "empty folder name")
-    _writable_folder(out, flag)
+    existing = out
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError("argument", flag, f"{existing} exists and is not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise InputError("argument", flag, f"cannot write to {existing}")
     return out
-
-
-def _writable_folder(folder: Path, flag: str) -> None:
-    if folder.exists() and not folder.is_dir():
-        raise InputError("argument", flag, f"{folder} exists and is not a folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-test-")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise InputError("argument", flag, f"cannot write to {folder} "
-                         f"({exc.strerror or exc})") from None
 
 
 _SAFE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+=-]{0,99}")

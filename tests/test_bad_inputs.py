@@ -104,11 +104,20 @@ def test_json_onto_a_folder_is_refused_before_any_episode(tmp_path):
     assert time.perf_counter() - start < 5
 
 
-def test_json_into_a_missing_folder_is_created(tmp_path):
+def test_json_into_a_missing_folder_is_refused_before_any_episode(tmp_path):
     target = tmp_path / "new" / "deeper" / "s.json"
-    out = run_cli(["simulate", scenario_file(tmp_path), "--episodes", "2", "--json", str(target)])
-    assert out.code == 0, out.err
-    assert json.loads(target.read_text())["episodes"] == 2
+    out = run_cli(["simulate", "urban", "--episodes", "100000", "--json", str(target)])
+    assert_clean_refusal(out, "--json", "does not exist")
+
+
+def test_output_folders_are_checked_not_created_on_bad_input(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    out = run_cli(["compare", "urban", "--out", str(blocker / "sub")])
+    assert_clean_refusal(out, "--out", "not a folder")
+    out = run_cli(["compare", "nope.toml", "--out", str(tmp_path / "o")])
+    assert_clean_refusal(out, "nope.toml")
+    assert not (tmp_path / "o").exists()
 
 
 def test_output_onto_a_folder(tmp_path):

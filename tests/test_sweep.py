@@ -104,7 +104,7 @@ def test_failure_rate_grid_values_may_be_zero(tmp_path, values, ok):
     else:
         with pytest.raises(InputError) as err:
             load_sweep(path)
-        assert err.value.field == "grid.robots.mobility_failure_rate_per_h"
+        assert err.value.field == "grid.robots.mobility_failure_rate_per_h[0]"
 
 
 def test_capability_grid_values_obey_the_scenario_rules(tmp_path):
@@ -112,7 +112,7 @@ def test_capability_grid_values_obey_the_scenario_rules(tmp_path):
     path.write_text(SPEC + '"robots.perception" = [0.5, 1.5]\n')
     with pytest.raises(InputError) as err:
         load_sweep(path)
-    assert err.value.field == "grid.robots.perception" and "[0, 1]" in err.value.reason
+    assert err.value.field == "grid.robots.perception[1]" and "[0, 1]" in err.value.reason
 
 
 EVENT = '[[events]]\ntime_s = 100\nkind = "mobility_failure"\nrobot = "legged1"\n'

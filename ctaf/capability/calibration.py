@@ -154,8 +154,8 @@ def validate(doc: Any, src: str) -> None:
         if k > n:
             raise InputError(src, f"{f}.successes", "must be an integer <= trials")
         p = _num(src, f"{f}.p", e["p"], 0)
-        if abs(p - k / n) > 1e-3:
-            raise InputError(src, f"{f}.p", f"must be successes/trials ({k}/{n}), got {p!r}")
+        if p > 1:
+            raise InputError(src, f"{f}.p", f"must be within [0, 1], got {p!r}")
         if not isinstance(e["seed"], int) or isinstance(e["seed"], bool):
             raise InputError(src, f"{f}.seed", f"expected an integer, got {e['seed']!r}")
         for reason, count in e["failures"].items():
@@ -168,8 +168,8 @@ def validate(doc: Any, src: str) -> None:
         if not (isinstance(ci, list) and len(ci) == 2):
             raise InputError(src, f"{f}.ci95", "expected [low, high]")
         lo, hi = _num(src, f"{f}.ci95[0]", ci[0], 0), _num(src, f"{f}.ci95[1]", ci[1], 0)
-        if not lo <= p <= hi <= 1:
-            raise InputError(src, f"{f}.ci95", f"must hold p within [0, 1], got {ci!r}")
+        if not lo <= hi <= 1:
+            raise InputError(src, f"{f}.ci95", f"must be [low, high] within [0, 1], got {ci!r}")
     if not isinstance(doc["fits"], list):
         raise InputError(src, "fits", "expected a list")
     for i, fit in enumerate(doc["fits"]):
