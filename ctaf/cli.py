@@ -759,6 +759,8 @@ def _sweep(args) -> int:
     _check_backend(args)
     spec = load_sweep(args.spec)
     out = args.out or f"out/{spec['name']}"
+    from ctaf.validation import output_dir
+    output_dir(out, "--out")
     events = args.events or []
     point_scenarios(spec, events)  # every point's team and events, before any episode
     _provenance(args, out, spec=spec)
@@ -923,6 +925,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--limit", action="append", metavar="KEY=N",
                         help="raise a resource limit (repeatable; keys and defaults in "
                              "docs/inputs.md), e.g. --limit episodes=5000000")
+    parser.add_argument("--fresh", action="store_true",
+                        help="start over when a result store in the output folder holds "
+                             "rows of another configuration (it is moved to *.old) instead "
+                             "of refusing it")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _register_mission(sub)
     _register_physics(sub)
@@ -946,8 +952,9 @@ def main(argv: list[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     args.argv = ["ctaf", *(sys.argv[1:] if argv is None else argv)]  # for provenance.json
     try:
-        from ctaf.validation import set_limits
+        from ctaf.validation import set_limits, start_fresh
         set_limits(args.limit)
+        start_fresh(args.fresh)
         _check_arguments(args)
         return int(args.func(args) or 0)
     except InputError as exc:
@@ -960,6 +967,10 @@ def main(argv: list[str] | None = None) -> int:
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:  # limits and --fresh hold for this call only (main may run in-process again)
+        from ctaf.validation import set_limits, start_fresh
+        set_limits(None)
+        start_fresh(False)
 
 
 if __name__ == "__main__":

@@ -49,6 +49,19 @@ LIMITS = {
     "file_mb": Limit(64, "MB in one input file"),
     "workers": Limit(256, "parallel workers"),
 }
+_fresh = {"on": False}  # ctaf --fresh: a result store of another configuration is moved aside
+
+
+def start_fresh(on: bool) -> None:
+    """Whether a result store of another configuration is moved aside (True) or refused."""
+    _fresh["on"] = bool(on)
+
+
+def fresh_stores() -> bool:
+    """The setting of :func:`start_fresh`."""
+    return _fresh["on"]
+
+
 MAX_DEPTH = 32  # nesting of tables and lists in an input file (not a user limit)
 _current: dict[str, int] = {}
 

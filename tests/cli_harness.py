@@ -10,6 +10,7 @@ import contextlib
 import io
 import signal
 import traceback
+import warnings
 from dataclasses import dataclass
 
 from ctaf import cli
@@ -43,11 +44,14 @@ def run_cli(argv: list[str], timeout_s: float = 20.0) -> Outcome:
     signal.setitimer(signal.ITIMER_REAL, timeout_s)
     code, crash = None, ""
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
+                warnings.catch_warnings(record=True) as caught:
             try:
                 code = cli.main(list(argv))
             except SystemExit as exc:
                 code = exc.code if isinstance(exc.code, int) else 1
+        for w in caught:  # as the CLI prints them outside pytest
+            err.write(f"warning: {w.message}\n")
     except CaseTimeout:
         crash = f"timeout after {timeout_s:g} s"
     except BaseException:  # noqa: BLE001 - any escape is the failure being tested for

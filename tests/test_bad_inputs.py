@@ -264,3 +264,37 @@ def test_formation_team_names_cannot_leave_the_output_folder(tmp_path):
                    "--teams", "../../evil=legged:1", "--out", str(tmp_path / "o")])
     assert_clean_refusal(out, "--teams")
     assert not any(tmp_path.parent.glob("evil*"))
+
+
+# --- result stores (issue 26 part 4) --------------------------------------------------
+def _compare(out: Path, *extra: str) -> list[str]:
+    return ["compare", "urban", "--policies", "naive", "--episodes", "4", "--out", str(out),
+            *extra]
+
+
+def test_foreign_store_lines_are_dropped_with_a_count(tmp_path):
+    out = tmp_path / "o"
+    first = run_cli(_compare(out))
+    assert first.code == 0, first.err
+    store = out / "rows.jsonl"
+    rows = store.read_bytes()
+    with open(store, "ab") as fh:
+        fh.write(b'{}\nnull\n7\n\xff\xfe not utf-8\n{"policy": "naive", "seed": 0}\n[1, 2]\n')
+    again = run_cli(_compare(out))
+    assert again.code == 0, again.err
+    assert "dropped 6 lines that are not result rows (4 kept)" in again.err
+    assert store.read_bytes() == rows  # repaired, and nothing ran again
+    assert again.out == first.out
+
+
+def test_a_store_of_another_configuration_needs_fresh(tmp_path):
+    out = tmp_path / "o"
+    assert run_cli(_compare(out)).code == 0
+    before = (out / "rows.jsonl").read_bytes()
+    refused = run_cli(_compare(out, "--team", "legged:2"))
+    assert_clean_refusal(refused, "rows.jsonl", "another configuration", "--fresh")
+    assert (out / "rows.jsonl").read_bytes() == before
+    fresh = run_cli(["--fresh", *_compare(out, "--team", "legged:2")])
+    assert fresh.code == 0, fresh.err
+    assert (out / "rows.jsonl.old").read_bytes() == before
+    assert len((out / "rows.jsonl").read_text().splitlines()) == 4

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -11,11 +9,7 @@ from hypothesis import strategies as st
 from ctaf.errors import InputError
 from ctaf.mission.actions import GUIDED, Action, respects_supervisor
 from ctaf.world.scenario import parse_scenario
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ctaf.validation import tomllib
 
 from conftest import MINIMAL
 

@@ -233,7 +233,8 @@ def test_mcts_results_do_not_depend_on_the_listing_order(urban):
 def test_the_order_sectors_and_passages_are_listed_in_changes_nothing(tmp_path):
     """The same course written with sectors, passages and events in another order."""
     import tomli_w
-    from ctaf.world.scenario import resolve, tomllib
+    from ctaf.validation import tomllib
+    from ctaf.world.scenario import resolve
     data = tomllib.loads(resolve("urban").read_text())
     data["events"] = [
         {"kind": "mobility_failure", "robot": "any", "time_s": {"uniform": [100.0, 900.0]}},

@@ -64,7 +64,7 @@ def big():
     """Urban with a 7-robot team (capacity 1)."""
     from ctaf.world.team import parse_team
     sc = load_scenario("urban")
-    import tomllib
+    from ctaf.validation import tomllib
     from ctaf.world.scenario import resolve
     data = tomllib.loads(resolve("urban").read_text())
     data["robots"] = parse_team("legged:4,wheeled:2,flying:1")

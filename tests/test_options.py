@@ -395,7 +395,7 @@ def test_goal_option_policy_answers_primitive_actions_in_the_world(urban):
 def test_goal_option_policy_handles_timed_events_and_late_deployment():
     """A collapse, a sensor failure and a late robot: the policy replans and never
     moves over the collapsed stairs once they are gone."""
-    import tomllib
+    from ctaf.validation import tomllib
 
     from ctaf.world.scenario import parse_scenario, resolve
     data = tomllib.loads(resolve("urban").read_text())

@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import stats
 
+from ctaf.errors import InputError
 from ctaf.experiments.runner import ResultsStore, run_episodes
 from ctaf.mission.actions import FRONTIER_ACTION, GUIDED, SEARCH_ACTION, STAY_ACTION, Action
 from ctaf.mission.model import MissionModel
@@ -17,6 +19,7 @@ from ctaf.planning.baselines import BASELINES
 from ctaf.planning.policy import Policy
 from ctaf.planning.registry import make_policy
 from ctaf.sim.world import run_episode
+from ctaf.validation import start_fresh
 from ctaf.world.scenario import load_scenario
 
 from conftest import MINIMAL, step_until_idle, write_toml
@@ -230,10 +233,18 @@ def test_store_is_not_reused_for_another_scenario(urban, tmp_path):
     store = tmp_path / "rows.jsonl"
     first = run_episodes(urban, "naive", 20, seed=1, store=store)
     short = replace(urban, time_limit_s=60.0)
-    second = run_episodes(short, "naive", 20, seed=1, store=store)
+    with pytest.raises(InputError, match="another configuration"):
+        run_episodes(short, "naive", 20, seed=1, store=store)
+    start_fresh(True)
+    try:
+        with pytest.warns(UserWarning, match="moved to"):
+            second = run_episodes(short, "naive", 20, seed=1, store=store)
+    finally:
+        start_fresh(False)
     assert all(r["mission_time_s"] <= 60.0 for r in second)
     assert first != second
-    assert len(store.read_text().splitlines()) == 40
+    assert len(store.read_text().splitlines()) == 20
+    assert len(Path(f"{store}.old").read_text().splitlines()) == 20
 
 
 @pytest.mark.parametrize("args,field", [

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from collections import Counter
 from pathlib import Path
 
 import pytest
+
+from ctaf.validation import tomllib
 
 from ctaf.errors import InputError
 from ctaf.world.subt import import_subt, write_scenario
@@ -244,13 +245,15 @@ def test_output_has_only_documented_keys(imported, tmp_path):
 
 
 def _all_dots():
-    return sorted(WORLDS.rglob("*.dot")) if WORLDS.is_dir() else []
+    # without the data, one placeholder case that fails in the subt_worlds fixture (an
+    # empty parameter set would be skipped)
+    return sorted(WORLDS.rglob("*.dot")) if WORLDS.is_dir() else [WORLDS / "missing.dot"]
 
 
 @needs_data
 @pytest.mark.parametrize("dot", _all_dots(), ids=lambda p: p.stem)
 def test_every_shared_world_loads(dot, tmp_path):
-    scenario_mod = pytest.importorskip("ctaf.world.scenario")
+    import ctaf.world.scenario as scenario_mod
     data, _ = import_subt(dot)
     out = tmp_path / f"{dot.stem}.toml"
     write_scenario(data, out)

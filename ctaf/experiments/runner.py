@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable
@@ -26,9 +27,11 @@ from typing import Any, Iterable
 from joblib import Parallel, delayed, parallel_config
 
 from ctaf.capability.defaults import load_model
+from ctaf.errors import InputError
 from ctaf.mission.model import MissionModel
 from ctaf.planning.registry import make_policy
 from ctaf.seeding import episode_rng
+from ctaf.validation import check_regular, fresh_stores
 from ctaf.world.scenario import Scenario
 
 
@@ -86,22 +89,50 @@ def _run_chunk(scenario: Scenario, specs: list[EpisodeSpec], log_dir: str | None
     return rows
 
 
-def read_store(path: str | Path) -> dict[tuple, dict]:
-    """The rows of a JSONL store by (run, policy, seed, index), the last one written
-    winning; a line cut short by a kill is skipped (its episode runs again)."""
+ROW_KEYS = {"policy": str, "seed": int, "index": int}
+def is_row(value) -> bool:
+    """Whether a parsed store line is a result row (keys, types and metrics)."""
+    from ctaf.experiments.metrics import METRICS
+    if not isinstance(value, dict):
+        return False
+    if any(not isinstance(value.get(k), t) or isinstance(value.get(k), bool)
+           for k, t in ROW_KEYS.items()):
+        return False
+    if not isinstance(value.get("run", ""), str):
+        return False
+    return all(isinstance(value.get(m), (int, float)) and not isinstance(value.get(m), bool)
+               for m in METRICS)
+
+
+def scan_store(path: str | Path) -> tuple[dict[tuple, dict], list[bytes], int]:
+    """(rows by key, the good lines, the count of foreign lines) of a JSONL store.
+
+    A foreign line is one that is not UTF-8 JSON of a result row (:func:`is_row`);
+    a line cut short by a kill is foreign too (its episode runs again).
+    """
     rows: dict[tuple, dict] = {}
-    with open(path) as fh:
-        for line in fh:
-            line = line.strip()
-            if not line:
+    good: list[bytes] = []
+    foreign = 0
+    with open(path, "rb") as fh:
+        for raw in fh:
+            if not raw.strip():
                 continue
             try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
+                row = json.loads(raw.decode("utf-8"))
+            except (UnicodeDecodeError, ValueError, RecursionError):
+                row = None
+            if not is_row(row):
+                foreign += 1
                 continue
-            rows[(row.get("run", ""), row.get("policy"), row.get("seed"),
-                  row.get("index"))] = row
-    return rows
+            good.append(raw if raw.endswith(b"\n") else raw + b"\n")
+            rows[(row.get("run", ""), row["policy"], row["seed"], row["index"])] = row
+    return rows, good, foreign
+
+
+def read_store(path: str | Path) -> dict[tuple, dict]:
+    """The rows of a JSONL store by (run, policy, seed, index), the last one written
+    winning; foreign lines (:func:`scan_store`) are skipped."""
+    return scan_store(path)[0]
 
 
 class ResultsStore:
@@ -111,18 +142,43 @@ class ResultsStore:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
 
-    def load(self) -> dict[tuple, dict]:
+    def load(self, run: str | None = None, policy: str | None = None) -> dict[tuple, dict]:
+        """The stored rows, foreign lines dropped from the file with a warning.
+
+        With ``run`` and ``policy``: rows of ``policy`` under another fingerprint mean
+        the store is from another configuration; it is refused (InputError) unless
+        ``ctaf --fresh`` (:func:`ctaf.validation.start_fresh`) moves it aside to ``*.old``.
+        """
         if not self.path.exists():
             return {}
-        self._drop_partial_tail()
-        return read_store(self.path)
+        check_regular(self.path, "result store")
+        rows, good, foreign = scan_store(self.path)
+        if foreign:
+            self._rewrite(good)
+            warnings.warn(f"{self.path}: dropped {foreign} line{'s' * (foreign > 1)} that "
+                          f"{'are' if foreign > 1 else 'is'} not result rows "
+                          f"({len(good)} kept)", stacklevel=2)
+        if run is not None and any(k[1] == policy and k[0] != run for k in rows):
+            if not fresh_stores():
+                raise InputError(str(self.path), "run", f"holds {policy} rows of another "
+                                 "configuration (scenario, team, options or calibration); "
+                                 "rerun with ctaf --fresh to start over, or use another "
+                                 "output folder")
+            aside = self.path.with_name(self.path.name + ".old")
+            os.replace(self.path, aside)
+            warnings.warn(f"{self.path}: rows of another configuration moved to {aside} "
+                          "(--fresh)", stacklevel=2)
+            return {}
+        return rows
 
-    def _drop_partial_tail(self) -> None:
-        """Cut a last line left unfinished by a kill, so appends start clean."""
-        data = self.path.read_bytes()
-        if data and not data.endswith(b"\n"):
-            with open(self.path, "r+b") as fh:
-                fh.truncate(data.rfind(b"\n") + 1)
+    def _rewrite(self, lines: list[bytes]) -> None:
+        """Replace the file with ``lines`` atomically."""
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with open(tmp, "wb") as fh:
+            fh.writelines(lines)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, self.path)
 
     def append(self, rows: Iterable[dict]) -> None:
         with open(self.path, "a") as fh:
@@ -168,7 +224,7 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
              for k in range(episodes)]
     results_store = ResultsStore(store) if store else None
     run = run_fingerprint(scenario, policy, options, calibration, prior, epistemic)
-    done = results_store.load() if results_store else {}
+    done = results_store.load(run, policy) if results_store else {}
     todo = [s for s in specs if (run, s.policy, s.seed, s.index) not in done]
     if log_dir:
         Path(log_dir).mkdir(parents=True, exist_ok=True)
@@ -234,7 +290,6 @@ def use_cluster(backend: str, address: str | None = None):
             a local cluster when None) or "ray" (needs ``ray``; ``address`` of a Ray
             head, or a local Ray when None).
     """
-    from ctaf.errors import InputError
     if backend == "dask":
         try:
             from dask.distributed import Client

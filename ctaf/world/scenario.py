@@ -7,7 +7,6 @@ naming the file and the field.
 from __future__ import annotations
 
 import math
-import sys
 import warnings
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -17,7 +16,7 @@ from typing import Any
 from ctaf.capability.model import (DEFAULT_CAPABILITIES, FAILURE_RATES, HAZARD_PARAMETERS,
                                    HAZARD_TYPES, ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
 from ctaf.errors import InputError
-from ctaf.validation import check_limit, read_toml, tomllib  # noqa: F401 (tomllib re-exported)
+from ctaf.validation import check_limit, read_toml
 
 FORMAT = "ctaf-scenario/1"
 EVENTS_FORMAT = "ctaf-events/1"
