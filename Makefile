@@ -1,12 +1,12 @@
 # ctaf: two commands do all the set-up on a fresh machine.
 #   make demo   create .venv, install, run Table I on the urban case study and print it
-#   make test   create .venv, install, run the whole test suite (slow tests included)
+#   make test   create .venv, install, lint (ruff), run the whole test suite (slow tests included)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench clean
+.PHONY: demo lint test test-fast bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,10 +18,13 @@ demo: $(STAMP)
 	$(BIN)/ctaf scenario check urban
 	$(BIN)/ctaf experiment table1 --episodes 1000 --workers 2 --out out/table1
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+test: $(STAMP) lint
 	$(BIN)/python -m pytest -q
 
-test-fast: $(STAMP)
+test-fast: $(STAMP) lint
 	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: $(STAMP)

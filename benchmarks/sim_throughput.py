@@ -1,4 +1,5 @@
-"""Simulation throughput per core (CPU time): episodes/s (urban and a >=100-sector SubT world) and raw MDP steps/s.
+"""Simulation throughput per core (CPU time): episodes/s (urban and a >=100-sector SubT world)
+and raw MDP steps/s.
 
 Targets (issue 2): urban >= 1000 episodes/s per core; a SubT-size world (>= 100
 sectors, 7 robots) >= 50 episodes/s per core; both under the naive policy.

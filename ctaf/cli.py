@@ -219,7 +219,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--calibration")
     cmp_.add_argument("--prior", action="store_true")
     _add_epistemic_option(cmp_)
-    cmp_.add_argument("--out", help="folder for compare.csv, compare.md, paired.csv, compare.png and rows.jsonl")
+    cmp_.add_argument("--out", help="folder for compare.csv, compare.md, paired.csv, "
+                                     "compare.png and rows.jsonl")
     _add_mcts_option(cmp_)
     cmp_.set_defaults(func=_compare)
 

@@ -288,7 +288,7 @@ def test_supervisor_constraint_never_broken(big, capacity):
             for loc in locs:
                 visited |= 1 << int(loc)
             state = model.belief(model.initial_state())._replace(
-                visited=visited, robots=tuple(RobotState(int(l), 3, 0) for l in locs))
+                visited=visited, robots=tuple(RobotState(int(loc), 3, 0) for loc in locs))
             fixed = {0: Action(GUIDED, model.rules.guided_targets(state, 0)[0])} \
                 if trial % 2 else {}
             options = sampler.options(model, state, fixed)

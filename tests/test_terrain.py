@@ -52,7 +52,8 @@ def test_rubble_heights_and_extent():
         field = t.course.geometry["field_x"]
         above = v[v[:, 2] > 1e-6]
         assert above[:, 0].min() >= field[0] - 0.3 and above[:, 0].max() <= field[1] + 0.3
-    assert rubble(0.1, 0.6, seed=0).course.geometry["count"] > rubble(0.1, 0.2, seed=0).course.geometry["count"]
+    dense, sparse = rubble(0.1, 0.6, seed=0), rubble(0.1, 0.2, seed=0)
+    assert dense.course.geometry["count"] > sparse.course.geometry["count"]
 
 
 def test_shaft_is_open_inside():

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from ctaf.physics.pb import p, pybullet_data
+from ctaf.physics.pb import p
 from ctaf.physics.proxy import Course, Proxy
 from ctaf.physics.quiet import quiet
 

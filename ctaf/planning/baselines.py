@@ -53,8 +53,9 @@ class FullSupervision(Policy):
     The free robots are assigned jointly (:func:`ctaf.planning.assignment.assign`):
     a robot standing where coverage can still rise searches there (one robot per
     sector), the others head for distinct sectors so that the total value is
-    highest; exact ties between robots are broken at random. A robot carrying unreported artifacts outside radio coverage is
-    brought back. Robots queue for the supervisor by the value of their target.
+    highest; exact ties between robots are broken at random. A robot carrying unreported
+    artifacts outside radio coverage is brought back. Robots queue for the supervisor by
+    the value of their target.
     """
 
     name = "supervision"

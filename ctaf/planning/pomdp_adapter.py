@@ -93,7 +93,7 @@ class MissionPOMDP:
                 outer._last = (state, action, nxt, r)
                 return nxt
 
-        class O(pomdp_py.ObservationModel):
+        class O(pomdp_py.ObservationModel):  # noqa: E742 - pomdp_py names the model O
             def sample(self, next_state, action):
                 return _Obs(next_state.s)
 
