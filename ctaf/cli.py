@@ -7,6 +7,7 @@ calibration file, an argument) prints one line and exits with code 2.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 
@@ -508,9 +509,12 @@ def _scenario_check(args) -> int:
 
 def _describe_event(s, e) -> str:
     """One line: when, what, and whom or where."""
-    when = {"fixed": f"at {e.time_s:g} s",
-            "uniform": f"uniform in [{e.time_params[0]:g}, {e.time_params[-1]:g}] s",
-            "exponential": f"exponential, mean {e.time_params[0]:g} s"}[e.time_dist]
+    if e.time_dist == "uniform":
+        when = f"uniform in [{e.time_params[0]:g}, {e.time_params[-1]:g}] s"
+    elif e.time_dist == "exponential":
+        when = f"exponential, mean {e.time_params[0]:g} s"
+    else:
+        when = f"at {e.time_s:g} s"
     if e.kind in ("perception_failure", "mobility_failure"):
         what = s.robots[e.robot].id if e.robot >= 0 else \
             f"any {e.robot_type} robot" if e.robot_type else "any robot"
@@ -938,6 +942,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@functools.lru_cache(maxsize=1)
+def _parser() -> argparse.ArgumentParser:
+    """The parser, built once per process (building it costs more than most commands)."""
+    return build_parser()
+
+
 def _one_line_warning(message, category, filename, lineno, line=None) -> str:
     return f"warning: {message}\n"
 
@@ -946,9 +956,8 @@ def main(argv: list[str] | None = None) -> int:
     import warnings
     warnings.formatwarning = _one_line_warning
     warnings.simplefilter("once")
-    parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = _parser().parse_args(argv)
     except SystemExit as exc:  # a bad argument (one line written) or --help
         return exc.code if isinstance(exc.code, int) else 2
     args.argv = ["ctaf", *(sys.argv[1:] if argv is None else argv)]  # for provenance.json

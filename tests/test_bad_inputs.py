@@ -298,3 +298,16 @@ def test_a_store_of_another_configuration_needs_fresh(tmp_path):
     assert fresh.code == 0, fresh.err
     assert (out / "rows.jsonl.old").read_bytes() == before
     assert len((out / "rows.jsonl").read_text().splitlines()) == 4
+
+
+def test_check_lists_fixed_and_drawn_event_times_together(tmp_path):
+    """Found by the fuzzer: a fixed-time event beside a uniform one broke the summary."""
+    text = MINIMAL + OUTAGE.replace('[["b"]]', '["b"]') + '''
+[[events]]
+kind = "mobility_failure"
+robot = "w1"
+time_s = {uniform = [10.0, 20.0]}
+'''
+    out = run_cli(["scenario", "check", scenario_file(tmp_path, text)])
+    assert out.code == 0, out.crash or out.err
+    assert "at 10 s" in out.out and "uniform in [10, 20] s" in out.out
