@@ -706,6 +706,8 @@ def _formation_search(args) -> int:
     if args.budget is not None and not args.budget >= 0:
         raise InputError("argument", "--budget", f"must be >= 0, got {args.budget:g}")
     teams = candidates(types, args.max_robots, costs, args.budget)
+    from ctaf.validation import check_limit
+    check_limit("teams", len(teams), "argument", "--max-robots")
     if args.min_episodes > args.max_episodes:
         raise InputError("argument", "--min-episodes", "must not exceed --max-episodes")
     if args.mcts and args.policy != "mcts":
@@ -887,11 +889,11 @@ def _replay(args) -> int:
 
 
 # --- checks of every command's arguments, before any work (ctaf/validation.py) ---
-_OUTPUTS = {  # command function -> (attribute, flag, "file" or "dir")
-    "_terrain_build": [("out", "--out", "dir")],
-    "_calibrate": [("out", "--out", "file"), ("log", "--log", "file"),
+_OUTPUTS = {  # command function -> (attribute, flag, "file", "file+" (its folder is made
+    "_terrain_build": [("out", "--out", "dir")],  # by the writer) or "dir")
+    "_calibrate": [("out", "--out", "file+"), ("log", "--log", "file+"),
                    ("record", "--record", "dir")],
-    "_calibration_show": [("out", "-o", "file")],
+    "_calibration_show": [("out", "-o", "file+")],
     "_scenario_show": [("out", "-o", "file")],
     "_scenario_import": [("out", "-o", "file")],
     "_scenario_generate": [("out", "-o", "file")],
@@ -921,8 +923,12 @@ def _check_arguments(args) -> None:
             check_limit(key, value, "argument", flag)
     for attr, flag, kind in _OUTPUTS.get(args.func.__name__, ()):
         path = getattr(args, attr, None)
-        if path is not None:
-            (output_dir if kind == "dir" else output_file)(path, flag)
+        if path is None:
+            continue
+        if kind == "dir":
+            output_dir(path, flag)
+        else:
+            output_file(path, flag, new_folder=kind == "file+")
 
 
 def build_parser() -> argparse.ArgumentParser:

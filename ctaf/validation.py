@@ -190,14 +190,18 @@ def check_depth(value: Any, source: str, depth: int = 0) -> None:
 
 
 # --- outputs ---------------------------------------------------------------------
-def output_file(path: str | Path, flag: str) -> Path:
-    """A file path that can be written now: its folder exists, it is not a folder."""
+def output_file(path: str | Path, flag: str, new_folder: bool = False) -> Path:
+    """A file path that can be written: not a folder; its folder exists (or, with
+    ``new_folder``, can be created by the writer)."""
     out = Path(path)
     if str(path) == "" or out.is_dir():
         raise InputError("argument", flag, f"{str(path)!r} is a folder, not a file")
     if out.exists() and not out.is_file():
         raise InputError("argument", flag, f"{out} is not a regular file")
     folder = out.parent
+    if new_folder and not folder.exists():
+        output_dir(folder, flag)
+        return out
     if not folder.is_dir():
         raise InputError("argument", flag, f"folder {folder} does not exist")
     if not os.access(folder, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):

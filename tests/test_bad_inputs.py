@@ -311,3 +311,22 @@ time_s = {uniform = [10.0, 20.0]}
     out = run_cli(["scenario", "check", scenario_file(tmp_path, text)])
     assert out.code == 0, out.crash or out.err
     assert "at 10 s" in out.out and "uniform in [10, 20] s" in out.out
+
+
+@pytest.mark.parametrize("limit,argv,needle", [
+    ("sectors=2", ["scenario", "check", None], "sectors"),
+    ("robots=1", ["scenario", "check", None, "--team", "wheeled:2"], "--team"),
+    ("events=1", ["scenario", "check", None, "--events", "E"], "events"),
+    ("teams=2", ["experiment", "formation-search", "urban", "--types", "legged,wheeled",
+                 "--max-robots", "2", "--cost", "legged=1,wheeled=1"], "--max-robots"),
+    ("grid=1", ["sweep", "SWEEP"], "grid"),
+])
+def test_each_limit_names_its_flag(tmp_path, limit, argv, needle):
+    scen = scenario_file(tmp_path)
+    events = tmp_path / "e.toml"
+    events.write_text(OUTAGE.replace('[["b"]]', '["b"]') * 2)
+    sweep = sweep_file(tmp_path, '"comms.range_m" = [10.0, 20.0]')
+    argv = [{None: scen, "E": str(events), "SWEEP": sweep}.get(a, a) for a in argv]
+    out = run_cli(["--limit", limit, *argv, *(["--out", str(tmp_path / "o")]
+                                               if argv[0] in ("sweep", "experiment") else [])])
+    assert_clean_refusal(out, needle, f"--limit {limit.split('=')[0]}=N")

@@ -422,13 +422,15 @@ def argument_lists(draw, c: Cases):
                                        "depth=2.5", "novalue"]),
             "--iterations": st.sampled_from(["5", "0", "x"]), "--max-time": FLOATS,
             "--json": st.just(out_file), "--epistemic": INTS, "--prior": st.none(), **common},
-        ("compare", scen): {"--episodes": INTS, "--out": st.just(out_dir), **common},
+        ("compare", scen): {"--episodes": INTS, "--out": st.just(out_dir),
+                            "--policies": st.sampled_from(["naive", ",", "naive,bogus", ""]),
+                            **common},
         ("calibration", "show"): {"": st.sampled_from([str(REPO / "calibration/default.json"),
                                                        str(c.path("min.toml")), "/dev/zero"]),
                                   "-o": st.just(out_file)},
         ("experiment", "formation-search", scen): {
             "--types": st.sampled_from(["legged,wheeled", "", "boat"]),
-            "--max-robots": st.sampled_from(["0", "x", "100000"]),
+            "--max-robots": st.sampled_from(["2", "2", "0", "x", "100000"]),
             "--cost": st.sampled_from(["legged=1,wheeled=1", "legged=nan", ""]),
             "--budget": FLOATS, "--out": st.just(out_dir)},
         ("experiment", "formations", scen): {
@@ -442,14 +444,15 @@ def argument_lists(draw, c: Cases):
     command = draw(st.sampled_from(sorted(commands)))
     flags = commands[command]
     argv = list(command)
-    # keep every valid run short: a few episodes; compare and formations always hold one
-    # bad value (their valid runs are covered by their own tests and take seconds)
+    # keep every valid run short: a few episodes; compare, formations and the search
+    # always hold one value refused late, after the other inputs are checked (their
+    # valid runs take seconds and have their own tests)
     if command[0] == "simulate":
         argv += ["--episodes", draw(st.sampled_from(["1", "2"]))]
-    elif command[0] == "compare":
-        argv += ["--policies", draw(st.sampled_from([",", "bogus", "naive,"]))]
-    elif command[:2] == ("experiment", "formations"):
-        argv += ["--episodes", "0"]
+    elif command[0] == "compare" or command[:2] == ("experiment", "formations"):
+        argv += ["--epistemic", "7"]  # 7 does not divide the episodes into >= 2 draws
+    elif command[:2] == ("experiment", "formation-search"):
+        argv += ["--min-episodes", "3", "--max-episodes", "2"]
     if draw(st.integers(0, 9)) == 0:
         argv = ["--limit", draw(st.sampled_from(["episodes=5", "robots=x", "file_mb=0", "x"]))] + argv
     for flag in draw(st.sets(st.sampled_from(sorted(flags)), max_size=4)):
