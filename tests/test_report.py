@@ -170,7 +170,8 @@ def test_report_with_replays(runs, kind, tmp_path):
 
 def test_choose_episodes(tmp_path):
     store = tmp_path / "rows.jsonl"
-    rows = [{"policy": "naive", "seed": 0, "index": k, "reward": r, "robot_failures": f}
+    rows = [{"policy": "naive", "seed": 0, "index": k, "reward": r, "robot_failures": f,
+             "mission_time_s": 100.0, "explored_fraction": 0.5, "found_unreported": 0}
             for k, (r, f) in enumerate([(2, 0), (5, 1), (0, 0), (3, 2), (1, 1)])]
     store.write_text("".join(json.dumps(r) + "\n" for r in rows))
     picks = experiment.choose_episodes([experiment.Store(store, "rows.jsonl")])
