@@ -37,11 +37,17 @@ def _alarm(signum, frame):
     raise CaseTimeout()
 
 
-def run_cli(argv: list[str], timeout_s: float = 20.0) -> Outcome:
-    """``cli.main(argv)`` with stdout/stderr captured; a crash or timeout is recorded."""
+def run_cli(argv: list[str], timeout_s: float = 20.0, hang_s: float = 180.0) -> Outcome:
+    """``cli.main(argv)`` with stdout/stderr captured; a crash or timeout is recorded.
+
+    ``timeout_s`` bounds the CPU time (a blow-up), ``hang_s`` the wall time (a hang
+    that uses no CPU, e.g. a read from a FIFO); CPU time keeps the limit fair on a
+    busy machine.
+    """
     out, err = io.StringIO(), io.StringIO()
-    previous = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, timeout_s)
+    previous = {sig: signal.signal(sig, _alarm) for sig in (signal.SIGALRM, signal.SIGPROF)}
+    signal.setitimer(signal.ITIMER_PROF, timeout_s)
+    signal.setitimer(signal.ITIMER_REAL, max(hang_s, timeout_s))
     code, crash = None, ""
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
@@ -53,12 +59,14 @@ def run_cli(argv: list[str], timeout_s: float = 20.0) -> Outcome:
         for w in caught:  # as the CLI prints them outside pytest
             err.write(f"warning: {w.message}\n")
     except CaseTimeout:
-        crash = f"timeout after {timeout_s:g} s"
+        crash = f"timeout ({timeout_s:g} s of CPU or {hang_s:g} s)"
     except BaseException:  # noqa: BLE001 - any escape is the failure being tested for
         crash = traceback.format_exc()
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return Outcome(code, out.getvalue(), err.getvalue(), crash)
 
 

@@ -229,13 +229,13 @@ def test_device_files_are_refused(special):
         pytest.fail(f"{special} missing")
     for argv in (["scenario", "check", special], ["calibration", "show", special],
                  ["scenario", "import-subt", special, "-o", "/tmp/never.toml"]):
-        assert_clean_refusal(run_cli(argv, timeout_s=5), special, "regular file")
+        assert_clean_refusal(run_cli(argv, timeout_s=5, hang_s=10), special, "regular file")
 
 
 def test_fifo_is_refused_not_hung(tmp_path):
     fifo = tmp_path / "pipe.toml"
     os.mkfifo(fifo)
-    out = run_cli(["scenario", "check", str(fifo)], timeout_s=5)
+    out = run_cli(["scenario", "check", str(fifo)], timeout_s=5, hang_s=10)
     assert_clean_refusal(out, "pipe.toml", "regular file")
 
 

@@ -2,10 +2,11 @@
 
 Hypothesis writes malformed scenario TOML, events files, calibration JSON, SubT
 .dot/.sdf pairs, sweep files and argument lists; each case runs in this process
-through :func:`ctaf.cli.main` (tests/cli_harness.py) with a time limit, and must
-end in exit 0 or exit 2 with one line: never a traceback, another exit code or a
-hang. ``CTAF_FUZZ_CASES`` sets the cases per kind (default 1000); the draws are
-derandomized, so CI runs the same cases every time. Each test prints its counts.
+through :func:`ctaf.cli.main` (tests/cli_harness.py) with a time limit (20 s of CPU,
+180 s of wall time), and must end in exit 0 or exit 2 with one line: never a
+traceback, another exit code or a hang. ``CTAF_FUZZ_CASES`` sets the cases per kind
+(default 1000); the draws are derandomized, so CI runs the same cases every time.
+Each test prints its counts.
 """
 
 from __future__ import annotations

@@ -142,12 +142,15 @@ class ResultsStore:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
 
-    def load(self, run: str | None = None, policy: str | None = None) -> dict[tuple, dict]:
+    def load(self, run: str | None = None, policy: str | None = None,
+             scenario: str | None = None) -> dict[tuple, dict]:
         """The stored rows, foreign lines dropped from the file with a warning.
 
-        With ``run`` and ``policy``: rows of ``policy`` under another fingerprint mean
-        the store is from another configuration; it is refused (InputError) unless
+        With ``run``, ``policy`` and ``scenario`` (its name): rows of that policy and
+        scenario under another fingerprint mean the store is from another configuration
+        (team, parameters, options, calibration); it is refused (InputError) unless
         ``ctaf --fresh`` (:func:`ctaf.validation.start_fresh`) moves it aside to ``*.old``.
+        A store may hold several scenarios (the SubT survey keeps every world in one).
         """
         if not self.path.exists():
             return {}
@@ -158,7 +161,8 @@ class ResultsStore:
             warnings.warn(f"{self.path}: dropped {foreign} line{'s' * (foreign > 1)} that "
                           f"{'are' if foreign > 1 else 'is'} not result rows "
                           f"({len(good)} kept)", stacklevel=2)
-        if run is not None and any(k[1] == policy and k[0] != run for k in rows):
+        if run is not None and any(row["policy"] == policy and row.get("scenario") == scenario
+                                   and row.get("run") != run for row in rows.values()):
             if not fresh_stores():
                 raise InputError(str(self.path), "run", f"holds {policy} rows of another "
                                  "configuration (scenario, team, options or calibration); "
@@ -224,7 +228,7 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
              for k in range(episodes)]
     results_store = ResultsStore(store) if store else None
     run = run_fingerprint(scenario, policy, options, calibration, prior, epistemic)
-    done = results_store.load(run, policy) if results_store else {}
+    done = results_store.load(run, policy, scenario.name) if results_store else {}
     todo = [s for s in specs if (run, s.policy, s.seed, s.index) not in done]
     if log_dir:
         Path(log_dir).mkdir(parents=True, exist_ok=True)
@@ -246,6 +250,7 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
             for rows in outputs:
                 for row in rows:
                     row["run"] = run
+                    row["scenario"] = scenario.name
                 if results_store:
                     results_store.append(rows)
                 for row in rows:
