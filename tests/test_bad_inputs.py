@@ -330,3 +330,21 @@ def test_each_limit_names_its_flag(tmp_path, limit, argv, needle):
     out = run_cli(["--limit", limit, *argv, *(["--out", str(tmp_path / "o")]
                                                if argv[0] in ("sweep", "experiment") else [])])
     assert_clean_refusal(out, needle, f"--limit {limit.split('=')[0]}=N")
+
+
+def test_trial_log_with_foreign_lines(tmp_path):
+    from ctaf.physics.runner import read_log
+    log = tmp_path / "t.trials.jsonl"
+    good = {"key": "legged/stairs/0", "source": "abc", "seed": 5, "trial": 0,
+            "outcome": "success"}
+    log.write_bytes(json.dumps(good).encode() + b'\n{}\nnull\n[1]\n\xff\xfe\n{"key": 3}\n')
+    with pytest.warns(UserWarning, match="skipped 5 lines that are not trials"):
+        done = read_log(log)
+    assert list(done) == [("legged/stairs/0#abc", 5, 0)]
+
+
+def test_replay_of_a_fifo_is_refused(tmp_path):
+    fifo = tmp_path / "log.jsonl"
+    os.mkfifo(fifo)
+    out = run_cli(["replay", str(fifo), "-o", str(tmp_path / "r.html")], timeout_s=5, hang_s=10)
+    assert_clean_refusal(out, "log.jsonl", "regular file")

@@ -26,6 +26,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -36,6 +37,7 @@ import numpy as np
 from ctaf.capability import calibration as cal
 from ctaf.physics.registry import PROXIES, ProxyUnavailable, default_capability, proxy_class
 from ctaf.terrain.levels import HAZARDS, LEVEL_SPECS, levels
+from ctaf.validation import check_regular
 
 LOG_FORMAT = 1
 
@@ -123,25 +125,32 @@ def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
 def read_log(path: str | Path) -> dict[tuple[str, int, int], dict[str, Any]]:
     """Trials in a log, keyed by (entry key#proxy source, entry seed, trial).
 
-    Torn or foreign lines are skipped; of duplicates the first counts.
+    Torn or foreign lines (not UTF-8 JSON of a trial) are skipped with one warning
+    that counts them; of duplicates the first counts.
     """
     done: dict[tuple[str, int, int], dict[str, Any]] = {}
     p = Path(path)
     if not p.exists():
         return done
-    with p.open() as fh:
-        for line in fh:
-            line = line.strip()
-            if not line:
+    check_regular(p, "trial log")
+    foreign = 0
+    with p.open("rb") as fh:
+        for raw in fh:
+            if not raw.strip():
                 continue
             try:
-                rec = json.loads(line)
+                rec = json.loads(raw.decode("utf-8"))
                 k = (rec["key"] + "#" + rec.get("source", ""), int(rec["seed"]),
                      int(rec["trial"]))
                 rec["outcome"]
-            except (json.JSONDecodeError, KeyError, TypeError, ValueError):
-                continue  # torn or foreign line
+            except (UnicodeDecodeError, KeyError, TypeError, ValueError, AttributeError,
+                    RecursionError):
+                foreign += 1  # torn or foreign line
+                continue
             done.setdefault(k, rec)
+    if foreign:
+        warnings.warn(f"{p}: skipped {foreign} line{'s' * (foreign > 1)} that "
+                      f"{'are' if foreign > 1 else 'is'} not trials", stacklevel=2)
     return done
 
 

@@ -28,6 +28,7 @@ from types import SimpleNamespace
 
 from ctaf.capability.model import ROBOT_TYPES
 from ctaf.errors import InputError
+from ctaf.validation import read_bytes
 from ctaf.world.scenario import (Scenario, builtin_names, canonical_events, load_events,
                                  load_scenario, parse_events)
 
@@ -59,12 +60,7 @@ class Replay:
 def read_log(path: str | Path) -> list[tuple[int, dict]]:
     """The log's entries with their line numbers; one bad line is an InputError."""
     src = str(path)
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise InputError(src, "file", "no such log file") from None
-    except OSError as exc:
-        raise InputError(src, "file", f"cannot read ({exc.strerror or exc})") from None
+    raw = read_bytes(path, "log file")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
