@@ -25,6 +25,7 @@ import heapq
 import math
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ctaf.world.scenario import Scenario
 
@@ -42,6 +43,7 @@ class CommsModel:
         self._hi = np.array([s.extent[1] for s in scenario.sectors], dtype=float)
         self.conditions: list[tuple[float, frozenset[int]]] = [(1.0, frozenset())]
         self._tables: dict[int, tuple[tuple[int, ...], int]] = {}
+        self._box_index: tuple[cKDTree, float] | None = None
         if scenario.comms.model == "subt":
             self._vis_cost, self._hops = self._visibility_costs()
 
@@ -72,17 +74,13 @@ class CommsModel:
     # -- link tests ---------------------------------------------------------
     def _compute(self, condition: int) -> tuple[tuple[int, ...], int]:
         factor, cut = self.conditions[condition]
-        masks = [0] * self.n
-        for i in range(self.n):
-            if i in cut:
-                continue
-            for j in range(i + 1, self.n):
-                if j in cut:
-                    continue
-                if self._linked(i, self._positions[i], j, self._positions[j], factor):
-                    masks[i] |= 1 << j
-                    masks[j] |= 1 << i
-            masks[i] |= 1 << i  # radios in the same sector always link
+        masks = [1 << i for i in range(self.n)]  # radios in one sector always link
+        for i, j in self._linked_pairs(factor):
+            if i not in cut and j not in cut:
+                masks[i] |= 1 << j
+                masks[j] |= 1 << i
+        for i in cut:
+            masks[i] = 0
         base = self.scenario.base_sector
         base_pos = np.asarray(self.scenario.base_position, dtype=float)
         base_mask = 0
@@ -90,6 +88,20 @@ class CommsModel:
             if i not in cut and self._linked(base, base_pos, i, self._positions[i], factor):
                 base_mask |= 1 << i
         return tuple(masks), base_mask
+
+    def _linked_pairs(self, factor: float) -> list[tuple[int, int]]:
+        """Sector pairs ``i < j`` whose radios link, for a range factor."""
+        spec = self.scenario.comms
+        if spec.model != "geometric":
+            return [(i, j) for i in range(self.n) for j in range(i + 1, self.n)
+                    if self._linked(i, self._positions[i], j, self._positions[j], factor)]
+        # Spatial index: only pairs within range are tested for line of sight.
+        pairs = cKDTree(self._positions).query_pairs(spec.range_m * factor, output_type="ndarray")
+        if spec.line_of_sight and len(pairs):
+            visible = self.line_of_sight_many(self._positions[pairs[:, 0]],
+                                              self._positions[pairs[:, 1]])
+            pairs = pairs[visible]
+        return sorted((int(i), int(j)) for i, j in pairs)
 
     def _linked(self, i: int, pi: np.ndarray, j: int, pj: np.ndarray, factor: float) -> bool:
         spec = self.scenario.comms
@@ -115,12 +127,56 @@ class CommsModel:
 
     def line_of_sight(self, p: np.ndarray, q: np.ndarray) -> bool:
         """Whether segment p-q stays within the union of sector free-space boxes."""
-        length = float(np.linalg.norm(q - p))
-        n = max(2, int(math.ceil(length / LOS_STEP_M)) + 1)
-        points = p + np.linspace(0.0, 1.0, n)[:, None] * (q - p)
-        inside = np.all((points[:, None, :] >= self._lo[None] - 1e-9)
-                        & (points[:, None, :] <= self._hi[None] + 1e-9), axis=2)
-        return bool(np.all(inside.any(axis=1)))
+        return bool(self.line_of_sight_many(p[None], q[None])[0])
+
+    def line_of_sight_many(self, p: np.ndarray, q: np.ndarray, chunk: int = 2048) -> np.ndarray:
+        """Line of sight for segments ``p[k]``-``q[k]``, sampled every ``LOS_STEP_M``.
+
+        A segment has line of sight when each of its sample points lies in some
+        sector box (with a 1e-9 tolerance). Per (segment, box) the slab method
+        gives the interval of the segment inside the box, turned into the range of
+        sample indices it holds; the segment is visible when those ranges cover
+        every sample. Only boxes meeting the segment's bounding box are tested.
+        """
+        visible = np.zeros(len(p), dtype=bool)
+        for start in range(0, len(p), chunk):
+            part = slice(start, start + chunk)
+            visible[part] = self._covered(p[part], q[part])
+        return visible
+
+    def _boxes_near(self, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(segment, box) index pairs where the box meets the segment's bounding box."""
+        if self._box_index is None:
+            centres = (self._lo + self._hi) / 2.0
+            self._box_index = (cKDTree(centres), float(np.linalg.norm(self._hi - self._lo, axis=1).max()) / 2)
+        tree, reach = self._box_index
+        middle = (p + q) / 2.0
+        radius = np.linalg.norm(q - p, axis=1) / 2.0 + reach + 1e-6
+        found = tree.query_ball_point(middle, radius)
+        seg = np.repeat(np.arange(len(p)), [len(f) for f in found])
+        box = np.fromiter((b for f in found for b in f), dtype=int, count=len(seg))
+        low, high = np.minimum(p, q)[seg], np.maximum(p, q)[seg]
+        meets = np.all((self._lo[box] - 1e-9 <= high) & (self._hi[box] + 1e-9 >= low), axis=1)
+        return seg[meets], box[meets]
+
+    def _covered(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        samples = np.maximum(2, np.ceil(np.linalg.norm(q - p, axis=1) / LOS_STEP_M).astype(int) + 1)
+        seg, box = self._boxes_near(p, q)
+        lo, hi = self._lo - 1e-9, self._hi + 1e-9
+        start, delta = p[seg], q[seg] - p[seg]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_a, t_b = (lo[box] - start) / delta, (hi[box] - start) / delta
+        flat = delta == 0.0
+        inside_flat = (lo[box] <= start) & (start <= hi[box])
+        t_a = np.where(flat, np.where(inside_flat, -np.inf, np.inf), t_a)
+        t_b = np.where(flat, np.where(inside_flat, np.inf, -np.inf), t_b)
+        t_in = np.minimum(t_a, t_b).max(axis=1)
+        t_out = np.maximum(t_a, t_b).min(axis=1)
+        last = samples[seg] - 1
+        first_k = np.maximum(np.ceil(np.clip(t_in, 0.0, 1.0) * last - 1e-12), 0).astype(int)
+        last_k = np.minimum(np.floor(np.clip(t_out, -1.0, 2.0) * last + 1e-12), last).astype(int)
+        keep = (t_in <= t_out) & (first_k <= last_k) & (t_out >= 0.0) & (t_in <= 1.0)
+        return _ranges_cover(seg[keep], first_k[keep], last_k[keep], samples - 1, len(p))
 
     def _visibility_costs(self) -> tuple[list[list[float]], list[list[int]]]:
         adj: list[list[tuple[int, float]]] = [[] for _ in range(self.n)]
@@ -172,3 +228,26 @@ def connected_sectors(link_masks: tuple[int, ...], base_mask: int, relay_sectors
         reach |= link_masks[i]
         frontier |= new & relay_sectors & ~expanded
     return reach
+
+
+def _ranges_cover(group: np.ndarray, first: np.ndarray, last: np.ndarray,
+                  end: np.ndarray, groups: int) -> np.ndarray:
+    """Per group g, whether its integer ranges [first, last] cover 0..end[g]."""
+    covered = np.zeros(groups, dtype=bool)
+    if len(group) == 0:
+        return covered
+    order = np.lexsort((first, group))
+    group, first, last = group[order], first[order], last[order]
+    span = int(end.max()) + 2
+    reach = np.maximum.accumulate(group * span + last + 1) - group * span  # running max per group
+    before = np.concatenate(([-1], reach[:-1] - 1))
+    head = np.concatenate(([True], group[1:] != group[:-1]))
+    before[head] = -1
+    gap = first > before + 1
+    gapped = np.zeros(groups, dtype=bool)
+    np.logical_or.at(gapped, group, gap)
+    reached = np.full(groups, -1)
+    np.maximum.at(reached, group, reach - 1)
+    covered[:] = ~gapped & (reached >= end)
+    return covered
+
