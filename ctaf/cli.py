@@ -844,6 +844,61 @@ def _replay(args) -> int:
 # --- end replay command ---------------------------------------------------------
 
 
+# --- check command (issue 26, item 6) -------------------------------------------
+def _register_check(sub: argparse._SubParsersAction) -> None:
+    """Register ``check``: episode invariants and determinism on a user's scenario."""
+    p = sub.add_parser("check", help="run episodes and check their invariants and determinism "
+                                     "(exit 1 if any fails)")
+    p.add_argument("scenario")
+    p.add_argument("--policies", default="naive,random,supervision,mcts")
+    p.add_argument("--episodes", type=_positive_int, default=50, help="episodes per policy")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="episodes per policy run twice to compare logs (default 3)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--team", help="replace the team, e.g. legged:1,wheeled:1")
+    _add_events_option(p)
+    p.add_argument("--calibration", help="capability calibration JSON (default: shipped)")
+    p.add_argument("--prior", action="store_true", help="use the labelled PRIOR table")
+    p.add_argument("--iterations", type=_positive_int, help="mcts: iterations per decision")
+    p.set_defaults(func=_check)
+
+
+def _check(args) -> int:
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.check import check_scenario
+    from ctaf.experiments.metrics import format_table
+    scenario = _load(args.scenario, args.team, args.events)
+    load_model(args.calibration, args.prior)  # validates the file before any episode
+    policies = _policy_list(args.policies)
+    if args.repeats < 0:
+        raise InputError("argument", "--repeats", f"must be >= 0, got {args.repeats}")
+    options = {"iterations": args.iterations} if args.iterations else {}
+    from tqdm import tqdm
+    with tqdm(total=args.episodes * len(policies), unit="ep", desc=scenario.name,
+              disable=not sys.stderr.isatty()) as bar:
+        report = check_scenario(scenario, policies, args.episodes, args.seed,
+                                min(args.repeats, args.episodes), args.calibration,
+                                args.prior, options, progress=bar)
+    rows = []
+    for policy in policies:
+        broken = report.violations[policy]
+        rows.append([policy, str(report.episodes[policy]), str(len({i for i, _ in broken})),
+                     "yes" if not report.nondeterministic[policy] else
+                     "NO: episodes " + ",".join(map(str, report.nondeterministic[policy]))])
+    print(f"{scenario.name}: invariants (reported <= found <= total, failures <= robots, "
+          f"time <= limit, supervisor <= capacity {scenario.supervisor_capacity}, "
+          "nothing acts once lost) and determinism")
+    print(format_table(["policy", "episodes", "breaking an invariant", "deterministic"], rows))
+    for policy in policies:
+        for index, what in report.violations[policy][:5]:
+            print(f"  {policy} episode {index} (seed {args.seed}): {what}")
+    print("ok" if report.ok else "FAILED")
+    return 0 if report.ok else 1
+
+
+# --- end check command ------------------------------------------------------------
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ctaf", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -851,6 +906,7 @@ def build_parser() -> argparse.ArgumentParser:
     _register_physics(sub)
     _register_report(sub)
     _register_replay(sub)
+    _register_check(sub)
     return parser
 
 

@@ -23,7 +23,7 @@ anything (the team has nothing left it is willing to do).
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -59,9 +59,8 @@ class EpisodeResult:
     log: list[dict] = field(default_factory=list, repr=False)
 
     def row(self) -> dict:
-        d = asdict(self)
-        d.pop("log")
-        return d
+        """The metrics as a dict (the log left out, not copied)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "log"}
 
 
 class MissionWorld:
@@ -178,8 +177,13 @@ class MissionWorld:
     def _robot(self, i: int):
         start = self.rules.start_time[i]
         if start > 0:
-            yield self.env.timeout(start)
+            try:
+                yield self.env.timeout(start)
+            except simpy.Interrupt:  # lost its mobility before its start
+                pass
             self.pending_events -= 1
+        if not self.state.robots[i].status & MOBILE:
+            return  # never deploys
         self._note(i, "deploy", "ok")
         while not self.done.triggered and self.state.robots[i].status & MOBILE:
             try:
