@@ -17,3 +17,21 @@ class InputError(Exception):
         self.field = field
         self.reason = reason
         super().__init__(f"{self.source}: {field}: {reason}")
+
+
+class EpisodeErrors(Exception):
+    """Episodes that raised: the rest of the run is kept, these are retried on a rerun.
+
+    Args:
+        rows: the error rows (``policy``, ``seed``, ``index``, ``error``, ``traceback``).
+        store: the results store they were recorded in (None: not stored).
+    """
+
+    def __init__(self, rows: list[dict], store: str | None = None):
+        self.rows = rows
+        self.store = store
+        first = rows[0]
+        where = f"; tracebacks in {store}, a rerun retries them" if store else ""
+        super().__init__(f"{len(rows)} episode(s) raised, first {first['policy']} seed "
+                         f"{first['seed']} index {first['index']}: {first['error']}{where}")
+

@@ -107,3 +107,30 @@ def test_invariants_hold_over_random_generated_scenarios(policies, scenarios, ep
     assert sum(n for n, _ in results) == scenarios * episodes * len(policies)
     broken = [b for _, bs in results for b in bs]
     assert broken == [], broken[:5]
+
+
+def test_an_episode_that_raises_is_stored_reported_and_retried(tmp_path, monkeypatch, capsys):
+    from ctaf.errors import EpisodeErrors
+    from ctaf.experiments.runner import read_store, run_episodes
+    from ctaf.planning import baselines
+    urban = load_scenario("urban")
+    store = tmp_path / "rows.jsonl"
+    reset = baselines.NaiveAutonomy.reset
+
+    def faulty(self, model, rng):
+        if faulty.calls == 3:
+            faulty.calls += 1
+            raise RuntimeError("injected fault")
+        faulty.calls += 1
+        return reset(self, model, rng)
+    faulty.calls = 0
+    monkeypatch.setattr(baselines.NaiveAutonomy, "reset", faulty)
+    with pytest.raises(EpisodeErrors) as caught:
+        run_episodes(urban, "naive", 8, seed=5, store=store, chunk_size=2)
+    assert [(r["seed"], r["index"]) for r in caught.value.rows] == [(5, 3)]
+    assert "injected fault" in caught.value.rows[0]["traceback"]
+    stored = read_store(store)
+    assert len(stored) == 8 and sum("error" in r for r in stored.values()) == 1
+    rows = run_episodes(urban, "naive", 8, seed=5, store=store)  # retries episode 3 only
+    assert faulty.calls == 9 and all("error" not in r for r in rows)
+    assert rows == run_episodes(urban, "naive", 8, seed=5)

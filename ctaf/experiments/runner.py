@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable
@@ -28,6 +29,7 @@ from joblib import Parallel, delayed, parallel_config
 from ctaf.capability.defaults import load_model
 from ctaf.mission.model import MissionModel
 from ctaf.planning.registry import make_policy
+from ctaf.errors import EpisodeErrors
 from ctaf.seeding import episode_rng
 from ctaf.world.scenario import Scenario
 
@@ -65,8 +67,12 @@ def run_spec(scenario: Scenario, spec: EpisodeSpec, model: MissionModel | None =
     from ctaf.sim.world import run_episode, write_log
     model = model or _model_for(scenario, spec.calibration, spec.prior, spec.seed, spec.draw)
     policy = make_policy(spec.policy, **dict(spec.policy_options))
-    result = run_episode(model, policy, episode_rng(spec.seed, spec.index),
-                         record=log_dir is not None)
+    try:
+        result = run_episode(model, policy, episode_rng(spec.seed, spec.index),
+                             record=log_dir is not None)
+    except Exception as exc:  # recorded, reported at the end of the run, retried on a rerun
+        return {"policy": spec.policy, "seed": spec.seed, "index": spec.index,
+                "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
     if log_dir is not None:
         write_log(result, Path(log_dir) / f"{spec.policy}-{spec.seed}-{spec.index:06d}.jsonl")
     row = {"policy": spec.policy, "seed": spec.seed, "index": spec.index}
@@ -169,7 +175,7 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
     results_store = ResultsStore(store) if store else None
     run = run_fingerprint(scenario, policy, options, calibration, prior, epistemic)
     done = results_store.load() if results_store else {}
-    todo = [s for s in specs if (run, s.policy, s.seed, s.index) not in done]
+    todo = [s for s in specs if "error" in done.get((run, s.policy, s.seed, s.index), {"error": 1})]
     if log_dir:
         Path(log_dir).mkdir(parents=True, exist_ok=True)
     if todo:
@@ -198,7 +204,11 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
                     bar.update(len(rows))
         if bar is not None:
             bar.close()
-    return [done[(run, s.policy, s.seed, s.index)] for s in specs]
+    rows = [done[(run, s.policy, s.seed, s.index)] for s in specs]
+    errors = [row for row in rows if "error" in row]
+    if errors:
+        raise EpisodeErrors(errors, str(store) if store else None)
+    return rows
 
 
 def run_fingerprint(scenario: Scenario, policy: str, options: tuple, calibration: str | None,
