@@ -229,9 +229,22 @@ def test_output_is_checked_before_the_log(tmp_path, capsys):
     _one_error_line(capsys, "-o", "does not exist")
     assert main(["replay", str(missing), "-o", str(tmp_path / "r.png")]) == 2
     _one_error_line(capsys, "-o", ".html, .gif or .mp4")
-    if shutil.which("ffmpeg") is None:
-        assert main(["replay", str(missing), "-o", str(tmp_path / "r.mp4")]) == 2
-        _one_error_line(capsys, "-o", "ffmpeg")
+
+
+def test_mp4_without_any_ffmpeg_is_refused(tmp_path, capsys, monkeypatch):
+    import ctaf.report.replay as replay
+    monkeypatch.setattr(replay, "ffmpeg_path", lambda: None)
+    assert main(["replay", str(tmp_path / "missing.jsonl"), "-o", str(tmp_path / "r.mp4")]) == 2
+    _one_error_line(capsys, "-o", "ffmpeg")
+
+
+def test_mp4_has_frames(urban_run, tmp_path, capsys):
+    import imageio_ffmpeg
+    log, events, _ = urban_run
+    out = tmp_path / "replay.mp4"
+    assert main(["replay", str(log), "--events", str(events), "-o", str(out)]) == 0
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert frames > 1 and seconds > 0
 
 
 def test_gif_has_frames(urban_run, tmp_path, capsys):

@@ -127,6 +127,10 @@ def write_animation(tl: dict, path: str | Path, seconds: float = 10.0, fps: int 
 
     anim = FuncAnimation(fig, draw, frames=times, blit=False, cache_frame_data=False)
     if Path(path).suffix.lower() == ".mp4":
+        import matplotlib
+
+        from ctaf.report.replay import ffmpeg_path
+        matplotlib.rcParams["animation.ffmpeg_path"] = ffmpeg_path()
         writer = FFMpegWriter(fps=fps)
     else:
         writer = PillowWriter(fps=fps)

@@ -646,6 +646,18 @@ def load_replay(log_path: str | Path, scenario: str | None = None,
 # ---------------------------------------------------------------------------
 # Output
 # ---------------------------------------------------------------------------
+def ffmpeg_path() -> str | None:
+    """An ffmpeg binary: the system's, else the one imageio-ffmpeg ships (None: neither)."""
+    found = shutil.which("ffmpeg")
+    if found is None:
+        try:
+            import imageio_ffmpeg
+            found = imageio_ffmpeg.get_ffmpeg_exe()
+        except (ImportError, RuntimeError):
+            return None
+    return found
+
+
 def check_output(path: str | Path, flag: str = "-o") -> str:
     """Check ``path`` before any work: its kind (html, gif, mp4), folder and tools."""
     from ctaf.world.generate import check_output as check_writable
@@ -654,9 +666,9 @@ def check_output(path: str | Path, flag: str = "-o") -> str:
         raise InputError("argument", flag, f"unsupported output {Path(path).name!r} "
                          f"(use .html, .gif or .mp4)")
     check_writable(path, flag)
-    if kind == "mp4" and shutil.which("ffmpeg") is None:
+    if kind == "mp4" and ffmpeg_path() is None:
         raise InputError("argument", flag, "writing .mp4 needs ffmpeg, which is not installed "
-                         "(write a .gif instead)")
+                         "(pip install imageio-ffmpeg, or write a .gif instead)")
     return kind
 
 
