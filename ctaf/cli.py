@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ctaf.errors import EpisodeErrors, InputError
+from ctaf.errors import EpisodeErrors, InputError, TrialErrors
 
 # ctaf.planning.registry.POLICY_NAMES, written out: importing the registry here would
 # cost every command ~0.5 s at start-up (tests/test_sim.py checks the two agree).
@@ -926,6 +926,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         sys.stderr.write(f"{exc}\n")
         return 2
+    except TrialErrors as exc:
+        sys.stderr.write(f"{exc}\n")
+        return 1
     except EpisodeErrors as exc:
         if exc.store is None:
             sys.stderr.write(exc.rows[0]["traceback"])

@@ -35,3 +35,13 @@ class EpisodeErrors(Exception):
         super().__init__(f"{len(rows)} episode(s) raised, first {first['policy']} seed "
                          f"{first['seed']} index {first['index']}: {first['error']}{where}")
 
+
+class TrialErrors(Exception):
+    """Trials that raised or whose worker died: logged with their seeds, retried by a rerun."""
+
+    def __init__(self, records: list[dict], log_path: str):
+        self.records = records
+        first = records[0]
+        super().__init__(f"{len(records)} trial(s) errored, first {first['proxy']}/{first['hazard']} "
+                         f"{first['params']} seed {first['seed']} trial {first['trial']}: "
+                         f"{first['error']}; logged in {log_path}, a rerun retries them")

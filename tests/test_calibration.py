@@ -304,3 +304,51 @@ def test_records_of_changed_proxy_code_are_not_reused(tmp_path):
         runner.run_entries(edited, tmp_path / "other.jsonl", workers=1)
     doc = {"provenance": {"proxy_sources": {"flying": "0" * 16}}}
     assert runner.source_changes(doc) and "flying" in runner.source_changes(doc)[0]
+
+
+def _abort_on_trial_one(entry, trial):
+    """A trial function whose worker dies on trial 1 of the first entry (os.abort)."""
+    import os
+    if trial == 1 and entry.params["width_m"] == 0.5:
+        os.abort()
+    return _REAL_RUN_ONE(entry, trial)
+
+
+_REAL_RUN_ONE = runner._run_one
+
+
+@pytest.mark.slow
+def test_a_dying_worker_errs_one_trial_the_rest_run_and_a_rerun_retries(tmp_path, monkeypatch):
+    entries = _small_entries(3)
+    # the workers import this module by name (sys.path is the parent's), so they abort too
+    monkeypatch.setattr(runner, "_run_one", _abort_on_trial_one)
+    log = tmp_path / "trials.jsonl"
+    st = runner.run_entries(entries, log, workers=2)
+    assert [(e["seed"], e["trial"]) for e in st.errors] == [(entries[0].seed, 1)]
+    assert "worker died" in st.errors[0]["error"]
+    assert st.ran == sum(e.trials for e in entries) - 1
+    with pytest.raises(runner.TrialErrors, match="a rerun retries them"):
+        st.raise_errors(log)
+    monkeypatch.setattr(runner, "_run_one", _REAL_RUN_ONE)
+    again = runner.run_entries(entries, log, workers=2)
+    assert (again.ran, again.errors) == (1, [])
+    fresh = tmp_path / "fresh.jsonl"
+    runner.run_entries(entries, fresh, workers=1)
+    assert runner.summarize(entries, log) == runner.summarize(entries, fresh)
+
+
+def test_a_trial_that_raises_is_logged_as_an_error_and_retried(tmp_path, monkeypatch):
+    from ctaf.physics import trial
+    entries = _small_entries(2)
+    real = trial.run_trial
+
+    def flaky(proxy, hazard, params, seed, i, **kw):
+        if i == 0 and params == entries[1].params:
+            raise RuntimeError("pybullet said no")
+        return real(proxy, hazard, params, seed, i, **kw)
+    monkeypatch.setattr(trial, "run_trial", flaky)
+    log = tmp_path / "t.jsonl"
+    st = runner.run_entries(entries, log, workers=1)
+    assert len(st.errors) == 1 and "pybullet said no" in st.errors[0]["traceback"]
+    monkeypatch.setattr(trial, "run_trial", real)
+    assert runner.run_entries(entries, log, workers=1).ran == 1

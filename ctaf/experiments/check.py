@@ -160,7 +160,6 @@ def random_scenario(rng, source: str = "random") -> Scenario:
         if rng.random() < 0.3:
             capability["mobility_failure_rate_per_h"] = float(rng.uniform(0, 2))
             capability["perception_failure_rate_per_h"] = float(rng.uniform(0, 2))
-    ids = [s["id"] for s in data["sectors"]]
     events = []
     for _ in range(int(rng.integers(0, 4))):
         kind = rng.choice(["mobility_failure", "perception_failure", "comms_outage", "collapse"])

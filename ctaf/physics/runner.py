@@ -29,15 +29,17 @@ import time
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
 from ctaf.capability import calibration as cal
+from ctaf.errors import TrialErrors
 from ctaf.physics.registry import PROXIES, ProxyUnavailable, default_capability, proxy_class
 from ctaf.terrain.levels import HAZARDS, LEVEL_SPECS, levels
 
 LOG_FORMAT = 1
+ERROR = "error"  # the outcome of a trial that raised or whose worker died
 
 
 @dataclass(frozen=True)
@@ -108,16 +110,67 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
     return out
 
 
+def _record(entry: Entry, trial: int, **result: Any) -> dict[str, Any]:
+    return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
+            "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
+            "seed": entry.seed, "trial": trial, "source": proxy_source(entry.proxy), **result}
+
+
 def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
+    """One trial's log record; a trial that raises gives an ``error`` record."""
     from ctaf.physics.trial import run_trial
 
     t0 = time.perf_counter()
-    res = run_trial(entry.proxy, entry.hazard, entry.params, entry.seed, trial,
-                    capability=entry.capability)
-    return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
-            "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
-            "seed": entry.seed, "trial": trial, "source": proxy_source(entry.proxy), **res,
-            "wall_s": round(time.perf_counter() - t0, 4)}
+    try:
+        res = run_trial(entry.proxy, entry.hazard, entry.params, entry.seed, trial,
+                        capability=entry.capability)
+    except Exception as exc:  # recorded with its seed; a rerun retries it
+        import traceback
+        return _record(entry, trial, outcome=ERROR, error=f"{type(exc).__name__}: {exc}",
+                       traceback=traceback.format_exc())
+    return _record(entry, trial, **res, wall_s=round(time.perf_counter() - t0, 4))
+
+
+def _run_isolated(entry: Entry, trial: int) -> dict[str, Any]:
+    """Run one trial in a fresh process of its own; if that process dies, an error record."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        try:
+            return pool.submit(_run_one, entry, trial).result()
+        except BrokenProcessPool as exc:
+            return _record(entry, trial, outcome=ERROR, error=f"worker died: {exc}")
+
+
+def _parallel_records(todo: list[tuple[Entry, int]], workers: int) -> Iterator[dict[str, Any]]:
+    """Records of ``todo`` from a loky pool, as they finish.
+
+    When a worker dies (a crash inside pybullet, ``os.abort``), the pool stops: the
+    trials that were in flight are among the first ``2 * workers`` unfinished ones
+    (the pool dispatches in order, two per worker ahead). Those are rerun one by one
+    in a process each, so the one that kills its process is recorded as an error,
+    and the pool resumes with the rest.
+    """
+    from joblib import Parallel, delayed
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    remaining = list(todo)
+    while remaining:
+        finished: set[tuple[str, int]] = set()
+        try:
+            for rec in Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered",
+                                batch_size=1, pre_dispatch="2*n_jobs")(
+                    delayed(_run_one)(e, i) for e, i in remaining):
+                finished.add((rec["key"], rec["trial"]))
+                yield rec
+            return
+        except TerminatedWorkerError:
+            remaining = [(e, i) for e, i in remaining if (e.key, i) not in finished]
+            suspects, remaining = remaining[:2 * workers], remaining[2 * workers:]
+            for e, i in suspects:
+                yield _run_isolated(e, i)
 
 
 def read_log(path: str | Path) -> dict[tuple[str, int, int], dict[str, Any]]:
@@ -138,7 +191,8 @@ def read_log(path: str | Path) -> dict[tuple[str, int, int], dict[str, Any]]:
                 rec = json.loads(line)
                 k = (rec["key"] + "#" + rec.get("source", ""), int(rec["seed"]),
                      int(rec["trial"]))
-                rec["outcome"]
+                if rec["outcome"] == ERROR:
+                    continue  # errored: retried by a rerun
             except (json.JSONDecodeError, KeyError, TypeError, ValueError):
                 continue  # torn or foreign line
             done.setdefault(k, rec)
@@ -154,6 +208,12 @@ class RunStats:
     ran: int = 0
     wall_s: float = 0.0
     trial_wall_s: list[float] = field(default_factory=list)
+    errors: list[dict[str, Any]] = field(default_factory=list)  # errored trials' records
+
+    def raise_errors(self, log_path: str | Path) -> None:
+        """Raise :class:`TrialErrors` if any trial errored (after the others ran)."""
+        if self.errors:
+            raise TrialErrors(self.errors, str(log_path))
 
 
 def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
@@ -195,11 +255,7 @@ def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
         if workers <= 1 or len(todo) <= 1:
             results = (_run_one(e, i) for e, i in todo)
         else:
-            from joblib import Parallel, delayed
-
-            results = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered",
-                               batch_size=1, pre_dispatch="2*n_jobs")(
-                delayed(_run_one)(e, i) for e, i in todo)
+            results = _parallel_records(todo, workers)
         planned = {e.proxy: e.source for e in entries}
         for rec in results:
             fh.write(json.dumps(rec, sort_keys=True) + "\n")
@@ -207,8 +263,11 @@ def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
             if rec["source"] != planned[rec["proxy"]]:
                 raise RuntimeError(f"{rec['proxy']} proxy source changed during the run "
                                    f"({planned[rec['proxy']]} -> {rec['source']}); rerun")
-            st.ran += 1
-            st.trial_wall_s.append(rec["wall_s"])
+            if rec["outcome"] == ERROR:
+                st.errors.append(rec)
+            else:
+                st.ran += 1
+                st.trial_wall_s.append(rec["wall_s"])
             bar.update(1)
             if on_result is not None:
                 on_result(rec)
@@ -274,6 +333,7 @@ def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed:
     """Run (or resume) a calibration and write the table to ``out``."""
     entries = plan(proxies, hazards, k, trials, seed)
     st = run_entries(entries, log_path, workers, progress)
+    st.raise_errors(log_path)
     summary = summarize(entries, log_path)
     missing = [p for p in PROXIES if p not in proxies]
     notes = [f"proxy {p} not calibrated in this file" for p in missing]
@@ -358,7 +418,7 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
                             int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"])))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "verify.jsonl"
-        run_entries(chosen, log, workers, progress)
+        run_entries(chosen, log, workers, progress).raise_errors(log)
         got = summarize(chosen, log)
     rows = []
     for i, g in zip(items, got):
@@ -372,5 +432,5 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
     return rows
 
 
-__all__ = ["Entry", "plan", "run_entries", "summarize", "calibrate", "verify", "record",
+__all__ = ["Entry", "TrialErrors", "plan", "run_entries", "summarize", "calibrate", "verify", "record",
            "read_log", "entry_key", "entry_seed", "provenance", "ProxyUnavailable", "HAZARDS"]
