@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import traceback
 import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -27,7 +28,7 @@ from typing import Any, Iterable
 from joblib import Parallel, delayed, parallel_config
 
 from ctaf.capability.defaults import load_model
-from ctaf.errors import InputError
+from ctaf.errors import EpisodeErrors, InputError
 from ctaf.mission.model import MissionModel
 from ctaf.planning.registry import make_policy
 from ctaf.seeding import episode_rng
@@ -68,8 +69,12 @@ def run_spec(scenario: Scenario, spec: EpisodeSpec, model: MissionModel | None =
     from ctaf.sim.world import run_episode, write_log
     model = model or _model_for(scenario, spec.calibration, spec.prior, spec.seed, spec.draw)
     policy = make_policy(spec.policy, **dict(spec.policy_options))
-    result = run_episode(model, policy, episode_rng(spec.seed, spec.index),
-                         record=log_dir is not None)
+    try:
+        result = run_episode(model, policy, episode_rng(spec.seed, spec.index),
+                             record=log_dir is not None)
+    except Exception as exc:  # recorded, reported at the end of the run, retried on a rerun
+        return {"policy": spec.policy, "seed": spec.seed, "index": spec.index,
+                "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
     if log_dir is not None:
         write_log(result, Path(log_dir) / f"{spec.policy}-{spec.seed}-{spec.index:06d}.jsonl")
     row = {"policy": spec.policy, "seed": spec.seed, "index": spec.index}
@@ -100,6 +105,8 @@ def is_row(value) -> bool:
         return False
     if not isinstance(value.get("run", ""), str):
         return False
+    if "error" in value:  # an episode that raised (retried by a rerun)
+        return isinstance(value["error"], str) and isinstance(value.get("traceback", ""), str)
     return all(isinstance(value.get(m), (int, float)) and not isinstance(value.get(m), bool)
                for m in METRICS)
 
@@ -229,7 +236,7 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
     results_store = ResultsStore(store) if store else None
     run = run_fingerprint(scenario, policy, options, calibration, prior, epistemic)
     done = results_store.load(run, policy, scenario.name) if results_store else {}
-    todo = [s for s in specs if (run, s.policy, s.seed, s.index) not in done]
+    todo = [s for s in specs if "error" in done.get((run, s.policy, s.seed, s.index), {"error": 1})]
     if log_dir:
         Path(log_dir).mkdir(parents=True, exist_ok=True)
     if todo:
@@ -259,7 +266,11 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
                     bar.update(len(rows))
         if bar is not None:
             bar.close()
-    return [done[(run, s.policy, s.seed, s.index)] for s in specs]
+    rows = [done[(run, s.policy, s.seed, s.index)] for s in specs]
+    errors = [row for row in rows if "error" in row]
+    if errors:
+        raise EpisodeErrors(errors, str(store) if store else None)
+    return rows
 
 
 def run_fingerprint(scenario: Scenario, policy: str, options: tuple, calibration: str | None,
