@@ -82,9 +82,7 @@ def test_check_passes_on_urban_for_every_policy():
 def test_cli_check(capsys):
     assert main(["check", "urban", "--episodes", "4", "--policies", "naive,random"]) == 0
     assert capsys.readouterr().out.strip().endswith("ok")
-    with pytest.raises(SystemExit) as exit_:
-        main(["check", "urban", "--episodes", "0"])
-    assert exit_.value.code == 2
+    assert main(["check", "urban", "--episodes", "0"]) == 2  # argparse's refusal, one line
     assert main(["check", "urban", "--policies", "nope"]) == 2
 
 
