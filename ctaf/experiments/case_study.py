@@ -1,0 +1,357 @@
+"""The SubT Final case study (the paper's Section V-C) on one imported world.
+
+Every policy runs the same episodes ``0..N-1`` of one seed with an event log
+(``logs/``), and the rows go to one resumable ``rows.jsonl``. What the paper reports
+is then read off the episodes, each with a 95% interval over episodes:
+
+* **explored and scored**: the episode rows' explored fraction, artifacts found
+  (reported + found but never reported) and reported, out of the course's total;
+* **terrain preference**: per robot type, the share of its sector arrivals by tile
+  family (the sectors' ``terrain``: tunnel, urban, cave), beside each family's share
+  of the course's sectors (the base left out of both);
+* **deployment**: when each robot first leaves the staging area (the base sector),
+  and how many robots are out of it at once (moving or standing elsewhere, not lost);
+* **returns to radio range**: a robot's *excursion* starts when it arrives at a
+  sector without a direct link to the base (the comms model's V_o, nominal
+  condition) from one with it, and ends when it arrives back in V_o (a return), is
+  lost or stopped, or the mission ends. An excursion's difficulty is the hardest
+  sector it visited for that robot: a sector's risk is the highest unsupervised
+  failure probability of a crossing out of it (:data:`DIFFICULTY` bins). The rate is
+  returns per hour spent on excursions, pooled per episode (a ratio estimate).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from ctaf.errors import InputError
+from ctaf.experiments.metrics import fmt_ci, format_table, mean_ci, summarize, write_csv
+from ctaf.experiments.runner import run_episodes, run_fingerprint
+from ctaf.world.scenario import Scenario
+
+FAMILIES = ("tunnel", "urban", "cave")
+# (class, highest sector risk in it): easy < 2%, moderate < 10%, hard otherwise
+DIFFICULTY = (("easy", 0.02), ("moderate", 0.10), ("hard", math.inf))
+# The paper's Section V-C: its simulation, and Team CoSTAR on day 2 of the Final.
+PAPER = {"source": "paper, simulated (Sec. V-C)", "explored": 0.73, "found": 14, "total": 40}
+HUMAN = {"source": "human team, SubT Final day 2", "explored": 0.60, "reported": 11,
+         "total": 20}
+HEADLINE = ("reward", "robot_failures", "explored_fraction")
+
+
+@dataclass(frozen=True)
+class Course:
+    """What the case study reads off a scenario: families, radio range, difficulty."""
+
+    base: str
+    family: dict          # sector id -> tile family
+    in_range: frozenset   # sector ids with a direct link to the base (V_o)
+    difficulty: dict      # (robot id, sector id) -> DIFFICULTY class
+    robot_type: dict      # robot id -> type
+    families: tuple       # the families present, in FAMILIES order first
+
+    def course_share(self) -> dict:
+        """Each family's share of the sectors other than the base."""
+        counts = Counter(f for s, f in self.family.items() if s != self.base)
+        total = sum(counts.values()) or 1
+        return {f: counts[f] / total for f in self.families}
+
+
+def difficulty_class(risk: float) -> str:
+    return next(name for name, top in DIFFICULTY if risk < top)
+
+
+def course_facts(scenario: Scenario, calibration: str | None = None,
+                 prior: bool = False) -> Course:
+    """The :class:`Course` of ``scenario`` under the capability source."""
+    from ctaf.experiments.runner import _model_for
+    rules = _model_for(scenario, calibration, prior).rules
+    sectors = scenario.sectors
+    difficulty = {}
+    for i, robot in enumerate(scenario.robots):
+        for s in sectors:
+            risk = max((1.0 - rules.p_cross[i][e][0] for _, e in rules.adjacency[s.index]),
+                       default=0.0)
+            difficulty[(robot.id, s.id)] = difficulty_class(risk)
+    present = {s.terrain for s in sectors}
+    families = tuple(f for f in FAMILIES if f in present) + tuple(sorted(present - set(FAMILIES)))
+    return Course(base=sectors[scenario.base_sector].id,
+                  family={s.id: s.terrain for s in sectors},
+                  in_range=frozenset(sectors[k].id for k in rules.comms.in_comms_sectors(0)),
+                  difficulty=difficulty, robot_type={r.id: r.type for r in scenario.robots},
+                  families=families)
+
+
+# --- one episode's log ------------------------------------------------------------
+def _stop(entry: dict) -> str | None:
+    """``lost`` or ``stopped`` if this log entry ends its robot's activity, else None."""
+    action, outcome = entry["action"], entry["outcome"]
+    if "->" in action and outcome == "failed":
+        return "lost"
+    if action in ("rate:mobility_failure", "event:mobility_failure"):
+        return "lost"
+    if action == "event:battery":
+        return "lost" if outcome == "lost" else "stopped"
+    return None
+
+
+def episode_facts(log: list[dict], course: Course) -> dict:
+    """Visits, deployment, time out and excursions of one episode's event log.
+
+    Returns ``{"visits": {robot: Counter(family)}, "first_leave": {robot: t},
+    "out_changes": [(t, +1|-1)], "excursions": [{robot, difficulty, hours, returned}],
+    "lost": {robot: t}, "end": t}``.
+    """
+    robots = sorted(course.robot_type)
+    where = {r: course.base for r in robots}
+    out = dict.fromkeys(robots, False)
+    trip: dict[str, dict] = {}
+    facts = {"visits": {r: Counter() for r in robots}, "first_leave": {}, "out_changes": [],
+             "excursions": [], "lost": {}, "end": 0.0}
+
+    def set_out(robot: str, value: bool, t: float) -> None:
+        if out[robot] != value:
+            out[robot] = value
+            facts["out_changes"].append((t, 1 if value else -1))
+
+    def close(robot: str, t: float, returned: bool) -> None:
+        ex = trip.pop(robot, None)
+        if ex is not None:
+            facts["excursions"].append({"robot": robot, "difficulty": ex["difficulty"],
+                                        "hours": (t - ex["t"]) / 3600.0, "returned": returned})
+
+    for entry in log:
+        t, robot, action = entry["t"], entry["robot"], entry["action"]
+        if action == "end":
+            facts["end"] = t
+            break
+        if robot not in where:
+            continue
+        if action == "begin" and entry["outcome"] in ("frontier", "guided") \
+                and entry["at"] == course.base and entry["to"] != course.base:
+            facts["first_leave"].setdefault(robot, t)
+            set_out(robot, True, t)
+        elif "->" in action and entry["outcome"] == "arrived":
+            _arrive(robot, action.split("->", 1)[1], t, where, trip, close, course, facts)
+            set_out(robot, where[robot] != course.base, t)
+        stop = _stop(entry)
+        if stop:
+            if stop == "lost":
+                facts["lost"][robot] = t
+            close(robot, t, False)
+            set_out(robot, False, t)
+            where.pop(robot)
+    for robot in list(trip):
+        close(robot, facts["end"], False)
+    return facts
+
+
+def _arrive(robot, target, t, where, trip, close, course, facts) -> None:
+    """Robot arrives at ``target``: count the visit, open, extend or close an excursion."""
+    came_from, where[robot] = where[robot], target
+    if target != course.base:
+        facts["visits"][robot][course.family[target]] += 1
+    if target in course.in_range:
+        close(robot, t, True)
+        return
+    level = course.difficulty[(robot, target)]
+    ex = trip.get(robot)
+    if ex is None and came_from in course.in_range:
+        trip[robot] = {"t": t, "difficulty": level}
+    elif ex is not None and _harder(level, ex["difficulty"]):
+        ex["difficulty"] = level
+
+
+def _harder(a: str, b: str) -> bool:
+    names = [name for name, _ in DIFFICULTY]
+    return names.index(a) > names.index(b)
+
+
+# --- summaries over episodes ---------------------------------------------------------
+def ratio_ci(numerators, denominators, level: float = 0.95) -> dict:
+    """Pooled ratio sum(num) / sum(den) over episodes with a delta-method t interval
+    (episodes as units; those with a zero denominator add nothing to the ratio but
+    count as units)."""
+    num, den = np.asarray(numerators, float), np.asarray(denominators, float)
+    n, total = len(num), float(den.sum())
+    if n == 0 or total <= 0:
+        return {"mean": math.nan, "ci95": [math.nan, math.nan]}
+    ratio = float(num.sum()) / total
+    if n < 2:
+        return {"mean": ratio, "ci95": [ratio, ratio]}
+    residual = num - ratio * den
+    se = math.sqrt(float(np.sum(residual ** 2)) / (n * (n - 1))) / (total / n)
+    half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * se
+    return {"mean": ratio, "ci95": [max(0.0, ratio - half), ratio + half]}
+
+
+def clipped(summary: dict, lo: float = 0.0, hi: float = math.inf) -> dict:
+    """``summary`` with its interval cut to the quantity's range (a share, a time)."""
+    a, b = summary["ci95"]
+    return {**summary, "ci95": [min(max(a, lo), hi), min(max(b, lo), hi)]}
+
+
+def terrain_shares(facts: list[dict], course: Course) -> dict:
+    """``{type: {"episodes", family: {"mean", "ci95"}}}``: per episode where the type
+    made a visit, its share of visits by family; the means of a type sum to 1."""
+    out = {}
+    for rtype in sorted(set(course.robot_type.values())):
+        per_episode = []
+        for f in facts:
+            counts = Counter()
+            for robot, c in f["visits"].items():
+                if course.robot_type[robot] == rtype:
+                    counts.update(c)
+            total = sum(counts.values())
+            if total:
+                per_episode.append([counts[fam] / total for fam in course.families])
+        shares = np.asarray(per_episode).reshape(-1, len(course.families))
+        out[rtype] = {"episodes": len(per_episode),
+                      **{fam: clipped(mean_ci(shares[:, k]), 0.0, 1.0) for k, fam in enumerate(course.families)}}
+    return out
+
+
+def deployment(facts: list[dict], course: Course, grid_s: float = 60.0) -> dict:
+    """First departures per robot, robots out at once (peak per episode, and the mean
+    count over time on a ``grid_s`` grid)."""
+    robots = sorted(course.robot_type)
+    first = {}
+    for robot in robots:
+        times = [f["first_leave"][robot] for f in facts if robot in f["first_leave"]]
+        first[robot] = {"left": len(times) / len(facts), **clipped(mean_ci(times))}
+    end = max(f["end"] for f in facts)
+    grid = np.arange(0.0, end + grid_s, grid_s)
+    curves = [out_curve(f["out_changes"], grid) for f in facts]
+    peaks = [int(max(np.cumsum([d for _, d in f["out_changes"]]), default=0)) for f in facts]
+    return {"first_leave": first, "peak_out": clipped(mean_ci(peaks), 0.0, len(robots)), "grid_s": grid,
+            "mean_out": np.mean(curves, axis=0)}
+
+
+def out_curve(changes: list[tuple], grid: np.ndarray) -> np.ndarray:
+    """Robots out at each time of ``grid``, from ``(t, +1|-1)`` changes in time order."""
+    if not changes:
+        return np.zeros(len(grid))
+    times = np.array([t for t, _ in changes], float)
+    counts = np.cumsum([d for _, d in changes])
+    at = np.searchsorted(times, grid, side="right") - 1
+    return np.where(at >= 0, counts[np.maximum(at, 0)], 0)
+
+
+def return_rates(facts: list[dict], course: Course) -> list[dict]:
+    """Per robot type and excursion difficulty: excursions, returns, hours and the
+    returns per hour out of range (pooled per episode, 95% CI)."""
+    rows = []
+    for rtype in sorted(set(course.robot_type.values())):
+        for level, _ in DIFFICULTY:
+            nums, dens, count = [], [], 0
+            for f in facts:
+                mine = [e for e in f["excursions"] if e["difficulty"] == level
+                        and course.robot_type[e["robot"]] == rtype]
+                count += len(mine)
+                nums.append(sum(e["returned"] for e in mine))
+                dens.append(sum(e["hours"] for e in mine))
+            rows.append({"type": rtype, "difficulty": level, "excursions": count,
+                         "returns": int(sum(nums)), "hours": float(sum(dens)),
+                         "rate": ratio_ci(nums, dens)})
+    return rows
+
+
+def headline(rows: list[dict]) -> dict:
+    """Explored, found, reported and lost over episode rows, with 95% CIs."""
+    found = [r["reward"] + r["found_unreported"] for r in rows]
+    out = summarize(rows, HEADLINE)
+    out["found"] = mean_ci(found)
+    out["total"] = rows[0]["artifacts_total"] if rows else 0
+    return out
+
+
+# --- the run ---------------------------------------------------------------------
+def log_dir(out: Path, scenario: Scenario, policy: str, options: tuple,
+            calibration: str | None, prior: bool) -> Path:
+    """The folder of one run's event logs (keyed by its fingerprint, so a changed
+    scenario, team or option never reads another run's logs)."""
+    run = run_fingerprint(scenario, policy, options, calibration, prior)
+    return out / "logs" / f"{policy}-{run}"
+
+
+def read_log(path: Path) -> list[dict]:
+    import json
+    try:
+        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    except (OSError, ValueError):
+        raise InputError(str(path), "file", "the event log of a stored episode is missing "
+                         "or unreadable (delete rows.jsonl beside it to rerun)") from None
+
+
+def run_case_study(scenario: Scenario, policies: list[str], episodes: int, seed: int,
+                   out_dir: str | Path, workers: int = 1,
+                   policy_options: dict | None = None, calibration: str | None = None,
+                   prior: bool = False, progress: bool | None = None) -> dict:
+    """Run the case study; write its tables and figures to ``out_dir``; return the results.
+
+    Returns ``{"course", "policies": {policy: {"rows", "facts", "headline", "terrain",
+    "deployment", "returns", "logs"}}, "text"}``.
+    """
+    out = Path(out_dir)
+    course = course_facts(scenario, calibration, prior)
+    results = {}
+    for policy in policies:
+        options = tuple(sorted(((policy_options or {}).get(policy) or {}).items()))
+        logs = log_dir(out, scenario, policy, options, calibration, prior)
+        rows = run_episodes(scenario, policy, episodes, seed, workers, dict(options),
+                            calibration, prior, store=out / "rows.jsonl", log_dir=str(logs),
+                            progress=progress)
+        paths = [logs / f"{policy}-{r['seed']}-{r['index']:06d}.jsonl" for r in rows]
+        facts = [episode_facts(read_log(p), course) for p in paths]
+        results[policy] = {"rows": rows, "facts": facts, "headline": headline(rows),
+                           "terrain": terrain_shares(facts, course),
+                           "deployment": deployment(facts, course),
+                           "returns": return_rates(facts, course), "logs": paths}
+    from ctaf.experiments.case_study_report import write_outputs
+    text = write_outputs(out, scenario, course, results)
+    return {"course": course, "policies": results, "text": text}
+
+
+def headline_table(scenario: Scenario, results: dict, markdown: bool = False) -> str:
+    """Explored and scored per policy, beside the paper's and the human team's."""
+    headers = ["source", "explored", "artifacts found", "artifacts reported", "of",
+               "robots lost"]
+    body = []
+    for policy, res in results.items():
+        h = res["headline"]
+        e = h["explored_fraction"]
+        body.append([f"{scenario.name} / {policy} ({len(res['rows'])} episodes)",
+                     f"{e['mean']:.0%} [{e['ci95'][0]:.0%}, {e['ci95'][1]:.0%}]",
+                     fmt_ci(h["found"], 1), fmt_ci(h["reward"], 1), f"{h['total']:g}",
+                     fmt_ci(h["robot_failures"], 1)])
+    for ref in (PAPER, HUMAN):
+        body.append([ref["source"], f"{ref['explored']:.0%}", ref.get("found", "-"),
+                     ref.get("reported", "-"), ref["total"], "-"])
+    return format_table(headers, body, markdown=markdown)
+
+
+def write_headline_csv(path: Path, scenario: Scenario, results: dict) -> None:
+    headers = ["world", "policy", "episodes", "explored", "explored_lo", "explored_hi",
+               "found", "found_lo", "found_hi", "reported", "reported_lo", "reported_hi",
+               "artifacts_total", "robots_lost", "robots_lost_lo", "robots_lost_hi"]
+    body = []
+    for policy, res in results.items():
+        h = res["headline"]
+        cells = [scenario.name, policy, len(res["rows"])]
+        for key in ("explored_fraction", "found", "reward"):
+            cells += [f"{h[key]['mean']:.4f}", f"{h[key]['ci95'][0]:.4f}",
+                      f"{h[key]['ci95'][1]:.4f}"]
+        cells.append(h["total"])
+        s = h["robot_failures"]
+        cells += [f"{s['mean']:.4f}", f"{s['ci95'][0]:.4f}", f"{s['ci95'][1]:.4f}"]
+        body.append(cells)
+    for ref in (PAPER, HUMAN):
+        body.append([ref["source"], "", "", ref["explored"], "", "", ref.get("found", ""), "",
+                     "", ref.get("reported", ""), "", "", ref["total"], "", "", ""])
+    write_csv(path, headers, body)
