@@ -242,7 +242,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     pl.set_defaults(func=_plan)
 
     exp = sub.add_parser("experiment",
-                         help="the paper's experiments (table1, formations) and a SubT survey")
+                         help="the paper's experiments (table1, formations, the case study) "
+                              "and a SubT survey")
     esub = exp.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     p = esub.add_parser("table1", help="the paper's Table I on urban (4 policies)")
     p.add_argument("--episodes", type=_positive_int, default=1000)
@@ -293,6 +294,18 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="out/subt")
     _add_mcts_option(p)
     p.set_defaults(func=_subt_survey)
+    p = esub.add_parser("case-study", help="the paper's SubT Final case study on one world")
+    p.add_argument("world", help="scenario (an imported SubT world's TOML, or a built-in name)")
+    p.add_argument("--team", help="replace the team (default: the scenario's own)")
+    p.add_argument("--policies", default="mcts,naive,supervision")
+    p.add_argument("--episodes", type=_positive_int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    p.add_argument("--calibration")
+    p.add_argument("--prior", action="store_true")
+    p.add_argument("--out", default="out/case_study")
+    _add_mcts_option(p)
+    p.set_defaults(func=_case_study)
 
 
 def _add_events_option(parser: argparse.ArgumentParser, what: str = "") -> None:
@@ -716,6 +729,31 @@ def _subt_survey(args) -> int:
           f"episodes per world and policy, seed {args.seed}, capability {capability.label}")
     print(text)
     print(f"wrote {args.out}/survey.csv, survey.md, survey.png (rows in {args.out}/rows.jsonl)")
+    return 0
+
+
+def _case_study(args) -> int:
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.case_study import run_case_study
+    from ctaf.experiments.formations import check_writable
+    policies = list(dict.fromkeys(_policy_list(args.policies)))
+    if not policies:
+        raise InputError("argument", "--policies", "empty list")
+    if args.mcts and "mcts" not in policies:
+        raise InputError("argument", "--mcts", "given but mcts is not in --policies")
+    scenario = _load(args.world, args.team)
+    options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
+    capability = load_model(args.calibration, args.prior)  # a bad file: one line, now
+    check_writable(args.out)
+    _provenance(args, args.out, policy_options=options)
+    result = run_case_study(scenario, policies, args.episodes, args.seed, args.out,
+                            args.workers, options, args.calibration, args.prior)
+    print(f"{scenario.name}: {args.episodes} episodes per policy, seed {args.seed}, "
+          f"capability {capability.label}")
+    print(result["text"])
+    print(f"wrote {args.out}/case_study.csv, case_study.md, terrain.csv, deployment.csv, "
+          f"returns.csv and explored/terrain/timeline/returns.png (rows in "
+          f"{args.out}/rows.jsonl, event logs in {args.out}/logs/)")
     return 0
 
 

@@ -237,7 +237,7 @@ def activity_bars(log: list[dict]) -> dict:
                 "rate:mobility_failure", "event:mobility_failure", "event:battery"):
             close(robot, t)
             if e["outcome"] != "docked":
-                lost[robot] = t
+                lost.setdefault(robot, t)  # a battery deadline also names the already lost
     for robot in list(open_):
         close(robot, end)
     return {"bars": bars, "lost": lost, "end": end}
