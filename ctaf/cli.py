@@ -807,7 +807,7 @@ def _register_report(sub: argparse._SubParsersAction) -> None:
     """Register ``report`` and ``results`` (issue 25)."""
     p = sub.add_parser("report", help="one HTML page of an experiment's output folder")
     p.add_argument("folder", help="output folder of experiment table1/formations/subt/"
-                                  "formation-search, compare --out or sweep")
+                                  "formation-search/case-study, compare --out or sweep")
     p.add_argument("-o", "--out", help="HTML file to write (default FOLDER/report.html)")
     p.add_argument("--replays", action="store_true",
                    help="re-run the best, the worst and one lost-robot episode with a log "

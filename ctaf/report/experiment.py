@@ -2,7 +2,8 @@
 (``ctaf results export``).
 
 An output folder of ``ctaf experiment table1``, ``compare --out``, ``experiment
-formations``, ``sweep``, ``experiment subt`` or ``experiment formation-search`` is
+formations``, ``sweep``, ``experiment subt``, ``experiment formation-search`` or
+``experiment case-study`` is
 known by the summary file it writes. The report is one self-contained HTML page
 (figures inlined as base64): the command and configuration (``provenance.json``),
 every table (.md rendered, .csv below it) and figure (.png), and with ``replays``
@@ -28,11 +29,13 @@ from ctaf.experiments.provenance import read_provenance
 
 # The file that marks each kind of output folder, and the command that writes it.
 KINDS = {"table1.csv": "table1", "compare.csv": "compare", "formations.csv": "formations",
-         "sweep.json": "sweep", "survey.csv": "subt", "search.csv": "formation-search"}
+         "sweep.json": "sweep", "survey.csv": "subt", "search.csv": "formation-search",
+         "case_study.csv": "case-study"}
 COMMANDS = {"table1": "ctaf experiment table1", "compare": "ctaf compare --out",
             "formations": "ctaf experiment formations", "sweep": "ctaf sweep",
             "subt": "ctaf experiment subt",
-            "formation-search": "ctaf experiment formation-search"}
+            "formation-search": "ctaf experiment formation-search",
+            "case-study": "ctaf experiment case-study"}
 STORE_DIRS = ("rows", "points")  # DIR/rows.jsonl, DIR/rows/*.jsonl, DIR/points/*.jsonl
 
 
@@ -113,6 +116,8 @@ def _folder_meta(root: Path) -> dict:
     by_file: dict[str, dict] = {}
     if kind in ("compare", "formations", "formation-search") and config.get("scenario"):
         common["scenario"] = config["scenario"]
+    if kind == "case-study" and config.get("world"):
+        common["scenario"] = config["world"]
     if kind == "formations":
         from ctaf.experiments.formations import store_path
         common["nominal"] = nominal
@@ -474,6 +479,8 @@ def rebuild(store: Store, row: dict, prov: dict | None) -> tuple:
         events = [_resolve(e, cwd) for e in config.get("events") or []]
         base = _scenario(config["scenario"], cwd=cwd)
         scenario = formation_scenarios(base, {team: team}, events)[team]
+    elif kind == "case-study":
+        scenario, events = _scenario(config["world"], config.get("team"), cwd=cwd), []
     elif kind == "subt":
         world = _subt_worlds(store.root, prov).get(row.get("run"))
         if world is None:
