@@ -44,6 +44,8 @@ COMMANDS = {
                          "legged,wheeled", "--max-robots", "2", "--cost", "legged=3,wheeled=1",
                          "--policy", "naive", "--min-episodes", "4", "--max-episodes", "8",
                          "--out", "search"],
+    "case-study": ["experiment", "case-study", "urban", "--policies", "naive,supervision",
+                   "--episodes", "3", "--out", "case_study"],
 }
 KINDS = list(COMMANDS)
 
@@ -218,8 +220,8 @@ def test_parquet_round_trip(runs, tmp_path, capsys):
     out = tmp_path / "rows.parquet"
     assert main(["results", "export", str(runs), "-o", str(out)]) == 0
     frame = pd.read_parquet(out)
-    stores = sorted(p for p in runs.rglob("*.jsonl"))
-    assert stores
+    stores = sorted(s.path for s in experiment.find_stores(runs))  # not the event logs
+    assert stores and not any("logs" in p.parts for p in stores)
     assert len(frame) == sum(len(p.read_text().splitlines()) for p in stores)
     for path in stores:
         stored = [json.loads(line) for line in path.read_text().splitlines()]
@@ -232,7 +234,8 @@ def test_parquet_round_trip(runs, tmp_path, capsys):
                                          "team", "nominal", "point", "world",
                                          "comms.range_m")
     by = frame.groupby("experiment").size().to_dict()
-    assert set(by) == {"compare", "formations", "sweep", "formation-search", "subt"}
+    assert set(by) == {"compare", "formations", "sweep", "formation-search", "subt",
+                       "case-study"}
     forms = frame[frame["experiment"] == "formations"]
     assert set(zip(forms["formation"], forms["team"])) == {("duo", "legged:1,wheeled:1"),
                                                           ("solo", "legged:1")}

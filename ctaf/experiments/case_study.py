@@ -264,10 +264,13 @@ def return_rates(facts: list[dict], course: Course) -> list[dict]:
 
 def headline(rows: list[dict]) -> dict:
     """Explored, found, reported and lost over episode rows, with 95% CIs."""
-    found = [r["reward"] + r["found_unreported"] for r in rows]
+    total = rows[0]["artifacts_total"] if rows else 0
     out = summarize(rows, HEADLINE)
-    out["found"] = mean_ci(found)
-    out["total"] = rows[0]["artifacts_total"] if rows else 0
+    out["found"] = mean_ci([r["reward"] + r["found_unreported"] for r in rows])
+    for key, top in (("explored_fraction", 1.0), ("found", total), ("reward", total),
+                     ("robot_failures", math.inf)):
+        out[key] = clipped(out[key], 0.0, top)
+    out["total"] = total
     return out
 
 
