@@ -13,6 +13,8 @@ import pytest
 from conftest import SUBT_DATA, require
 from ctaf.cli import main
 from ctaf.experiments import case_study as cs
+from ctaf.experiments.metrics import METRICS
+from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import parse_scenario
 from ctaf.world.subt import import_subt
 
@@ -32,7 +34,22 @@ def small(tmp_path_factory):
     return cs.run_case_study(imported("04"), ["naive", "supervision"], 4, 3, out), out
 
 
-def _course() -> cs.Course:
+class _Comms:
+    """Sectors base, a, b, c: base and a link to the base station; with ``a_to_b`` a
+    radio in a also links with one in b (a robot standing in a relays b)."""
+
+    def __init__(self, a_to_b: bool = False):
+        self.links = (0b0011, 0b0111 if a_to_b else 0b0011, 0b0110 if a_to_b else 0b0100,
+                      0b1000)
+
+    def tables(self, condition: int = 0):
+        return self.links, 0b0011
+
+    def condition(self, range_factor, cut):
+        raise AssertionError("no outage in this log")
+
+
+def _course(a_to_b: bool = False) -> cs.Course:
     family = {"base": "tunnel", "a": "tunnel", "b": "cave", "c": "cave"}
     difficulty = {("w1", "a"): "easy", ("w1", "b"): "easy", ("w1", "c"): "hard",
                   ("l1", "a"): "easy", ("l1", "b"): "easy", ("l1", "c"): "moderate"}
@@ -40,7 +57,8 @@ def _course() -> cs.Course:
         difficulty[(robot, "base")] = "easy"
     return cs.Course(base="base", family=family, in_range=frozenset({"base", "a"}),
                      difficulty=difficulty, robot_type={"w1": "wheeled", "l1": "legged"},
-                     families=("tunnel", "cave"))
+                     families=("tunnel", "cave"), comms=_Comms(a_to_b),
+                     index={"base": 0, "a": 1, "b": 2, "c": 3})
 
 
 def _log() -> list[dict]:
@@ -52,6 +70,8 @@ def _log() -> list[dict]:
         return {"t": t, "robot": robot, "action": f"frontier->{to}", "outcome": outcome}
 
     return [{"t": 0, "robot": "-", "action": "episode", "outcome": "x"},
+            {"t": 0, "robot": "l1", "action": "deploy", "outcome": "ok"},
+            {"t": 0, "robot": "w1", "action": "deploy", "outcome": "ok"},
             begin(0, "l1", "search", "base", "base"),
             begin(10, "w1", "frontier", "base", "a"), begin(15, "l1", "guided", "base", "a"),
             move(20, "w1", "a"), begin(20, "w1", "frontier", "a", "b"),
@@ -91,6 +111,14 @@ def test_episode_facts_of_a_hand_written_log():
     assert list(dep["mean_out"][:9]) == [0, 1, 2, 2, 2, 1, 1, 0, 0]  # t = 0, 10, ..., 80
 
 
+def test_a_relay_keeps_a_robot_in_radio_range():
+    """With a link a-b, l1 standing in a (t 25-35) relays w1's arrival in b at 30: w1's
+    excursion starts only at c (t 40); l1's own, from b, is relayed by nobody."""
+    facts = cs.episode_facts(_log(), _course(a_to_b=True))
+    assert {e["robot"]: (e["hours"], e["returned"]) for e in facts["excursions"]} == {
+        "w1": (26 / 3600, True), "l1": (15 / 3600, False)}
+
+
 def test_ratio_ci_is_the_pooled_ratio():
     out = cs.ratio_ci([2, 0, 4], [1.0, 1.0, 2.0])
     assert out["mean"] == pytest.approx(1.5)
@@ -121,6 +149,10 @@ def test_small_world_shares_sum_to_one_and_explored_is_the_rows_mean(small):
                        and e["action"].split("->")[1] != course.base)
         assert arrivals == sum(sum(c.values()) for f in res["facts"]
                                for c in f["visits"].values())
+    # recording the logs changes nothing: the same rows as a run without them
+    plain = run_episodes(imported("04"), "naive", 4, 3)
+    assert [{k: r[k] for k in METRICS} for r in plain] == \
+        [{k: r[k] for k in METRICS} for r in result["policies"]["naive"]["rows"]]
     with open(out / "case_study.csv") as fh:
         table = list(csv.DictReader(fh))
     assert [r["policy"] for r in table[:2]] == ["naive", "supervision"]

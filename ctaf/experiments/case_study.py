@@ -12,9 +12,10 @@ is then read off the episodes, each with a 95% interval over episodes:
 * **deployment**: when each robot first leaves the staging area (the base sector),
   and how many robots are out of it at once (moving or standing elsewhere, not lost);
 * **returns to radio range**: a robot's *excursion* starts when it arrives at a
-  sector without a direct link to the base (the comms model's V_o, nominal
-  condition) from one with it, and ends when it arrives back in V_o (a return), is
-  lost or stopped, or the mission ends. An excursion's difficulty is the hardest
+  sector from which its radio does not reach the base, as the rules decide it for a
+  report (a direct link, or a chain of deployed, mobile robots; comms outages from
+  the log included), and ends when it arrives at a sector that reaches the base
+  (a return), is lost or stopped, or the mission ends. An excursion's difficulty is the hardest
   sector it visited for that robot: a sector's risk is the highest unsupervised
   failure probability of a crossing out of it (:data:`DIFFICULTY` bins). The rate is
   returns per hour spent on excursions, pooled per episode (a ratio estimate).
@@ -33,6 +34,7 @@ from scipy import stats
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, mean_ci, summarize, write_csv
 from ctaf.experiments.runner import run_episodes, run_fingerprint
+from ctaf.world.comms import connected_sectors
 from ctaf.world.scenario import Scenario
 
 FAMILIES = ("tunnel", "urban", "cave")
@@ -55,6 +57,22 @@ class Course:
     difficulty: dict      # (robot id, sector id) -> DIFFICULTY class
     robot_type: dict      # robot id -> type
     families: tuple       # the families present, in FAMILIES order first
+    comms: object         # the scenario's CommsModel (tables per comms condition)
+    index: dict           # sector id -> index
+
+    def reaches(self, sector: str, relays, condition: int = 0) -> bool:
+        """Whether a radio in ``sector`` reaches the base, relayed by robots standing
+        in the sectors ``relays`` (``Rules.reach`` on the log's positions)."""
+        link_masks, base_mask = self.comms.tables(condition)
+        mask = 0
+        for s in relays:
+            mask |= 1 << self.index[s]
+        return bool(connected_sectors(link_masks, base_mask, mask) >> self.index[sector] & 1)
+
+    def outage(self, entry: dict) -> int:
+        """The comms condition of a logged ``event:comms_outage``."""
+        return self.comms.condition(entry["range_factor"],
+                                    tuple(self.index[s] for s in entry["sectors"]))
 
     def course_share(self) -> dict:
         """Each family's share of the sectors other than the base."""
@@ -85,7 +103,7 @@ def course_facts(scenario: Scenario, calibration: str | None = None,
                   family={s.id: s.terrain for s in sectors},
                   in_range=frozenset(sectors[k].id for k in rules.comms.in_comms_sectors(0)),
                   difficulty=difficulty, robot_type={r.id: r.type for r in scenario.robots},
-                  families=families)
+                  families=families, comms=rules.comms, index={s.id: s.index for s in sectors})
 
 
 # --- one episode's log ------------------------------------------------------------
@@ -108,64 +126,85 @@ def episode_facts(log: list[dict], course: Course) -> dict:
     "out_changes": [(t, +1|-1)], "excursions": [{robot, difficulty, hours, returned}],
     "lost": {robot: t}, "end": t}``.
     """
-    robots = sorted(course.robot_type)
-    where = {r: course.base for r in robots}
-    out = dict.fromkeys(robots, False)
-    trip: dict[str, dict] = {}
-    facts = {"visits": {r: Counter() for r in robots}, "first_leave": {}, "out_changes": [],
-             "excursions": [], "lost": {}, "end": 0.0}
-
-    def set_out(robot: str, value: bool, t: float) -> None:
-        if out[robot] != value:
-            out[robot] = value
-            facts["out_changes"].append((t, 1 if value else -1))
-
-    def close(robot: str, t: float, returned: bool) -> None:
-        ex = trip.pop(robot, None)
-        if ex is not None:
-            facts["excursions"].append({"robot": robot, "difficulty": ex["difficulty"],
-                                        "hours": (t - ex["t"]) / 3600.0, "returned": returned})
-
+    track = _Tracker(course)
     for entry in log:
-        t, robot, action = entry["t"], entry["robot"], entry["action"]
-        if action == "end":
-            facts["end"] = t
+        if entry["action"] == "end":
+            track.facts["end"] = entry["t"]
             break
-        if robot not in where:
-            continue
-        if action == "begin" and entry["outcome"] in ("frontier", "guided") \
-                and entry["at"] == course.base and entry["to"] != course.base:
-            facts["first_leave"].setdefault(robot, t)
-            set_out(robot, True, t)
+        track.read(entry)
+    for robot in list(track.trip):
+        track.close(robot, track.facts["end"], False)
+    return track.facts
+
+
+class _Tracker:
+    """Where each robot is, and what that means for the case study, entry by entry."""
+
+    def __init__(self, course: Course):
+        robots = sorted(course.robot_type)
+        self.course = course
+        self.where = {r: course.base for r in robots}  # robots still operating
+        self.deployed: set[str] = set()
+        self.condition = 0
+        self.out = dict.fromkeys(robots, False)
+        self.trip: dict[str, dict] = {}
+        self.facts = {"visits": {r: Counter() for r in robots}, "first_leave": {},
+                      "out_changes": [], "excursions": [], "lost": {}, "end": 0.0}
+
+    def read(self, entry: dict) -> None:
+        t, robot, action = entry["t"], entry["robot"], entry["action"]
+        if action == "event:comms_outage":
+            self.condition = self.course.outage(entry)
+        elif action == "event:comms_restored":
+            self.condition = 0
+        if robot not in self.where:
+            return
+        base = self.course.base
+        if action == "deploy":
+            self.deployed.add(robot)
+        elif action == "begin" and entry["outcome"] in ("frontier", "guided") \
+                and entry["at"] == base and entry["to"] != base:
+            self.facts["first_leave"].setdefault(robot, t)
+            self.set_out(robot, True, t)
         elif "->" in action and entry["outcome"] == "arrived":
-            _arrive(robot, action.split("->", 1)[1], t, where, trip, close, course, facts)
-            set_out(robot, where[robot] != course.base, t)
+            self.arrive(robot, action.split("->", 1)[1], t)
+            self.set_out(robot, self.where[robot] != base, t)
         stop = _stop(entry)
         if stop:
             if stop == "lost":
-                facts["lost"][robot] = t
-            close(robot, t, False)
-            set_out(robot, False, t)
-            where.pop(robot)
-    for robot in list(trip):
-        close(robot, facts["end"], False)
-    return facts
+                self.facts["lost"][robot] = t
+            self.close(robot, t, False)
+            self.set_out(robot, False, t)
+            del self.where[robot]
 
+    def set_out(self, robot: str, value: bool, t: float) -> None:
+        if self.out[robot] != value:
+            self.out[robot] = value
+            self.facts["out_changes"].append((t, 1 if value else -1))
 
-def _arrive(robot, target, t, where, trip, close, course, facts) -> None:
-    """Robot arrives at ``target``: count the visit, open, extend or close an excursion."""
-    came_from, where[robot] = where[robot], target
-    if target != course.base:
-        facts["visits"][robot][course.family[target]] += 1
-    if target in course.in_range:
-        close(robot, t, True)
-        return
-    level = course.difficulty[(robot, target)]
-    ex = trip.get(robot)
-    if ex is None and came_from in course.in_range:
-        trip[robot] = {"t": t, "difficulty": level}
-    elif ex is not None and _harder(level, ex["difficulty"]):
-        ex["difficulty"] = level
+    def close(self, robot: str, t: float, returned: bool) -> None:
+        ex = self.trip.pop(robot, None)
+        if ex is not None:
+            self.facts["excursions"].append({"robot": robot, "difficulty": ex["difficulty"],
+                                             "hours": (t - ex["t"]) / 3600.0,
+                                             "returned": returned})
+
+    def arrive(self, robot: str, target: str, t: float) -> None:
+        """Count the visit; open, extend or close the robot's excursion."""
+        course = self.course
+        self.where[robot] = target
+        if target != course.base:
+            self.facts["visits"][robot][course.family[target]] += 1
+        relays = [self.where[r] for r in self.deployed if r in self.where]
+        if course.reaches(target, relays, self.condition):
+            self.close(robot, t, True)
+            return
+        level = course.difficulty[(robot, target)]
+        ex = self.trip.get(robot)
+        if ex is None:
+            self.trip[robot] = {"t": t, "difficulty": level}
+        elif _harder(level, ex["difficulty"]):
+            ex["difficulty"] = level
 
 
 def _harder(a: str, b: str) -> bool:
