@@ -94,15 +94,16 @@ def test_episode_facts_of_a_hand_written_log():
     assert facts["first_leave"] == {"w1": 10, "l1": 15}
     assert facts["out_changes"] == [(10, 1), (15, 1), (50, -1), (70, -1)]
     assert facts["lost"] == {"l1": 50}  # the later battery entry changes nothing
-    by_robot = {e["robot"]: e for e in facts["excursions"]}
-    assert by_robot["w1"] == {"robot": "w1", "difficulty": "hard", "hours": 36 / 3600,
-                              "returned": True}
-    assert by_robot["l1"] == {"robot": "l1", "difficulty": "easy", "hours": 15 / 3600,
-                              "returned": False}
+    assert facts["stays"] == [  # out of range, as they end: w1 in b, l1 in b, w1 in c, b
+        {"robot": "w1", "difficulty": "easy", "hours": 10 / 3600, "returned": False},
+        {"robot": "l1", "difficulty": "easy", "hours": 15 / 3600, "returned": False},
+        {"robot": "w1", "difficulty": "hard", "hours": 10 / 3600, "returned": False},
+        {"robot": "w1", "difficulty": "easy", "hours": 16 / 3600, "returned": True}]
     rates = {(r["type"], r["difficulty"]): r for r in cs.return_rates([facts], course)}
-    assert rates[("wheeled", "hard")]["rate"]["mean"] == pytest.approx(100.0)
+    assert rates[("wheeled", "easy")]["rate"]["mean"] == pytest.approx(3600 / 26)
+    assert rates[("wheeled", "hard")]["rate"]["mean"] == 0.0
     assert rates[("legged", "easy")]["rate"]["mean"] == 0.0
-    assert math.isnan(rates[("wheeled", "easy")]["rate"]["mean"])
+    assert math.isnan(rates[("legged", "hard")]["rate"]["mean"])
     shares = cs.terrain_shares([facts], course)
     assert shares["wheeled"]["tunnel"]["mean"] == pytest.approx(0.4)
     assert shares["wheeled"]["cave"]["mean"] == pytest.approx(0.6)
@@ -112,11 +113,11 @@ def test_episode_facts_of_a_hand_written_log():
 
 
 def test_a_relay_keeps_a_robot_in_radio_range():
-    """With a link a-b, l1 standing in a (t 25-35) relays w1's arrival in b at 30: w1's
-    excursion starts only at c (t 40); l1's own, from b, is relayed by nobody."""
+    """With a link a-b, l1 standing in a (t 25-35) relays w1's arrival in b at 30: w1
+    is first out of range in c (t 40); l1 in b is relayed by nobody (w1 is in b too)."""
     facts = cs.episode_facts(_log(), _course(a_to_b=True))
-    assert {e["robot"]: (e["hours"], e["returned"]) for e in facts["excursions"]} == {
-        "w1": (26 / 3600, True), "l1": (15 / 3600, False)}
+    assert [(e["robot"], e["hours"], e["returned"]) for e in facts["stays"]] == [
+        ("l1", 15 / 3600, False), ("w1", 10 / 3600, False), ("w1", 16 / 3600, True)]
 
 
 def test_ratio_ci_is_the_pooled_ratio():

@@ -11,14 +11,16 @@ is then read off the episodes, each with a 95% interval over episodes:
   of the course's sectors (the base left out of both);
 * **deployment**: when each robot first leaves the staging area (the base sector),
   and how many robots are out of it at once (moving or standing elsewhere, not lost);
-* **returns to radio range**: a robot's *excursion* starts when it arrives at a
-  sector from which its radio does not reach the base, as the rules decide it for a
-  report (a direct link, or a chain of deployed, mobile robots; comms outages from
-  the log included), and ends when it arrives at a sector that reaches the base
-  (a return), is lost or stopped, or the mission ends. An excursion's difficulty is the hardest
-  sector it visited for that robot: a sector's risk is the highest unsupervised
-  failure probability of a crossing out of it (:data:`DIFFICULTY` bins). The rate is
-  returns per hour spent on excursions, pooled per episode (a ratio estimate).
+* **returns to radio range**: a robot is *out of range* in a sector from which its
+  radio does not reach the base, as the rules decide it for a report (a direct link,
+  or a chain of deployed, mobile robots; comms outages from the log included). Each
+  stay out of range, from the arrival in the sector to the next arrival, is charged
+  to that sector's difficulty for that robot: its risk is the highest unsupervised
+  failure probability of a crossing out of it (:data:`DIFFICULTY` bins). A stay ends
+  in a *return* when the next sector reaches the base. The rate per robot type and
+  difficulty is returns per hour out of range (a hazard rate: stays pooled per
+  episode, a ratio estimate with episodes as units), so long and short trips
+  compare fairly.
 """
 
 from __future__ import annotations
@@ -123,7 +125,8 @@ def episode_facts(log: list[dict], course: Course) -> dict:
     """Visits, deployment, time out and excursions of one episode's event log.
 
     Returns ``{"visits": {robot: Counter(family)}, "first_leave": {robot: t},
-    "out_changes": [(t, +1|-1)], "excursions": [{robot, difficulty, hours, returned}],
+    "out_changes": [(t, +1|-1)], "stays": [{robot, difficulty, hours, returned}] (stays
+    out of radio range),
     "lost": {robot: t}, "end": t}``.
     """
     track = _Tracker(course)
@@ -149,7 +152,7 @@ class _Tracker:
         self.out = dict.fromkeys(robots, False)
         self.trip: dict[str, dict] = {}
         self.facts = {"visits": {r: Counter() for r in robots}, "first_leave": {},
-                      "out_changes": [], "excursions": [], "lost": {}, "end": 0.0}
+                      "out_changes": [], "stays": [], "lost": {}, "end": 0.0}
 
     def read(self, entry: dict) -> None:
         t, robot, action = entry["t"], entry["robot"], entry["action"]
@@ -183,33 +186,24 @@ class _Tracker:
             self.facts["out_changes"].append((t, 1 if value else -1))
 
     def close(self, robot: str, t: float, returned: bool) -> None:
-        ex = self.trip.pop(robot, None)
-        if ex is not None:
-            self.facts["excursions"].append({"robot": robot, "difficulty": ex["difficulty"],
-                                             "hours": (t - ex["t"]) / 3600.0,
-                                             "returned": returned})
+        """End the robot's stay out of range (if any) at ``t``."""
+        stay = self.trip.pop(robot, None)
+        if stay is not None:
+            self.facts["stays"].append({"robot": robot, "difficulty": stay["difficulty"],
+                                        "hours": (t - stay["t"]) / 3600.0,
+                                        "returned": returned})
 
     def arrive(self, robot: str, target: str, t: float) -> None:
-        """Count the visit; open, extend or close the robot's excursion."""
+        """Count the visit; end the stay out of range; begin one if ``target`` is out."""
         course = self.course
         self.where[robot] = target
         if target != course.base:
             self.facts["visits"][robot][course.family[target]] += 1
         relays = [self.where[r] for r in self.deployed if r in self.where]
-        if course.reaches(target, relays, self.condition):
-            self.close(robot, t, True)
-            return
-        level = course.difficulty[(robot, target)]
-        ex = self.trip.get(robot)
-        if ex is None:
-            self.trip[robot] = {"t": t, "difficulty": level}
-        elif _harder(level, ex["difficulty"]):
-            ex["difficulty"] = level
-
-
-def _harder(a: str, b: str) -> bool:
-    names = [name for name, _ in DIFFICULTY]
-    return names.index(a) > names.index(b)
+        back = course.reaches(target, relays, self.condition)
+        self.close(robot, t, back)
+        if not back:
+            self.trip[robot] = {"t": t, "difficulty": course.difficulty[(robot, target)]}
 
 
 # --- summaries over episodes ---------------------------------------------------------
@@ -283,19 +277,19 @@ def out_curve(changes: list[tuple], grid: np.ndarray) -> np.ndarray:
 
 
 def return_rates(facts: list[dict], course: Course) -> list[dict]:
-    """Per robot type and excursion difficulty: excursions, returns, hours and the
+    """Per robot type and sector difficulty: stays out of range, returns, hours and the
     returns per hour out of range (pooled per episode, 95% CI)."""
     rows = []
     for rtype in sorted(set(course.robot_type.values())):
         for level, _ in DIFFICULTY:
             nums, dens, count = [], [], 0
             for f in facts:
-                mine = [e for e in f["excursions"] if e["difficulty"] == level
+                mine = [e for e in f["stays"] if e["difficulty"] == level
                         and course.robot_type[e["robot"]] == rtype]
                 count += len(mine)
                 nums.append(sum(e["returned"] for e in mine))
                 dens.append(sum(e["hours"] for e in mine))
-            rows.append({"type": rtype, "difficulty": level, "excursions": count,
+            rows.append({"type": rtype, "difficulty": level, "stays": count,
                          "returns": int(sum(nums)), "hours": float(sum(dens)),
                          "rate": ratio_ci(nums, dens)})
     return rows

@@ -52,13 +52,13 @@ def deployment_table(course: Course, results: dict, markdown: bool = False) -> s
 
 
 def returns_table(course: Course, results: dict, markdown: bool = False) -> str:
-    headers = ["policy", "robot type", "difficulty", "excursions", "returns",
+    headers = ["policy", "robot type", "sector difficulty", "stays out of range", "returns",
                "hours out of range", "returns per hour [95% CI]"]
     body = []
     for policy, res in results.items():
         for row in res["returns"]:
             rate = fmt_ci(row["rate"], 2) if row["hours"] > 0 else "-"
-            body.append([policy, row["type"], row["difficulty"], row["excursions"],
+            body.append([policy, row["type"], row["difficulty"], row["stays"],
                          row["returns"], f"{row['hours']:.2f}", rate])
     return format_table(headers, body, markdown=markdown)
 
@@ -88,11 +88,11 @@ def _write_csvs(out: Path, scenario, course: Course, results: dict) -> None:
                      f"{peak['ci95'][0]:.3f}", f"{peak['ci95'][1]:.3f}"])
     write_csv(out / "deployment.csv", ["policy", "robot", "type", "left_share",
                                        "first_leave_s", "lo", "hi"], body)
-    body = [[policy, r["type"], r["difficulty"], r["excursions"], r["returns"],
+    body = [[policy, r["type"], r["difficulty"], r["stays"], r["returns"],
              f"{r['hours']:.4f}", f"{r['rate']['mean']:.4f}", f"{r['rate']['ci95'][0]:.4f}",
              f"{r['rate']['ci95'][1]:.4f}"]
             for policy, res in results.items() for r in res["returns"]]
-    write_csv(out / "returns.csv", ["policy", "type", "difficulty", "excursions", "returns",
+    write_csv(out / "returns.csv", ["policy", "type", "difficulty", "stays", "returns",
                                     "hours", "rate_per_hour", "lo", "hi"], body)
 
 
@@ -108,8 +108,9 @@ def write_outputs(out: Path, scenario, course: Course, results: dict) -> str:
         ("Deployment: first departure from the staging area (mean over the episodes "
          "where the robot left) and robots out at once",
          lambda s, r, markdown=False: deployment_table(course, r, markdown)),
-        (f"Returns to radio range (V_o) per hour out of range, by the hardest sector of "
-         f"the excursion (risk = worst unsupervised crossing failure; {bins}, else hard)",
+        (f"Returns to radio range (the base reached directly or relayed by robots) per "
+         f"hour out of range, by the difficulty of the sector the robot is in (risk = "
+         f"worst unsupervised crossing failure out of it; {bins}, else hard)",
          lambda s, r, markdown=False: returns_table(course, r, markdown))]
     md = [f"# Case study: {scenario.name}", "",
           f"{len(scenario.sectors)} sectors, {scenario.total_artifacts_expected:g} artifacts, "
@@ -306,7 +307,7 @@ def plot_returns(path: Path, course: Course, results: dict) -> None:
         ax.set_xticklabels(types)
         ax.set_title(policy)
     axes[0][0].set_ylabel("returns to radio range\nper hour out of range")
-    axes[0][0].legend(fontsize=8, title="excursion difficulty", title_fontsize=8)
+    axes[0][0].legend(fontsize=8, title="sector difficulty", title_fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
