@@ -178,6 +178,10 @@ def test_three_families_on_final_event_07(tmp_path):
     for shares in res["terrain"].values():
         if shares["episodes"]:
             assert sum(shares[f]["mean"] for f in course.families) == pytest.approx(1.0)
+    # a stairwell next to the staging area bounds the wheeled robots to the urban part
+    assert course.reachable["flying"] == set(course.family)
+    assert {course.family[s] for s in course.reachable["wheeled"]} == {"urban"}
+    assert res["terrain"]["wheeled"]["urban"]["mean"] == 1.0
 
 
 def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):

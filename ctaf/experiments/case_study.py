@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +61,7 @@ class Course:
     families: tuple       # the families present, in FAMILIES order first
     comms: object         # the scenario's CommsModel (tables per comms condition)
     index: dict           # sector id -> index
+    reachable: dict = field(default_factory=dict)  # type -> sector ids it can reach (p >= 1/2)
 
     def reaches(self, sector: str, relays, condition: int = 0) -> bool:
         """Whether a radio in ``sector`` reaches the base, relayed by robots standing
@@ -76,9 +77,11 @@ class Course:
         return self.comms.condition(entry["range_factor"],
                                     tuple(self.index[s] for s in entry["sectors"]))
 
-    def course_share(self) -> dict:
-        """Each family's share of the sectors other than the base."""
-        counts = Counter(f for s, f in self.family.items() if s != self.base)
+    def course_share(self, sectors=None) -> dict:
+        """Each family's share of the sectors other than the base (of ``sectors``, default
+        all)."""
+        counts = Counter(f for s, f in self.family.items() if s != self.base
+                         and (sectors is None or s in sectors))
         total = sum(counts.values()) or 1
         return {f: counts[f] / total for f in self.families}
 
@@ -99,13 +102,29 @@ def course_facts(scenario: Scenario, calibration: str | None = None,
             risk = max((1.0 - rules.p_cross[i][e][0] for _, e in rules.adjacency[s.index]),
                        default=0.0)
             difficulty[(robot.id, s.id)] = difficulty_class(risk)
+    reachable: dict[str, set] = {}
+    for i, robot in enumerate(scenario.robots):
+        reachable.setdefault(robot.type, set()).update(_reachable(rules, i))
     present = {s.terrain for s in sectors}
     families = tuple(f for f in FAMILIES if f in present) + tuple(sorted(present - set(FAMILIES)))
     return Course(base=sectors[scenario.base_sector].id,
                   family={s.id: s.terrain for s in sectors},
                   in_range=frozenset(sectors[k].id for k in rules.comms.in_comms_sectors(0)),
                   difficulty=difficulty, robot_type={r.id: r.type for r in scenario.robots},
-                  families=families, comms=rules.comms, index={s.id: s.index for s in sectors})
+                  families=families, comms=rules.comms, index={s.id: s.index for s in sectors},
+                  reachable={t: frozenset(sectors[k].id for k in ks)
+                             for t, ks in reachable.items()})
+
+
+def _reachable(rules, i: int) -> set[int]:
+    """Sectors robot i reaches from the base over passages it crosses with probability
+    at least 1/2 when supervised (its best chance)."""
+    import networkx as nx
+    graph = nx.Graph()
+    graph.add_node(rules.base)
+    graph.add_edges_from(rules.passage_ends[e] for e, (_, supervised)
+                         in enumerate(rules.p_cross[i]) if supervised >= 0.5)
+    return nx.node_connected_component(graph, rules.base)
 
 
 # --- one episode's log ------------------------------------------------------------

@@ -35,6 +35,11 @@ def terrain_table(course: Course, results: dict, markdown: bool = False) -> str:
             for p, res in results.items() for t in _types(course)]
     body.append(["course", "sectors", len(course.family) - 1]
                 + [f"{share[f]:.0%}" for f in course.families])
+    for t in _types(course):  # what the type can reach at all (crossings it survives)
+        own = course.reachable[t]
+        mine = course.course_share(own)
+        body.append([f"reachable by {t}", "sectors", len(own - {course.base})]
+                    + [f"{mine[f]:.0%}" for f in course.families])
     return format_table(headers, body, markdown=markdown)
 
 
@@ -103,7 +108,9 @@ def write_outputs(out: Path, scenario, course: Course, results: dict) -> str:
     bins = ", ".join(f"{name} below {top:.0%}" for name, top in DIFFICULTY[:-1])
     sections = [
         ("Explored and scored", headline_table),
-        ("Terrain preference: share of each type's sector visits by tile family",
+        ("Terrain preference: share of each type's sector visits by tile family; last "
+         "rows: the course, and the sectors each type can reach over passages it crosses "
+         "with probability >= 50% when guided",
          lambda s, r, markdown=False: terrain_table(course, r, markdown)),
         ("Deployment: first departure from the staging area (mean over the episodes "
          "where the robot left) and robots out at once",
