@@ -206,19 +206,21 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     assert store.read_text().splitlines() == again
 
 
-def test_team_order_does_not_change_the_results(tmp_path):
+def test_team_order_and_workers_do_not_change_the_results(tmp_path):
     world = tmp_path / "fe06.toml"
     from ctaf.world.subt import write_scenario
     data, _ = import_subt(require(FINALS / "06" / "final_event_06.dot"))
     write_scenario(data, world)
     tables = []
-    for k, team in enumerate(("legged:2,wheeled:1,flying:1", "flying:1,wheeled:1,legged:2")):
+    for k, (team, workers) in enumerate((("legged:2,wheeled:1,flying:1", "1"),
+                                         ("flying:1,wheeled:1,legged:2", "1"),
+                                         ("legged:2,wheeled:1,flying:1", "2"))):
         out = tmp_path / f"o{k}"
         assert main(["experiment", "case-study", str(world), "--team", team, "--policies",
-                     "naive", "--episodes", "3", "--out", str(out)]) == 0
+                     "naive", "--episodes", "3", "--workers", workers, "--out", str(out)]) == 0
         tables.append([(out / f).read_text() for f in ("case_study.csv", "terrain.csv",
                                                        "deployment.csv", "returns.csv")])
-    assert tables[0] == tables[1]
+    assert tables[0] == tables[1] == tables[2]
 
 
 def exit_code(argv: list[str]) -> int:
