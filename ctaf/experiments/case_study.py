@@ -25,6 +25,7 @@ is then read off the episodes, each with a 95% interval over episodes:
 
 from __future__ import annotations
 
+import json
 import math
 from collections import Counter
 from dataclasses import dataclass, field
@@ -33,9 +34,11 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from ctaf.capability.defaults import load_model
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, mean_ci, summarize, write_csv
 from ctaf.experiments.runner import run_episodes, run_fingerprint
+from ctaf.mission.model import MissionModel
 from ctaf.world.comms import connected_sectors
 from ctaf.world.scenario import Scenario
 
@@ -93,8 +96,7 @@ def difficulty_class(risk: float) -> str:
 def course_facts(scenario: Scenario, calibration: str | None = None,
                  prior: bool = False) -> Course:
     """The :class:`Course` of ``scenario`` under the capability source."""
-    from ctaf.experiments.runner import _model_for
-    rules = _model_for(scenario, calibration, prior).rules
+    rules = MissionModel(scenario, load_model(calibration, prior)).rules
     sectors = scenario.sectors
     difficulty = {}
     for i, robot in enumerate(scenario.robots):
@@ -336,7 +338,7 @@ def log_dir(out: Path, scenario: Scenario, policy: str, options: tuple,
 
 
 def read_log(path: Path) -> list[dict]:
-    import json
+    """One episode's event log (InputError when it is missing or unreadable)."""
     try:
         return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     except (OSError, ValueError):
