@@ -744,7 +744,7 @@ def _case_study(args) -> int:
     scenario = _load(args.world, args.team)
     options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
     capability = load_model(args.calibration, args.prior)  # a bad file: one line, now
-    check_writable(args.out)
+    check_writable(args.out, stores=None)  # the rows go to OUT/rows.jsonl
     _provenance(args, args.out, policy_options=options)
     result = run_case_study(scenario, policies, args.episodes, args.seed, args.out,
                             args.workers, options, args.calibration, args.prior)

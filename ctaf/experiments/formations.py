@@ -137,11 +137,12 @@ def store_path(out_dir: str | Path, policy: str, formation: str) -> Path:
     return Path(out_dir) / "rows" / f"{policy}-{slug}-{tag}.jsonl"
 
 
-def check_writable(out_dir: str | Path, flag: str = "--out") -> Path:
-    """Create ``out_dir`` and make sure a file can be written there (else InputError)."""
+def check_writable(out_dir: str | Path, flag: str = "--out", stores: str | None = "rows") -> Path:
+    """Create ``out_dir`` (and its ``stores`` folder, if any) and make sure a file can be
+    written there (else InputError)."""
     out = Path(out_dir)
     try:
-        (out / "rows").mkdir(parents=True, exist_ok=True)
+        (out / stores if stores else out).mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=out, prefix=".write-test-")
         os.close(fd)
         os.unlink(probe)
