@@ -193,6 +193,7 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
             "--episodes", "3", "--out", str(tmp_path / "out")]
     assert main(argv) == 0
     store = tmp_path / "out" / "rows.jsonl"
+    assert not (tmp_path / "out" / "rows").exists()  # one store, no empty folder beside it
     first = (tmp_path / "out" / "case_study.csv").read_text()
     lines = store.read_text().splitlines()
     assert len(lines) == 6
