@@ -302,7 +302,7 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--team", help="replace the team (default: the scenario's own)")
     p.add_argument("--policies", default="mcts,naive,supervision")
     p.add_argument("--episodes", type=_positive_int, default=20)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--workers", type=_positive_int, default=1)
     p.add_argument("--calibration")
     p.add_argument("--prior", action="store_true")
@@ -943,6 +943,7 @@ _OUTPUTS = {  # command function -> (attribute, flag, "file", "file+" (its folde
     "_formations": [("out", "--out", "dir")],
     "_formation_search": [("out", "--out", "dir")],
     "_subt_survey": [("out", "--out", "dir")],
+    "_case_study": [("out", "--out", "dir")],
     "_report": [("out", "-o", "file")],
     "_results_export": [("out", "-o", "file")],
     "_replay": [("out", "-o", "file")],

@@ -151,6 +151,8 @@ def test_sweep_grid_values_obey_the_scenario_rules(tmp_path, grid):
     (["simulate", "urban", "--episodes", "٣"], "--episodes"),
     (["compare", "urban", "--policies", ","], "--policies"),
     (["check", "urban", "--seed", "-1"], "--seed"),
+    (["experiment", "case-study", "urban", "--seed", "-1"], "--seed"),
+    (["experiment", "case-study", "urban", "--out", "/dev/null/x"], "--out"),
     (["check", "urban", "--repeats", "²"], "--repeats"),
     (["check", "urban", "--episodes", "10000000"], "--limit episodes="),
     (["compare", "urban", "--policies", " , ,"], "--policies"),

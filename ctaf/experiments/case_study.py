@@ -267,7 +267,8 @@ def terrain_shares(facts: list[dict], course: Course) -> dict:
                 per_episode.append([counts[fam] / total for fam in course.families])
         shares = np.asarray(per_episode).reshape(-1, len(course.families))
         out[rtype] = {"episodes": len(per_episode),
-                      **{fam: clipped(mean_ci(shares[:, k]), 0.0, 1.0) for k, fam in enumerate(course.families)}}
+                      **{fam: clipped(mean_ci(shares[:, k]), 0.0, 1.0)
+                         for k, fam in enumerate(course.families)}}
     return out
 
 
