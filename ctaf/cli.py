@@ -927,18 +927,19 @@ def _replay(args) -> int:
 
 
 # --- checks of every command's arguments, before any work (ctaf/validation.py) ---
-_OUTPUTS = {  # command function -> (attribute, flag, "file", "file+" (its folder is made
-    "_terrain_build": [("out", "--out", "dir")],  # by the writer) or "dir")
+_OUTPUTS = {  # command function -> (attribute, flag, kind): "file", "figure" (an image),
+    "_terrain_build": [("out", "--out", "dir")],  # "...+" (its folder is made by the
+    # writer) or "dir"
     "_calibrate": [("out", "--out", "file+"), ("log", "--log", "file+"),
                    ("record", "--record", "dir")],
-    "_calibration_show": [("out", "-o", "file+")],
-    "_scenario_show": [("out", "-o", "file")],
+    "_calibration_show": [("out", "-o", "figure+")],
+    "_scenario_show": [("out", "-o", "figure")],
     "_scenario_import": [("out", "-o", "file")],
     "_scenario_generate": [("out", "-o", "file")],
     "_simulate": [("json", "--json", "file"), ("log", "--log", "dir")],
     "_compare": [("out", "--out", "dir")],
     "_sweep": [("out", "--out", "dir")],
-    "_plan": [("out", "-o", "file")],
+    "_plan": [("out", "-o", "figure")],
     "_table1": [("out", "--out", "dir")],
     "_formations": [("out", "--out", "dir")],
     "_formation_search": [("out", "--out", "dir")],
@@ -955,7 +956,7 @@ _LIMITED = {"episodes": ("episodes", "--episodes"), "min_episodes": ("episodes",
 
 def _check_arguments(args) -> None:
     """Limits and output paths of the parsed arguments; outputs are created or refused now."""
-    from ctaf.validation import check_limit, output_dir, output_file
+    from ctaf.validation import check_limit, output_dir, output_figure, output_file
     for attr, (key, flag) in _LIMITED.items():
         value = getattr(args, attr, None)
         if isinstance(value, int):
@@ -967,7 +968,8 @@ def _check_arguments(args) -> None:
         if kind == "dir":
             output_dir(path, flag)
         else:
-            output_file(path, flag, new_folder=kind == "file+")
+            check = output_figure if kind.startswith("figure") else output_file
+            check(path, flag, new_folder=kind.endswith("+"))
 
 
 # --- check command (issue 26, item 6) -------------------------------------------

@@ -209,6 +209,18 @@ def output_file(path: str | Path, flag: str, new_folder: bool = False) -> Path:
     return out
 
 
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".tif", ".tiff")
+
+
+def output_figure(path: str | Path, flag: str, new_folder: bool = False) -> Path:
+    """An :func:`output_file` whose suffix names an image format matplotlib writes."""
+    out = output_file(path, flag, new_folder)
+    if out.suffix.lower() not in FIGURE_SUFFIXES:
+        raise InputError("argument", flag, f"{out.name!r}: a figure must end in one of "
+                         f"{', '.join(FIGURE_SUFFIXES)}")
+    return out
+
+
 def output_dir(path: str | Path, flag: str) -> Path:
     """An output folder that exists or can be created (nothing is created here)."""
     out = Path(path)

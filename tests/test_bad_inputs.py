@@ -120,6 +120,16 @@ def test_output_folders_are_checked_not_created_on_bad_input(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("argv", [["calibration", "show", str(CALIBRATION), "-o"],
+                                  ["scenario", "show", "urban", "-o"], ["plan", "-o"]])
+@pytest.mark.parametrize("name", ["x.json", "x"])
+def test_figures_need_an_image_suffix(tmp_path, argv, name):
+    """Found by the fuzzer: matplotlib raised on .json and silently added .png to 'x'."""
+    out = run_cli([*argv, str(tmp_path / name)])
+    assert_clean_refusal(out, "-o", "a figure must end in one of .png")
+    assert not list(tmp_path.iterdir())
+
+
 def test_output_onto_a_folder(tmp_path):
     folder = tmp_path / "dir"
     folder.mkdir()
