@@ -35,9 +35,11 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("calibrate", help="run physics trials and write a calibration table")
     p.add_argument("--proxies", default="wheeled,legged,flying")
-    p.add_argument("--hazards", default="stairs,rubble,shaft,passage")
+    p.add_argument("--hazards", default="stairs,rubble,shaft,passage,slope")
     p.add_argument("--levels", type=_phys_int(2), default=5, help="levels per hazard")
     p.add_argument("--trials", type=_phys_int(1), default=40, help="trials per entry")
+    p.add_argument("--axis-trials", type=_phys_int(0), default=20,
+                   help="trials per robot-parameter axis cell (0: reference robots only)")
     p.add_argument("--workers", type=_phys_int(1), default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="calibration/default.json")
@@ -97,11 +99,13 @@ def _calibrate(args) -> int:
     hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
     log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
     command = (f"ctaf calibrate --proxies {','.join(proxies)} --hazards {','.join(hazards)} "
-               f"--levels {args.levels} --trials {args.trials} --workers {args.workers} "
+               f"--levels {args.levels} --trials {args.trials} --axis-trials {args.axis_trials} "
+               f"--workers {args.workers} "
                f"--seed {args.seed} --out {args.out}")
     try:
         doc, st = calibrate(proxies, hazards, args.levels, args.trials, args.seed, args.out,
-                            log, args.workers, record_dir=args.record, command=command)
+                            log, args.workers, record_dir=args.record, command=command,
+                            axis_trials=args.axis_trials)
     except ProxyUnavailable as exc:
         raise InputError("argument", "--proxies", str(exc)) from None
     print(f"{st.ran} trials run, {st.skipped} resumed from {log}, {st.wall_s:.1f} s; "

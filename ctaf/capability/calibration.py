@@ -6,10 +6,14 @@ A calibration file (JSON, ``format`` 1; see docs/calibration.md) holds:
 - ``entries``: one per (proxy, hazard, level): ``{proxy, hazard, params, capability,
   seed, trials, successes, p, ci95, failures}``;
 - ``fits``: one logistic fit of success against the varied hazard parameter per
-  (proxy, hazard type).
+  (proxy, hazard type), over the reference robot's entries;
+- ``axis_fits``: per (proxy, hazard type, robot parameter) with axis entries (an
+  entry's ``axis`` names the robot parameter it varies), the logit shift of that
+  parameter (:mod:`ctaf.capability.axes`).
 
 :class:`CalibrationTable` answers ``physical_success(capability, hazard)`` from the
-fit of (robot type, hazard type). The uncalibrated-hazard rule: a plain passage
+fit of (robot type, hazard type), shifted by the axis fits of the robot's
+parameters that differ from the reference robot's. The uncalibrated-hazard rule: a plain passage
 ("none") is 1.0; a (robot type, hazard type) pair with no fit in the file (e.g.
 slope) falls back to the labelled prior table, with a one-time warning per pair,
 and the table lists such pairs in :attr:`CalibrationTable.fallbacks`. Parameter
@@ -25,17 +29,19 @@ from collections import Counter
 from pathlib import Path
 from typing import Any, Iterable
 
+from ctaf.capability import axes as axis_model
 from ctaf.capability.model import ROBOT_TYPES, Hazard, RobotCapability
 from ctaf.capability.prior import PriorTable
 from ctaf.capability.stats import LogisticFit, fit_logistic, jeffreys_interval
 from ctaf.errors import InputError
+from ctaf.physics.parameters import ROBOT_PARAMETERS
 
 FORMAT = 1
-HAZARD_NAMES = ("stairs", "rubble", "shaft", "passage")
+HAZARD_NAMES = ("stairs", "rubble", "shaft", "passage", "slope")
 FAILURE_REASONS = ("flipped", "stuck", "fell", "collision", "timeout")
 # The hazard parameter each fit is made against (the one the levels vary).
 FIT_PARAMETER = {"stairs": "rise_m", "rubble": "height_m", "shaft": "width_m",
-                 "passage": "width_m"}
+                 "passage": "width_m", "slope": "angle_deg"}
 _ENTRY_FIELDS = ("proxy", "hazard", "params", "capability", "seed", "trials", "successes",
                  "p", "ci95", "failures")
 
@@ -46,8 +52,11 @@ class CalibrationFallbackWarning(UserWarning):
 
 def summarize_entry(proxy: str, hazard: str, params: dict[str, float],
                     capability: dict[str, float], seed: int,
-                    outcomes: Iterable[str]) -> dict[str, Any]:
-    """Build one table entry from trial outcomes (a Jeffreys 95% interval)."""
+                    outcomes: Iterable[str], axis: str | None = None) -> dict[str, Any]:
+    """Build one table entry from trial outcomes (a Jeffreys 95% interval).
+
+    ``axis`` names the robot parameter an axis entry varies (None: the reference robot).
+    """
     counts = Counter(outcomes)
     n = sum(counts.values())
     k = counts.get("success", 0)
@@ -57,13 +66,15 @@ def summarize_entry(proxy: str, hazard: str, params: dict[str, float],
             "capability": dict(sorted(capability.items())), "seed": int(seed), "trials": n,
             "successes": k, "p": round(k / n, 6) if n else None,
             "ci95": [round(lo, 6), round(hi, 6)], "ci_method": "jeffreys",
-            "failures": failures}
+            "failures": failures, **({"axis": axis} if axis else {})}
 
 
 def fit_entries(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One logistic fit per (proxy, hazard type) over that pair's levels."""
+    """One logistic fit per (proxy, hazard type) over the reference robot's levels."""
     groups: dict[tuple[str, str], list[dict]] = {}
     for e in entries:
+        if e.get("axis"):
+            continue
         groups.setdefault((e["proxy"], e["hazard"]), []).append(e)
     fits = []
     for (proxy, hazard), group in sorted(groups.items()):
@@ -75,13 +86,38 @@ def fit_entries(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return fits
 
 
+def fit_axes(entries: list[dict[str, Any]], fits: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One axis fit per (proxy, hazard type, robot parameter) with axis entries."""
+    refs = {(f["proxy"], f["hazard"]): LogisticFit.from_dict(f) for f in fits}
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for e in entries:
+        if e.get("axis") and (e["proxy"], e["hazard"]) in refs:
+            groups.setdefault((e["proxy"], e["hazard"], e["axis"]), []).append(e)
+    out = []
+    for (proxy, hazard, name), group in sorted(groups.items()):
+        x = FIT_PARAMETER[hazard]
+        cells = [(e["params"][x], e["capability"][name], e["successes"], e["trials"])
+                 for e in sorted(group, key=lambda e: (e["capability"][name], e["params"][x]))]
+        reference = ROBOT_PARAMETERS[proxy][name].default
+        fit = axis_model.fit_axis(refs[(proxy, hazard)], proxy, hazard, name, reference, cells)
+        out.append({**fit.to_dict(), "cells": len(cells)})
+    return out
+
+
+def _entry_order(e: dict[str, Any]) -> tuple:
+    axis = e.get("axis") or ""
+    return (e["proxy"], e["hazard"], axis, e["capability"].get(axis, 0.0),
+            e["params"].get(FIT_PARAMETER[e["hazard"]], 0.0))
+
+
 def make_table(entries: list[dict[str, Any]], provenance: dict[str, Any],
                notes: list[str] | None = None) -> dict[str, Any]:
-    """Assemble a calibration document (entries sorted, fits computed)."""
-    entries = sorted(entries, key=lambda e: (e["proxy"], e["hazard"],
-                                             e["params"].get(FIT_PARAMETER[e["hazard"]], 0.0)))
+    """Assemble a calibration document (entries sorted, fits and axis fits computed)."""
+    entries = sorted(entries, key=_entry_order)
+    fits = fit_entries(entries)
     return {"format": FORMAT, "kind": "ctaf-calibration", "provenance": provenance,
-            "entries": entries, "fits": fit_entries(entries), "notes": list(notes or [])}
+            "entries": entries, "fits": fits, "axis_fits": fit_axes(entries, fits),
+            "notes": list(notes or [])}
 
 
 def save(doc: dict[str, Any], path: str | Path) -> Path:
@@ -163,6 +199,11 @@ def validate(doc: Any, src: str) -> None:
             _num(src, f"{f}.failures.{reason}", count, 0)
         if sum(e["failures"].values()) + k != n:
             raise InputError(src, f"{f}.failures", "successes + failures != trials")
+        if "axis" in e:
+            spec = ROBOT_PARAMETERS.get(e["proxy"], {}).get(e["axis"])
+            if spec is None:
+                raise InputError(src, f"{f}.axis", f"unknown {e['proxy']} parameter {e['axis']!r}")
+            _num(src, f"{f}.capability.{e['axis']}", e["capability"].get(e["axis"]))
         ci = e["ci95"]
         if not (isinstance(ci, list) and len(ci) == 2):
             raise InputError(src, f"{f}.ci95", "expected [low, high]")
@@ -183,6 +224,36 @@ def validate(doc: Any, src: str) -> None:
             raise InputError(src, f"{f}.hazard", f"unknown hazard {fit['hazard']!r}")
         for key in ("intercept", "slope", "x_min", "x_max"):
             _num(src, f"{f}.{key}", fit[key])
+    _validate_axis_fits(doc, src)
+
+
+def _validate_axis_fits(doc: dict[str, Any], src: str) -> None:
+    axis_fits = doc.get("axis_fits", [])
+    if not isinstance(axis_fits, list):
+        raise InputError(src, "axis_fits", "expected a list")
+    refs = {(f["proxy"], f["hazard"]) for f in doc["fits"]}
+    for i, fit in enumerate(axis_fits):
+        f = f"axis_fits[{i}]"
+        if not isinstance(fit, dict):
+            raise InputError(src, f, "expected an object")
+        for key in ("proxy", "hazard", "parameter", "robot_parameter", "reference", "coef",
+                    "interaction", "y_min", "y_max", "cov"):
+            if key not in fit:
+                raise InputError(src, f"{f}.{key}", "missing")
+        if (fit["proxy"], fit["hazard"]) not in refs:
+            raise InputError(src, f, f"no reference fit for {fit['proxy']} x {fit['hazard']}")
+        if ROBOT_PARAMETERS.get(fit["proxy"], {}).get(fit["robot_parameter"]) is None:
+            raise InputError(src, f"{f}.robot_parameter",
+                             f"unknown {fit['proxy']} parameter {fit['robot_parameter']!r}")
+        for key in ("reference", "coef", "interaction", "y_min", "y_max"):
+            _num(src, f"{f}.{key}", fit[key])
+        cov = fit["cov"]
+        if not (isinstance(cov, list) and len(cov) == 2
+                and all(isinstance(r, list) and len(r) == 2 for r in cov)):
+            raise InputError(src, f"{f}.cov", "expected a 2 x 2 list")
+        for r, row in enumerate(cov):
+            for c, v in enumerate(row):
+                _num(src, f"{f}.cov[{r}][{c}]", v)
 
 
 class CalibrationTable:
@@ -199,8 +270,13 @@ class CalibrationTable:
         self.label = f"calibration {self.path}"
         self.fits: dict[tuple[str, str], LogisticFit] = {
             (f["proxy"], f["hazard"]): LogisticFit.from_dict(f) for f in doc["fits"]}
+        self.axes: dict[tuple[str, str], list[axis_model.AxisFit]] = {}
+        for f in doc.get("axis_fits", []):
+            self.axes.setdefault((f["proxy"], f["hazard"]), []).append(
+                axis_model.AxisFit.from_dict(f))
         self._prior = PriorTable()
         self.fallbacks: set[tuple[str, str]] = set()
+        self.reference_only: set[tuple[str, str, str]] = set()
 
     @staticmethod
     def load(path: str | Path) -> "CalibrationTable":
@@ -225,7 +301,29 @@ class CalibrationTable:
                     f"using the labelled prior table for it", CalibrationFallbackWarning,
                     stacklevel=2)
             return self._prior.physical_success(capability, hazard)
-        return fit(hazard.param(fit.parameter))
+        return self.fitted(fit, capability, hazard)
+
+    def fitted(self, fit: LogisticFit, capability: RobotCapability, hazard: Hazard) -> float:
+        """``fit`` (the reference curve, or a draw of it) shifted by the robot's axes."""
+        axes = self.axes.get((capability.type, hazard.type), [])
+        self._warn_reference_only(capability, hazard, axes)
+        robot = capability.as_dict()
+        return axis_model.probability(fit, axes, hazard.param(fit.parameter), robot)
+
+    def _warn_reference_only(self, capability: RobotCapability, hazard: Hazard,
+                             axes: list[axis_model.AxisFit]) -> None:
+        """Warn once per (type, hazard, parameter) a robot departs from with no axis here."""
+        covered = {a.robot_parameter for a in axes}
+        for name, spec in ROBOT_PARAMETERS.get(capability.type, {}).items():
+            key = (capability.type, hazard.type, name)
+            if (name in covered or key in self.reference_only
+                    or capability.param(name) == spec.default):
+                continue
+            self.reference_only.add(key)
+            warnings.warn(
+                f"{self.label}: {name} is not calibrated on {hazard.type} for {capability.type}; "
+                f"that hazard uses the reference robot's curve", CalibrationFallbackWarning,
+                stacklevel=3)
 
     def rows(self) -> list[dict[str, Any]]:
         """Entries as flat rows for printing."""

@@ -53,6 +53,8 @@ def _levels(table: CalibrationTable) -> dict[tuple[str, str], list[list[float]]]
     """``{(proxy, hazard): [[x, k, n], ...]}`` sorted by x, duplicate levels pooled."""
     out: dict[tuple[str, str], list[list[float]]] = {}
     for e in table.entries:
+        if e.get("axis"):
+            continue  # robot-parameter axes: their logit shifts are not drawn
         x = float(e["params"][FIT_PARAMETER[e["hazard"]]])
         rows = out.setdefault((e["proxy"], e["hazard"]), [])
         for row in rows:
@@ -141,11 +143,11 @@ class PosteriorSource:
             slope = b / sd if sd > 0 else point.slope
             self.fits[key] = LogisticFit(point.parameter, float(a - slope * mu), float(slope),
                                          point.x_min, point.x_max, point.pseudo)
-        self._cache: dict[tuple[str, Hazard], float] = {}
+        self._cache: dict[tuple[RobotCapability, Hazard], float] = {}
 
     def physical_success(self, capability: RobotCapability, hazard: Hazard) -> float:
         """The drawn fit at the hazard's parameter (module doc)."""
-        key = (capability.type, hazard)
+        key = (capability, hazard)
         if key not in self._cache:
             self._cache[key] = self._answer(capability, hazard)
         return self._cache[key]
@@ -155,7 +157,7 @@ class PosteriorSource:
         fit = self.fits.get(pair)
         if hazard.type == "none" or fit is None:
             return self.table.physical_success(capability, hazard)  # 1.0 or the prior
-        return fit(hazard.param(fit.parameter))
+        return self.table.fitted(fit, capability, hazard)
 
 
 def check(model: CapabilityModel) -> CalibrationTable:

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from ctaf.physics.parameters import ROBOT_PARAMETERS
 from ctaf.physics.pb import p
 from ctaf.physics.proxy import Course, Proxy
 
@@ -43,6 +44,7 @@ class FlyingProxy(Proxy):
     name = "flying"
     default_capability = {"thrust_to_weight": 2.25, "span_m": 0.32, "mass_kg": 1.0,
                           "endurance_s": 900.0, "position_noise_m": 0.02}
+    parameters = ROBOT_PARAMETERS["flying"]
     ground = False
     # Control rate: one stepSimulation call = 5 physics steps of 1/240 s, the controller
     # runs once per call (48 Hz, the control rate of gym-pybullet-drones' cf2x at 240 Hz

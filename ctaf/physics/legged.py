@@ -19,6 +19,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ctaf.physics.parameters import ROBOT_PARAMETERS
 from ctaf.physics.pb import p, pybullet_data
 from ctaf.physics.proxy import Course, Proxy
 
@@ -272,6 +273,14 @@ class LeggedProxy(Proxy):
         "rough_swing_clearance_m": 0.10,
         "rough_speed_mps": 0.18,
     }
+
+    parameters: ClassVar = ROBOT_PARAMETERS["legged"]
+    # Measured on 18 Dec: on a 10-40 degree ramp the crawl climbs ~0.7 m and then
+    # slides back and falls, on known or scanned ground alike. That is this gait's
+    # limit, not a quadruped's, so slopes keep the labelled prior for legged robots.
+    unsupported_hazards: ClassVar[dict[str, str]] = {
+        "slope": "the crawl gait slides back and falls on ramps of 10 degrees and more "
+                 "(a gait limitation); legged x slope keeps the labelled prior"}
 
     SETTLE_S = 0.5           # stand still before the first step
     LEAD_MAX_M = 0.08        # desired body position may lead the real one by this much

@@ -13,19 +13,25 @@ from typing import ClassVar
 
 import numpy as np
 
+from ctaf.physics.parameters import RobotParameter
 from ctaf.terrain.course import Course
 
 
 class Proxy(ABC):
     """A physically simulated robot body with its controller.
 
-    Subclasses set :attr:`name` (wheeled, legged or flying) and
-    :attr:`default_capability`; the capability parameters are the xi recorded in
-    calibration tables.
+    Subclasses set :attr:`name` (wheeled, legged or flying),
+    :attr:`default_capability` (the xi recorded in calibration tables) and
+    :attr:`parameters`: the physical parameters a calibration varies, each with its
+    default (equal to the one in ``default_capability``), calibrated levels and the
+    hazards it is calibrated on (:mod:`ctaf.physics.parameters`).
     """
 
     name: ClassVar[str]
     default_capability: ClassVar[dict[str, float]]
+    parameters: ClassVar[dict[str, RobotParameter]] = {}
+    # Hazards the proxy's controller cannot be calibrated on, with the reason.
+    unsupported_hazards: ClassVar[dict[str, str]] = {}
     ground: ClassVar[bool] = True  # ground robots fail when flipped
     # Whether the trial renders; a proxy may skip loading visual shapes when False.
     visual: bool = True

@@ -51,6 +51,7 @@ class Entry:
     seed: int
     trials: int
     source: str = ""
+    axis: str | None = None   # the robot parameter an axis entry varies
 
     @property
     def key(self) -> str:
@@ -87,8 +88,13 @@ def entry_seed(root_seed: int, key: str) -> int:
 
 
 def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
-         seed: int) -> list[Entry]:
-    """The entries of a calibration: every proxy x hazard x level.
+         seed: int, axis_trials: int = 0) -> list[Entry]:
+    """The entries of a calibration: every proxy x hazard x level, then the axes.
+
+    With ``axis_trials`` > 0, each robot parameter of a proxy (``Proxy.parameters``)
+    adds, for each of its hazards among ``hazards``, an entry of ``axis_trials``
+    trials per (parameter level, hazard value of that axis); the other capability
+    values stay the reference robot's.
 
     Raises:
         ProxyUnavailable: a proxy cannot be imported (e.g. legged not written yet).
@@ -98,13 +104,36 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
     for proxy in proxies:
         source = proxy_source(proxy)
         capability = default_capability(proxy)
+        skip = proxy_class(proxy).unsupported_hazards
         for hazard in hazards:
             if hazard not in LEVEL_SPECS:
                 raise ValueError(f"unknown hazard {hazard!r}")
+            if hazard in skip:
+                continue
             for params in levels(hazard, k):
                 key = entry_key(proxy, hazard, params, capability)
                 out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
                                  trials, source))
+        if axis_trials > 0:
+            out += _axis_entries(proxy, [h for h in hazards], axis_trials, seed, source)
+    return out
+
+
+def _axis_entries(proxy: str, hazards: list[str], trials: int, seed: int,
+                  source: str) -> list[Entry]:
+    out = []
+    for name, spec in sorted(proxy_class(proxy).parameters.items()):
+        for hazard, values in sorted(spec.axes.items()):
+            if hazard not in hazards:
+                continue
+            level = LEVEL_SPECS[hazard]
+            for y in spec.levels:
+                capability = {**default_capability(proxy), name: float(y)}
+                for x in values:
+                    params = {**level.fixed, level.parameter: float(x)}
+                    key = entry_key(proxy, hazard, params, capability)
+                    out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
+                                     trials, source, name))
     return out
 
 
@@ -246,7 +275,7 @@ def summarize(entries: list[Entry], log_path: str | Path) -> list[dict[str, Any]
                                    f"from {log_path}")
             outcomes.append(rec["outcome"])
         out.append(cal.summarize_entry(e.proxy, e.hazard, e.params, e.capability, e.seed,
-                                       outcomes))
+                                       outcomes, e.axis))
     return out
 
 
@@ -270,15 +299,19 @@ def provenance(seed: int, command: str | None = None, **extra: Any) -> dict[str,
 def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed: int,
               out: str | Path, log_path: str | Path, workers: int = 1,
               progress: bool | None = None, record_dir: str | Path | None = None,
-              command: str | None = None) -> tuple[dict[str, Any], RunStats]:
+              command: str | None = None, axis_trials: int = 0
+              ) -> tuple[dict[str, Any], RunStats]:
     """Run (or resume) a calibration and write the table to ``out``."""
-    entries = plan(proxies, hazards, k, trials, seed)
+    entries = plan(proxies, hazards, k, trials, seed, axis_trials)
     st = run_entries(entries, log_path, workers, progress)
     summary = summarize(entries, log_path)
     missing = [p for p in PROXIES if p not in proxies]
     notes = [f"proxy {p} not calibrated in this file" for p in missing]
+    notes += [f"{p} x {h} not calibrated: {why}" for p in proxies
+              for h, why in sorted(proxy_class(p).unsupported_hazards.items()) if h in hazards]
     sources = {p: proxy_source(p) for p in proxies}
     doc = cal.make_table(summary, provenance(seed, command, levels=k, trials_per_entry=trials,
+                                             axis_trials_per_entry=axis_trials,
                                              trial_log=str(log_path), workers=workers,
                                              proxy_sources=sources), notes)
     cal.save(doc, out)
@@ -296,6 +329,8 @@ def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
 
     groups: dict[tuple[str, str], list[Entry]] = {}
     for e in entries:
+        if e.axis:
+            continue
         groups.setdefault((e.proxy, e.hazard), []).append(e)
     paths = []
     for (proxy, hazard), group in groups.items():
@@ -355,7 +390,8 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
     for i in items:
         e = doc["entries"][i]
         chosen.append(Entry(e["proxy"], e["hazard"], dict(e["params"]), dict(e["capability"]),
-                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"])))
+                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"]),
+                            e.get("axis")))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "verify.jsonl"
         run_entries(chosen, log, workers, progress)
@@ -368,6 +404,7 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
         exp = {k: v for k, v in exp.items() if v}
         obs = {k: v for k, v in obs.items() if v}
         rows.append({"proxy": e["proxy"], "hazard": e["hazard"], "params": e["params"],
+                     "axis": {e["axis"]: e["capability"][e["axis"]]} if e.get("axis") else {},
                      "expected": exp, "got": obs, "match": exp == obs})
     return rows
 

@@ -4,13 +4,24 @@ The four wheel joints (2-5: front left, front right, rear left, rear right) run
 under VELOCITY_CONTROL with a torque limit; a heading controller steers the
 skid-steer base along the line through the goal box centre. Whether Husky gets up
 a step or over debris is decided by the contact dynamics alone.
+
+``wheel_radius_m`` and ``width_m`` act on the body: a robot that differs from the
+reference loads a copy of husky.urdf with the wheels' cylinders (and visual
+meshes) scaled to the radius and the wheel joints moved sideways to the width
+(:func:`husky_variant`); the reference robot loads husky.urdf itself.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import re
+import tempfile
+from pathlib import Path
 
 import numpy as np
+from ctaf.physics.parameters import ROBOT_PARAMETERS
 from ctaf.physics.pb import p, pybullet_data
 from ctaf.physics.proxy import Course, Proxy
 from ctaf.physics.quiet import quiet
@@ -20,6 +31,39 @@ LEFT = (2, 4)
 RIGHT = (3, 5)
 
 
+# husky.urdf's own geometry: wheel collision radius, wheel width, wheel joint y.
+URDF_WHEEL_RADIUS = 0.17775
+URDF_WHEEL_WIDTH = 0.1143
+URDF_WHEEL_Y = 0.2854
+
+
+def husky_variant(wheel_radius_m: float, width_m: float) -> str:
+    """Path of a husky.urdf copy for a robot of this wheel radius and outer width.
+
+    The capability's radius maps to the URDF's in proportion (the reference 0.165 m
+    is the URDF's 0.17775 m cylinder); the wheel joints sit at y = +-(width_m -
+    wheel width) / 2. Written once per process into the temp directory (atomic
+    rename, so parallel workers never read a partial file).
+    """
+    ref = WheeledProxy.default_capability
+    k = wheel_radius_m / ref["wheel_radius_m"]
+    y = URDF_WHEEL_Y * (width_m - URDF_WHEEL_WIDTH) / (ref["width_m"] - URDF_WHEEL_WIDTH)
+    src = Path(pybullet_data.getDataPath()) / "husky" / "husky.urdf"
+    text = src.read_text()
+    text = text.replace('filename="meshes/', f'filename="{src.parent}/meshes/')
+    text = text.replace(f'radius="{URDF_WHEEL_RADIUS}"', f'radius="{URDF_WHEEL_RADIUS * k:.6f}"')
+    text = text.replace('meshes/wheel.stl"', f'meshes/wheel.stl" scale="{k:.6f} 1 {k:.6f}"')
+    text = re.sub(r'xyz="(-?0\.256) (-?)0\.2854 0\.03282"',
+                  lambda m: f'xyz="{m.group(1)} {m.group(2)}{y:.6f} 0.03282"', text)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    out = Path(tempfile.gettempdir()) / f"ctaf-husky-{digest}.urdf"
+    if not out.exists():
+        tmp = out.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, out)
+    return str(out)
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
@@ -27,14 +71,16 @@ def _wrap(a: float) -> float:
 class WheeledProxy(Proxy):
     """Husky with a heading controller.
 
-    Capability parameters: ``wheel_radius_m`` (Husky's 0.165 m, recorded, not
-    changed), ``wheel_speed_rad_s`` (commanded wheel speed), ``wheel_torque_nm``
-    (motor torque limit), ``width_m``.
+    Capability parameters: ``wheel_radius_m`` (Husky's 0.165 m), ``width_m`` (outer
+    width over the wheels, 0.67 m), ``wheel_speed_rad_s`` (commanded wheel speed of
+    the reference wheel; another radius turns at the speed giving the same ground
+    speed), ``wheel_torque_nm`` (motor torque limit).
     """
 
     name = "wheeled"
     default_capability = {"wheel_radius_m": 0.165, "wheel_speed_rad_s": 6.0,
                           "wheel_torque_nm": 40.0, "width_m": 0.67}
+    parameters = ROBOT_PARAMETERS["wheeled"]
     ground = True
     control_every = 4  # steps between controller updates (60 Hz at 240 Hz)
 
@@ -45,8 +91,16 @@ class WheeledProxy(Proxy):
         x, y, z = course.start_xyz
         yaw = float(jitter[2])
         orn = p.getQuaternionFromEuler((0.0, 0.0, yaw))
+        cap, ref = self.capability, self.default_capability
+        urdf, self._speed = "husky/husky.urdf", cap["wheel_speed_rad_s"]
+        if (cap["wheel_radius_m"], cap["width_m"]) != (ref["wheel_radius_m"], ref["width_m"]):
+            urdf = husky_variant(cap["wheel_radius_m"], cap["width_m"])
+            self._speed *= ref["wheel_radius_m"] / cap["wheel_radius_m"]
+            # Larger wheels reach lower under the axles: spawn that much higher.
+            z += max(0.0, cap["wheel_radius_m"] - ref["wheel_radius_m"]) * (
+                URDF_WHEEL_RADIUS / ref["wheel_radius_m"])
         with quiet():
-            body = p.loadURDF("husky/husky.urdf", [x + jitter[0], y + jitter[1], z + 0.05], orn,
+            body = p.loadURDF(urdf, [x + jitter[0], y + jitter[1], z + 0.05], orn,
                               physicsClientId=client)
         self.body = body
         mass_scale = float(rng.uniform(0.9, 1.1))
@@ -76,7 +130,7 @@ class WheeledProxy(Proxy):
             if abs(dx) < 0.5:
                 desired = math.atan2(dy, dx)
             err = _wrap(desired - yaw)
-            speed = self.capability["wheel_speed_rad_s"]
+            speed = self._speed
             v = speed * max(0.0, math.cos(err))
             w = max(-1.0, min(1.0, 2.5 * err)) * speed * 0.6
         else:

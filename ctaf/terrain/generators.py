@@ -1,4 +1,4 @@
-"""Hazard mesh generators: stairs, rubble, vertical shaft, narrow passage.
+"""Hazard mesh generators: stairs, rubble, vertical shaft, narrow passage, slope.
 
 Every generator is deterministic in its parameters and seed and returns a
 :class:`Terrain`: one triangle mesh (floor included) plus the :class:`Course` a
@@ -259,6 +259,40 @@ def passage(width_m: float = 1.0, height_m: float = 1.2, length_m: float = 1.5,
     return Terrain(_merge(parts), course, int(seed))
 
 
+def slope(angle_deg: float = 15.0, length_m: float = 2.0, width_m: float = 1.6,
+          seed: int = 0) -> Terrain:
+    """A straight ramp of ``angle_deg`` and ``length_m`` (along the surface) up to a landing.
+
+    Args:
+        angle_deg: inclination of the ramp (0 < angle < 60 degrees).
+        length_m: ramp length along its surface.
+        width_m: ramp width (the floor around it is wider).
+        seed: unused (the ramp is regular); kept for a uniform signature.
+    """
+    if not 0 < angle_deg < 60 or length_m <= 0 or width_m <= 0:
+        raise ValueError("slope: need 0 < angle_deg < 60 and length, width > 0")
+    theta = np.radians(angle_deg)
+    x0, hw, landing = 0.8, width_m / 2, 1.6
+    x1, top = x0 + length_m * np.cos(theta), length_m * np.sin(theta)
+    wedge = np.array([[x, y, z] for y in (-hw, hw)
+                      for x, z in ((x0, -FLOOR_THICKNESS), (x1, -FLOOR_THICKNESS), (x1, top),
+                                   (x0, 0.0))])
+    parts = [_floor(-1.5, x1 + landing, 2.0), trimesh.convex.convex_hull(wedge),
+             _box((x1, -hw, -FLOOR_THICKNESS), (x1 + landing, hw, top))]
+    course = Course(
+        hazard="slope",
+        params={"angle_deg": float(angle_deg), "length_m": float(length_m),
+                "width_m": float(width_m)},
+        start_xyz=(0.0, 0.0, 0.0),
+        goal_min=(x1 + 0.4, -hw, top - 0.1),
+        goal_max=(x1 + landing, hw, top + 1.5),
+        geometry={"ramp_x": [x0, float(x1)], "top_z": float(top), "width_m": float(width_m),
+                  "max_z": float(top), "path_m": x0 + length_m + 0.8},
+        time_limit_s=6.0 + 1.2 * (x0 + length_m + 0.4),
+    )
+    return Terrain(_merge(parts), course, int(seed))
+
+
 def flat(seed: int = 0) -> Terrain:
     """Plain floor, for baselines and benchmarks."""
     course = Course(hazard="flat", params={}, start_xyz=(0.0, 0.0, 0.0),
@@ -268,7 +302,7 @@ def flat(seed: int = 0) -> Terrain:
 
 
 GENERATORS = {"stairs": stairs, "rubble": rubble, "shaft": shaft, "passage": passage,
-              "flat": flat}
+              "slope": slope, "flat": flat}
 
 
 def generate(hazard: str, params: dict[str, float], seed: int = 0) -> Terrain:

@@ -1,8 +1,9 @@
 """Difficulty levels of each hazard: which parameter varies, over what range.
 
 Ranges follow the legged-locomotion curricula in FACTS.md (stair rise 0.05-0.25 m,
-debris 0.05-0.30 m) and span a shaft from narrower than the flyer's span to wide
-open. The fixed parameters are those the calibration uses for every level.
+debris 0.05-0.30 m; slopes up to 0.4 rad in legged_gym's curriculum, here to 40
+degrees so that the wheeled and legged limits fall inside) and span a shaft from
+narrower than the flyer's span to wide open. The fixed parameters are those the calibration uses for every level.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ LEVEL_SPECS: dict[str, LevelSpec] = {
     "shaft": LevelSpec("width_m", 0.30, 1.50, "geometric", {"height_m": 4.0, "roughness_m": 0.02},
                        extra=(0.55,)),
     "passage": LevelSpec("width_m", 0.40, 1.50, "geometric", {"height_m": 1.2}),
+    "slope": LevelSpec("angle_deg", 5.0, 40.0, "linear", {"length_m": 2.0}, anchors=(15.0,)),
 }
 
 HAZARDS = tuple(LEVEL_SPECS)

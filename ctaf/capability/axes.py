@@ -1,0 +1,136 @@
+"""Robot-parameter axes of a calibration: p over (hazard parameter, robot parameter).
+
+An *axis entry* is a calibration entry whose capability differs from the reference
+robot's in one physical parameter ``y`` (its ``axis`` field names it). For each
+(proxy, hazard, y) with axis entries, an :class:`AxisFit` extends the reference fit
+``p(x) = sigma(a + b x)`` to
+
+    p(x, y) = sigma(a + b x + (c + d x) (y - y0)),
+
+a logistic in both parameters with an interaction, whose ``y = y0`` slice is the
+reference fit itself (so the reference robots' probabilities do not move). (c, d)
+are fitted by maximum likelihood on the axis entries with the reference logit as an
+offset and the fit's ``pseudo`` counts per cell; ``cov`` is the inverse Hessian at
+the optimum (Laplace), from which :meth:`AxisFit.interval` gives a 95% band.
+x is clamped to the reference fit's range and y to the axis's calibrated range.
+Several overridden parameters add their logit shifts (each axis was run with the
+others at the reference).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import optimize, stats
+
+from ctaf.capability.stats import LogisticFit
+
+
+@dataclass(frozen=True)
+class AxisFit:
+    """The logit shift of one robot parameter on one (proxy, hazard) pair."""
+
+    proxy: str
+    hazard: str
+    parameter: str          # the hazard parameter x
+    robot_parameter: str    # the robot parameter y
+    reference: float        # y0, the reference robot's value
+    coef: float             # c
+    interaction: float      # d
+    y_min: float
+    y_max: float
+    cov: tuple[tuple[float, float], tuple[float, float]]
+    pseudo: float = 0.1
+
+    def shift(self, x: float, y: float) -> float:
+        """Logit shift at hazard value ``x`` (already clamped) and robot value ``y``."""
+        dy = min(self.y_max, max(self.y_min, float(y))) - self.reference
+        return (self.coef + self.interaction * x) * dy
+
+    def shift_sd(self, x: float, y: float) -> float:
+        """Standard error of :meth:`shift` (Laplace)."""
+        dy = min(self.y_max, max(self.y_min, float(y))) - self.reference
+        g = np.array([dy, x * dy])
+        return float(math.sqrt(max(0.0, g @ np.array(self.cov) @ g)))
+
+    def to_dict(self) -> dict[str, Any]:
+        ci = [[round(v - 1.96 * math.sqrt(s), 6), round(v + 1.96 * math.sqrt(s), 6)]
+              for v, s in ((self.coef, self.cov[0][0]), (self.interaction, self.cov[1][1]))]
+        return {"proxy": self.proxy, "hazard": self.hazard, "parameter": self.parameter,
+                "robot_parameter": self.robot_parameter, "reference": self.reference,
+                "coef": self.coef, "interaction": self.interaction, "y_min": self.y_min,
+                "y_max": self.y_max, "cov": [list(r) for r in self.cov], "pseudo": self.pseudo,
+                "coef_ci95": ci[0], "interaction_ci95": ci[1]}
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> "AxisFit":
+        cov = tuple(tuple(float(v) for v in row) for row in d["cov"])
+        return AxisFit(str(d["proxy"]), str(d["hazard"]), str(d["parameter"]),
+                       str(d["robot_parameter"]), float(d["reference"]), float(d["coef"]),
+                       float(d["interaction"]), float(d["y_min"]), float(d["y_max"]),
+                       cov, float(d.get("pseudo", 0.1)))  # type: ignore[arg-type]
+
+
+def _clamp(fit: LogisticFit, x: float) -> float:
+    return min(fit.x_max, max(fit.x_min, float(x)))
+
+
+def probability(ref: LogisticFit, axes: list[AxisFit], x: float,
+                robot: dict[str, float]) -> float:
+    """p(x, robot) from the reference fit and the axes the robot departs from."""
+    xc = _clamp(ref, x)
+    z = ref.intercept + ref.slope * xc
+    for axis in axes:
+        y = robot.get(axis.robot_parameter, axis.reference)
+        if y != axis.reference:
+            z += axis.shift(xc, y)
+    return float(1.0 / (1.0 + math.exp(-max(-60.0, min(60.0, z)))))
+
+
+def interval(ref: LogisticFit, axis: AxisFit, x: float, y: float,
+             level: float = 0.95) -> tuple[float, float]:
+    """A Laplace band of p(x, y) from the axis's (c, d) (the reference fit held fixed)."""
+    xc = _clamp(ref, x)
+    z = ref.intercept + ref.slope * xc + axis.shift(xc, y)
+    half = float(stats.norm.ppf(0.5 + level / 2)) * axis.shift_sd(xc, y)
+    sig = lambda v: 1.0 / (1.0 + math.exp(-max(-60.0, min(60.0, v))))  # noqa: E731
+    return sig(z - half), sig(z + half)
+
+
+def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
+             reference: float, cells: list[tuple[float, float, int, int]]) -> AxisFit:
+    """Fit (c, d) on cells ``(x, y, successes, trials)`` with the reference as offset."""
+    x = np.array([_clamp(ref, c[0]) for c in cells])
+    dy = np.array([c[1] for c in cells]) - reference
+    k = np.array([c[2] for c in cells], dtype=float) + ref.pseudo
+    n = np.array([c[3] for c in cells], dtype=float) + 2 * ref.pseudo
+    offset = ref.intercept + ref.slope * x
+    # Standardized design for conditioning: columns dy/sy and dy*(x-mx)/(sy*sx).
+    sy = float(np.abs(dy).max()) or 1.0
+    mx, sx = float(x.mean()), float(x.std()) or 1.0
+    design = np.column_stack([dy / sy, dy * (x - mx) / (sy * sx)])
+
+    def nll(theta: np.ndarray) -> float:
+        z = offset + design @ theta
+        return float(np.sum(n * np.logaddexp(0.0, z) - k * z))
+
+    def grad(theta: np.ndarray) -> np.ndarray:
+        pz = 1.0 / (1.0 + np.exp(-np.clip(offset + design @ theta, -60, 60)))
+        return design.T @ (n * pz - k)
+
+    theta = optimize.minimize(nll, np.zeros(2), jac=grad, method="BFGS").x
+    pz = 1.0 / (1.0 + np.exp(-np.clip(offset + design @ theta, -60, 60)))
+    w = n * pz * (1.0 - pz)
+    cov_u = np.linalg.pinv(design.T @ (design * w[:, None]))
+    # Back to raw units: c = (t0 - t1 mx / sx) / sy, d = t1 / (sx sy).
+    jac = np.array([[1.0 / sy, -mx / (sx * sy)], [0.0, 1.0 / (sx * sy)]])
+    c, d = jac @ theta
+    cov = jac @ cov_u @ jac.T
+    ys = [c[1] for c in cells] + [reference]
+    return AxisFit(proxy, hazard, ref.parameter, robot_parameter, float(reference), float(c),
+                   float(d), float(min(ys)), float(max(ys)),
+                   ((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
+                   ref.pseudo)
