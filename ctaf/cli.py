@@ -45,6 +45,9 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="calibration/default.json")
     p.add_argument("--log", help="trial log JSONL (default: OUT with .trials.jsonl)")
     p.add_argument("--record", metavar="DIR", help="save a GIF of one trial per proxy x hazard")
+    p.add_argument("--reuse", metavar="FILE",
+                   help="copy entries FILE already holds (same key, seed, trials) instead of "
+                        "running them; the table notes it (check with calibration verify)")
     p.set_defaults(func=_calibrate)
 
     calp = sub.add_parser("calibration", help="inspect and verify calibration tables")
@@ -92,20 +95,22 @@ def _terrain_build(args) -> int:
 
 def _calibrate(args) -> int:
     from pathlib import Path
+    from ctaf.capability.calibration import load
     from ctaf.physics.registry import PROXIES, ProxyUnavailable
     from ctaf.physics.runner import calibrate
     from ctaf.terrain.levels import HAZARDS
     proxies = _phys_list(args.proxies, PROXIES, "--proxies")
     hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
     log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
+    reuse = load(args.reuse) if args.reuse else None
     command = (f"ctaf calibrate --proxies {','.join(proxies)} --hazards {','.join(hazards)} "
                f"--levels {args.levels} --trials {args.trials} --axis-trials {args.axis_trials} "
-               f"--workers {args.workers} "
+               f"--workers {args.workers} " + (f"--reuse {args.reuse} " if args.reuse else "") +
                f"--seed {args.seed} --out {args.out}")
     try:
         doc, st = calibrate(proxies, hazards, args.levels, args.trials, args.seed, args.out,
                             log, args.workers, record_dir=args.record, command=command,
-                            axis_trials=args.axis_trials)
+                            axis_trials=args.axis_trials, reuse=reuse)
     except ProxyUnavailable as exc:
         raise InputError("argument", "--proxies", str(exc)) from None
     print(f"{st.ran} trials run, {st.skipped} resumed from {log}, {st.wall_s:.1f} s; "

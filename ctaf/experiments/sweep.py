@@ -46,6 +46,7 @@ from ctaf.capability.model import DEFAULT_CAPABILITIES
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
+from ctaf.physics.parameters import override_problem
 from ctaf.world.scenario import Scenario, _Reader, capability_rule, load_scenario, with_events
 
 if sys.version_info >= (3, 11):
@@ -146,6 +147,10 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
             scenario = replace(scenario, pass_detection=float(value))
         elif key.startswith("robots."):
             name = key[7:]
+            for r in scenario.robots:  # a physical parameter: modelled and in range
+                problem = override_problem(r.type, name, float(value))
+                if problem:
+                    raise InputError(source, f"grid.{key}", f"robot {r.id}: {problem}")
             robots = tuple(replace(r, capability=r.capability.with_params(**{name: value}))
                            for r in scenario.robots)
             scenario = replace(scenario, robots=robots)

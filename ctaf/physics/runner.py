@@ -299,16 +299,28 @@ def provenance(seed: int, command: str | None = None, **extra: Any) -> dict[str,
 def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed: int,
               out: str | Path, log_path: str | Path, workers: int = 1,
               progress: bool | None = None, record_dir: str | Path | None = None,
-              command: str | None = None, axis_trials: int = 0
-              ) -> tuple[dict[str, Any], RunStats]:
-    """Run (or resume) a calibration and write the table to ``out``."""
+              command: str | None = None, axis_trials: int = 0,
+              reuse: dict[str, Any] | None = None) -> tuple[dict[str, Any], RunStats]:
+    """Run (or resume) a calibration and write the table to ``out``.
+
+    ``reuse``: a validated calibration document; planned entries it holds (same
+    key, seed and trial count) are copied from it instead of run, and the table
+    notes how many and from which commit (``calibration verify`` reruns them).
+    """
     entries = plan(proxies, hazards, k, trials, seed, axis_trials)
-    st = run_entries(entries, log_path, workers, progress)
-    summary = summarize(entries, log_path)
+    kept = _reusable(entries, reuse)
+    todo = [e for e in entries if (e.key, e.seed, e.trials) not in kept]
+    st = run_entries(todo, log_path, workers, progress)
+    summary = summarize(todo, log_path) + [
+        {**kept[(e.key, e.seed, e.trials)]} for e in entries if (e.key, e.seed, e.trials) in kept]
     missing = [p for p in PROXIES if p not in proxies]
     notes = [f"proxy {p} not calibrated in this file" for p in missing]
     notes += [f"{p} x {h} not calibrated: {why}" for p in proxies
               for h, why in sorted(proxy_class(p).unsupported_hazards.items()) if h in hazards]
+    if kept:
+        notes.append(f"{len(kept)} entries copied from a table of commit "
+                     f"{reuse['provenance'].get('git_commit')} (its proxy sources "
+                     f"{reuse['provenance'].get('proxy_sources')}), not rerun")
     sources = {p: proxy_source(p) for p in proxies}
     doc = cal.make_table(summary, provenance(seed, command, levels=k, trials_per_entry=trials,
                                              axis_trials_per_entry=axis_trials,
@@ -318,6 +330,17 @@ def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed:
     if record_dir is not None:
         record(entries, record_dir)
     return doc, st
+
+
+def _reusable(entries: list[Entry], doc: dict[str, Any] | None
+              ) -> dict[tuple[str, int, int], dict[str, Any]]:
+    """Entries of ``doc`` matching a planned entry, by (key, seed, trials)."""
+    if not doc:
+        return {}
+    have = {(entry_key(e["proxy"], e["hazard"], e["params"], e["capability"]), e["seed"],
+             e["trials"]): e for e in doc["entries"]}
+    return {(e.key, e.seed, e.trials): have[(e.key, e.seed, e.trials)] for e in entries
+            if (e.key, e.seed, e.trials) in have}
 
 
 def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:

@@ -17,6 +17,7 @@ from typing import Any
 from ctaf.capability.model import (DEFAULT_CAPABILITIES, FAILURE_RATES, HAZARD_PARAMETERS,
                                    HAZARD_TYPES, ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
 from ctaf.errors import InputError
+from ctaf.physics.parameters import override_problem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -335,6 +336,9 @@ def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
                 c.fail(key, f"unknown capability for a {rtype} robot (known: "
                        f"{', '.join(sorted(DEFAULT_CAPABILITIES[rtype]))})")
             overrides[key] = c.get(key, float, **capability_rule(key))
+            problem = override_problem(rtype, key, overrides[key])
+            if problem:
+                c.fail(key, problem)
         c.finish()
     r.finish()
     return RobotSpec(rid, RobotCapability.make(rtype, **overrides), start)
