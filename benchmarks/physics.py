@@ -9,9 +9,12 @@ Measures, on this machine:
    with ``substeps`` > 1 advances that many steps per stepSimulation call (its
    controller runs once per call), and its bare runs use the same setting;
 2. trials/s of a fixed mixed batch with 1 and with 2 workers;
-3. the time of the full default calibration, estimated from the measured
-   per-trial wall time of each (proxy, hazard) times the planned trial counts,
-   divided by the worker count (stated as an estimate).
+3. wall time per trial of every robot-parameter axis (``Proxy.parameters``): the
+   proxy at the lowest and highest level of the parameter on the middle hazard
+   value of the axis;
+4. the time of the full default calibration (reference entries, slopes and
+   axes), estimated from the measured per-trial wall times times the planned
+   trial counts, divided by the measured 2-worker speed-up (stated as an estimate).
 
 Usage: ``python benchmarks/physics.py [--trials N] [--json out.json] [--proxies ...]``
 """
@@ -31,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from ctaf.physics.registry import PROXIES, ProxyUnavailable, proxy_class  # noqa: E402
 from ctaf.physics.runner import plan, run_entries  # noqa: E402
 from ctaf.physics.trial import run_trial  # noqa: E402
-from ctaf.terrain.levels import HAZARDS, levels  # noqa: E402
+from ctaf.terrain.levels import HAZARDS, LEVEL_SPECS, levels  # noqa: E402
 
 
 def step_rates(proxy: str, hazard: str, trials: int) -> dict:
@@ -52,6 +55,22 @@ def step_rates(proxy: str, hazard: str, trials: int) -> dict:
             "proxy_steps_per_s": steps / loop, "stepsim_steps_per_s": steps / inside,
             "ratio": inside / loop, "bare_scene_steps_per_s": b["steps"] / b["loop_s"],
             "wall_per_trial_s": wall / trials}
+
+
+def axis_costs(proxy: str, trials: int) -> list[dict]:
+    """Wall s/trial of each parameter axis at its lowest and highest level."""
+    out = []
+    for name, spec in sorted(proxy_class(proxy).parameters.items()):
+        for hazard, values in sorted(spec.axes.items()):
+            lv = {**LEVEL_SPECS[hazard].fixed,
+                  LEVEL_SPECS[hazard].parameter: values[len(values) // 2]}
+            t0 = time.perf_counter()
+            for y in (spec.lo, spec.hi):
+                for i in range(trials):
+                    run_trial(proxy, hazard, lv, 4242, i, capability={name: y})
+            out.append({"proxy": proxy, "parameter": name, "hazard": hazard, "params": lv,
+                        "wall_per_trial_s": (time.perf_counter() - t0) / (2 * trials)})
+    return out
 
 
 def flyer_call_floor(hazard: str, calls: int = 3000) -> dict:
@@ -125,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--throughput-trials", type=int, default=4)
     ap.add_argument("--calibration-trials", type=int, default=40)
     ap.add_argument("--calibration-levels", type=int, default=5)
+    ap.add_argument("--axis-trials", type=int, default=20, help="planned trials per axis cell")
     ap.add_argument("--json", help="write the figures to this JSON file")
     args = ap.parse_args(argv)
     proxies = []
@@ -142,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{'stepSim steps/s':>15s} {'ratio':>6s} {'bare scene':>10s} {'s/trial':>8s}")
     for proxy in proxies:
         for hazard in HAZARDS:
+            if hazard in proxy_class(proxy).unsupported_hazards:
+                continue
             r = step_rates(proxy, hazard, args.trials)
             rows.append(r)
             print(f"{proxy:8s} {hazard:8s} {r['substeps']:3d} {r['proxy_steps_per_s']:13.0f} "
@@ -157,22 +179,33 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  flying   {hazard:8s} stepSimulation {f['stepsim_us_per_call']:5.1f} us, "
                   f"four calls {f['four_calls_us']:4.1f} us -> ratio at most "
                   f"{f['ratio_ceiling']:.2f} with no controller arithmetic at all")
+    axis_rows = [a for proxy in proxies for a in axis_costs(proxy, max(1, args.trials // 2))]
+    print("robot-parameter axes (lowest and highest level, middle hazard value):")
+    for a in axis_rows:
+        print(f"  {a['proxy']:8s} {a['parameter']:16s} {a['hazard']:8s} "
+              f"{a['wall_per_trial_s']:6.3f} s/trial")
     tput = {w: throughput(proxies, w, args.throughput_trials) for w in (1, 2)}
     print(f"trials/s: 1 worker {tput[1]:.2f}, 2 workers {tput[2]:.2f} "
           f"(speed-up {tput[2] / tput[1]:.2f}x)")
-    entries = plan(proxies, list(HAZARDS), args.calibration_levels, args.calibration_trials, 0)
-    per = {(r["proxy"], r["hazard"]): r["wall_per_trial_s"] for r in rows}
-    cpu_s = sum(per[(e.proxy, e.hazard)] * e.trials for e in entries)
+    entries = plan(proxies, list(HAZARDS), args.calibration_levels, args.calibration_trials, 0,
+                   args.axis_trials)
+    per = {(r["proxy"], None, r["hazard"]): r["wall_per_trial_s"] for r in rows}
+    per.update({(a["proxy"], a["parameter"], a["hazard"]): a["wall_per_trial_s"]
+                for a in axis_rows})
+    cpu_s = sum(per[(e.proxy, e.axis, e.hazard)] * e.trials for e in entries)
+    axis_s = sum(per[(e.proxy, e.axis, e.hazard)] * e.trials for e in entries if e.axis)
     speedup = tput[2] / tput[1]
     est = cpu_s / speedup
     n_trials = sum(e.trials for e in entries)
     print(f"full calibration ({len(proxies)} proxies x {len(HAZARDS)} hazards, "
           f"{len(entries)} entries, {n_trials} trials): estimated {est / 60:.1f} min on 2 workers "
           f"({cpu_s / 60:.1f} min of 1-worker trial time / measured speed-up {speedup:.2f}; "
-          f"estimate from the measured per-trial times above)")
+          f"estimate from the measured per-trial times above; axes {axis_s / 60:.1f} min of "
+          f"it at 1 worker; load average now {os.getloadavg()[0]:.2f})")
     if args.json:
         Path(args.json).write_text(json.dumps({
-            "step_rates": rows, "flyer_ceiling": floors, "trials_per_s": tput,
+            "step_rates": rows, "axis_costs": axis_rows, "flyer_ceiling": floors,
+            "trials_per_s": tput,
             "calibration_estimate_s": est,
             "calibration_trials": n_trials, "proxies": proxies,
             "load_average": os.getloadavg()[0]}, indent=1, default=str))

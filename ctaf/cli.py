@@ -129,6 +129,13 @@ def _calibration_show(args) -> int:
     if args.out:
         plot_curves(doc, args.out)
         print(f"curves written to {args.out}")
+        if doc.get("axis_fits"):
+            from pathlib import Path
+            from ctaf.capability.axes import plot_axes
+            out = Path(args.out)
+            axes_png = str(out.with_name(out.stem + "_axes" + out.suffix))
+            plot_axes(doc, axes_png)
+            print(f"robot-parameter axes written to {axes_png}")
     return 0
 
 

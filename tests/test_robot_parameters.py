@@ -253,3 +253,16 @@ def test_verify_reproduces_shipped_axis_entries():
     rows = runner.verify({**doc, "entries": picks}, workers=1)
     assert [r["match"] for r in rows] == [True, True]
     assert rows[0]["axis"] == {"width_m": picks[0]["capability"]["width_m"]}
+
+
+def test_scenario_format_documents_exactly_the_calibrated_parameters():
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "docs" / "scenario-format.md").read_text()
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 5 and cells[0] in ROBOT_PARAMETERS and cells[1].startswith("`"):
+            rows[(cells[0], cells[1].split("`")[1])] = (float(cells[2]), cells[3])
+    want = {(t, n): (s.default, f"{s.lo:g}-{s.hi:g}") for t, ps in ROBOT_PARAMETERS.items()
+            for n, s in ps.items()}
+    assert rows == want

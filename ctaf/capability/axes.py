@@ -134,3 +134,87 @@ def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
                    float(d), float(min(ys)), float(max(ys)),
                    ((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
                    ref.pseudo)
+
+
+def _x_name(hazard: str) -> str:
+    from ctaf.capability.calibration import FIT_PARAMETER
+    return FIT_PARAMETER[hazard]
+
+
+def _axis_entries(doc: dict[str, Any], fit: dict[str, Any]) -> list[dict[str, Any]]:
+    x = _x_name(fit["hazard"])
+    return sorted((e for e in doc["entries"] if e.get("axis") == fit["robot_parameter"]
+                   and e["proxy"] == fit["proxy"] and e["hazard"] == fit["hazard"]),
+                  key=lambda e: (e["capability"][fit["robot_parameter"]], e["params"][x]))
+
+
+def x50(ref: LogisticFit, axis: AxisFit, y: float) -> float | None:
+    """Hazard value where p(x, y) = 0.5 (None if outside the calibrated x range)."""
+    dy = min(axis.y_max, max(axis.y_min, y)) - axis.reference
+    slope = ref.slope + axis.interaction * dy
+    if abs(slope) < 1e-12:
+        return None
+    x = -(ref.intercept + axis.coef * dy) / slope
+    return x if ref.x_min <= x <= ref.x_max else None
+
+
+def format_axes(doc: dict[str, Any]) -> list[str]:
+    """The axis entries and fits as text lines (empty without axes)."""
+    if not doc.get("axis_fits"):
+        return []
+    refs = {(f["proxy"], f["hazard"]): LogisticFit.from_dict(f) for f in doc["fits"]}
+    lines = ["", "robot-parameter axes: logit shift (c + d x)(y - y0) on the reference fit "
+             "(95% CI of c and d):"]
+    for f in doc["axis_fits"]:
+        axis, ref = AxisFit.from_dict(f), refs[(f["proxy"], f["hazard"])]
+        c_lo, c_hi = f["coef_ci95"]
+        d_lo, d_hi = f["interaction_ci95"]
+        ends = ", ".join(f"x50({axis.robot_parameter}={y:g}) = "
+                         + ("-" if x50(ref, axis, y) is None else f"{x50(ref, axis, y):.3f}")
+                         for y in (axis.y_min, axis.reference, axis.y_max))
+        lines.append(f"  {f['proxy']:8s} {f['hazard']:8s} {f['robot_parameter']:16s} "
+                     f"c={f['coef']:9.2f} [{c_lo:.2f}, {c_hi:.2f}]  d={f['interaction']:9.2f} "
+                     f"[{d_lo:.2f}, {d_hi:.2f}]  {ends}")
+        x = _x_name(f["hazard"])
+        cells = "; ".join(f"{e['capability'][axis.robot_parameter]:g}@{e['params'][x]:g} "
+                          f"{e['successes']}/{e['trials']}" for e in _axis_entries(doc, f))
+        lines.append(f"    cells ({axis.robot_parameter}@{x} succ/n): {cells}")
+    return lines
+
+
+def plot_axes(doc: dict[str, Any], path: str) -> str:
+    """One panel per axis fit: p against the hazard parameter, one curve per level."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fits = doc.get("axis_fits", [])
+    refs = {(f["proxy"], f["hazard"]): LogisticFit.from_dict(f) for f in doc["fits"]}
+    fig, axs = plt.subplots(1, max(1, len(fits)), figsize=(4.2 * max(1, len(fits)), 3.6),
+                            squeeze=False)
+    for ax, f in zip(axs[0], fits):
+        axis, ref = AxisFit.from_dict(f), refs[(f["proxy"], f["hazard"])]
+        x = _x_name(f["hazard"])
+        entries = _axis_entries(doc, f)
+        ys = sorted({e["capability"][axis.robot_parameter] for e in entries} | {axis.reference})
+        grid = np.linspace(ref.x_min, ref.x_max, 200)
+        colors = plt.cm.viridis(np.linspace(0, 0.9, len(ys)))
+        for y, col in zip(ys, colors):
+            robot = {axis.robot_parameter: y}
+            ax.plot(grid, [probability(ref, [axis], g, robot) for g in grid], "-", color=col,
+                    label=f"{axis.robot_parameter}={y:g}" + (" (ref)" if y == axis.reference else ""))
+            pts = [(e["params"][x], e["p"]) for e in entries
+                   if e["capability"][axis.robot_parameter] == y]
+            if pts:
+                ax.plot(*zip(*pts), "o", color=col, markersize=4)
+        ax.set_title(f"{f['proxy']} {f['hazard']}")
+        ax.set_xlabel(x)
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    axs[0][0].set_ylabel("P(success): fit (lines), 20-trial cells (dots)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -333,7 +333,8 @@ class CalibrationTable:
             out.append({"proxy": e["proxy"], "hazard": e["hazard"], "parameter": x,
                         "value": e["params"][x], "successes": e["successes"],
                         "trials": e["trials"], "p": e["p"], "ci95": e["ci95"],
-                        "failures": e["failures"]})
+                        "failures": e["failures"],
+                        "axis": {e["axis"]: e["capability"][e["axis"]]} if e.get("axis") else {}})
         return out
 
 
@@ -345,8 +346,9 @@ def format_table(doc: dict[str, Any]) -> str:
     head = f"{'proxy':8s} {'hazard':8s} {'parameter':>16s} {'succ/n':>7s} {'p':>5s} " \
            f"{'95% CI':>13s}  failures"
     lines += [head, "-" * len(head)]
-    for e in sorted(doc["entries"], key=lambda e: (e["proxy"], e["hazard"],
-                                                   e["params"][FIT_PARAMETER[e["hazard"]]])):
+    for e in sorted(doc["entries"], key=_entry_order):
+        if e.get("axis"):
+            continue   # listed with the axis fits below
         x = FIT_PARAMETER[e["hazard"]]
         fails = ", ".join(f"{k} {v}" for k, v in sorted(e["failures"].items())) or "-"
         lines.append(f"{e['proxy']:8s} {e['hazard']:8s} {x + '=' + format(e['params'][x], 'g'):>16s}"
@@ -359,6 +361,7 @@ def format_table(doc: dict[str, Any]) -> str:
         x50s = "-" if x50 is None or not f["x_min"] <= x50 <= f["x_max"] else f"{x50:.3f}"
         lines.append(f"  {f['proxy']:8s} {f['hazard']:8s} {f['parameter']:9s} a={f['intercept']:9.3f}"
                      f" b={f['slope']:10.3f}  x50={x50s}  range [{f['x_min']:g}, {f['x_max']:g}]")
+    lines += axis_model.format_axes(doc)
     for note in doc.get("notes", []):
         lines.append(f"note: {note}")
     return "\n".join(lines)
@@ -380,7 +383,8 @@ def plot_curves(doc: dict[str, Any], path: str | Path) -> Path:
     for ax, hazard in zip(axes[0], hazards):
         x = FIT_PARAMETER[hazard]
         for proxy in ROBOT_TYPES:
-            es = sorted((e for e in doc["entries"] if e["proxy"] == proxy and e["hazard"] == hazard),
+            es = sorted((e for e in doc["entries"] if e["proxy"] == proxy and e["hazard"] == hazard
+                         and not e.get("axis")),
                         key=lambda e: e["params"][x])
             if not es:
                 continue
