@@ -262,7 +262,8 @@ def test_scenario_format_documents_exactly_the_calibrated_parameters():
     for line in text.splitlines():
         cells = [c.strip() for c in line.strip("|").split("|")]
         if len(cells) == 5 and cells[0] in ROBOT_PARAMETERS and cells[1].startswith("`"):
-            rows[(cells[0], cells[1].split("`")[1])] = (float(cells[2]), cells[3])
-    want = {(t, n): (s.default, f"{s.lo:g}-{s.hi:g}") for t, ps in ROBOT_PARAMETERS.items()
+            lo, hi = (float(v) for v in cells[3].split("-"))
+            rows[(cells[0], cells[1].split("`")[1])] = (float(cells[2]), (lo, hi))
+    want = {(t, n): (s.default, (s.lo, s.hi)) for t, ps in ROBOT_PARAMETERS.items()
             for n, s in ps.items()}
     assert rows == want
