@@ -267,3 +267,22 @@ def test_scenario_format_documents_exactly_the_calibrated_parameters():
     want = {(t, n): (s.default, (s.lo, s.hi)) for t, ps in ROBOT_PARAMETERS.items()
             for n, s in ps.items()}
     assert rows == want
+
+
+def test_axis_plan_and_reuse(tmp_path, monkeypatch):
+    from ctaf.physics import parameters, runner
+    # One small flyer axis: two span levels at one passage width, 2 trials a cell.
+    small = parameters.RobotParameter("span_m", 0.32, (0.22, 0.48), {"passage": (0.5566,)})
+    monkeypatch.setitem(parameters.ROBOT_PARAMETERS["flying"], "span_m", small)
+    monkeypatch.delitem(parameters.ROBOT_PARAMETERS["flying"], "thrust_to_weight")
+    entries = runner.plan(["flying"], ["passage"], 2, 2, 0, axis_trials=2)
+    axis = [e for e in entries if e.axis]
+    assert [(e.capability["span_m"], e.trials) for e in axis] == [(0.22, 2), (0.48, 2)]
+    assert len({e.seed for e in entries}) == len(entries)
+    doc, st = runner.calibrate(["flying"], ["passage"], 2, 2, 0, tmp_path / "a.json",
+                               tmp_path / "a.jsonl", axis_trials=2)
+    assert st.ran == 8 and [f["robot_parameter"] for f in doc["axis_fits"]] == ["span_m"]
+    again, st2 = runner.calibrate(["flying"], ["passage"], 2, 2, 0, tmp_path / "b.json",
+                                  tmp_path / "b.jsonl", axis_trials=2, reuse=doc)
+    assert st2.ran == 0 and again["entries"] == doc["entries"]
+    assert any(n.startswith("4 entries copied") for n in again["notes"])
