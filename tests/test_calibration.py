@@ -123,15 +123,23 @@ def test_load_model_default_and_opt_in_prior(tmp_path):
         assert load_model().label == f"calibration {DEFAULT_CALIBRATION}"
 
 
+def _reference_only(doc):
+    """The shipped table without its robot-parameter axis entries."""
+    return {**doc, "entries": [e for e in doc["entries"] if not e.get("axis")]}
+
+
 def test_shipped_default_table_is_valid_and_complete():
     require(DEFAULT_CALIBRATION, "the shipped calibration table")
-    doc = cal.load(DEFAULT_CALIBRATION)
+    doc = _reference_only(cal.load(DEFAULT_CALIBRATION))
     pairs = {(e["proxy"], e["hazard"]) for e in doc["entries"]}
     proxies = {p for p, _ in pairs}
     assert {"wheeled", "flying"} <= proxies
+    from ctaf.physics.registry import proxy_class
     for proxy in proxies:
         for hazard in cal.HAZARD_NAMES:
-            assert (proxy, hazard) in pairs
+            unsupported = hazard in proxy_class(proxy).unsupported_hazards
+            assert ((proxy, hazard) in pairs) != unsupported
+            assert not unsupported or any(f"{proxy} x {hazard}" in n for n in doc["notes"])
     assert all(e["trials"] >= 40 for e in doc["entries"])
     for proxy in proxies:
         for hazard in ("stairs", "rubble", "shaft"):
@@ -151,7 +159,7 @@ def _shipped_entry(doc, proxy, hazard, x):
 
 def test_shipped_table_contrasts():
     require(DEFAULT_CALIBRATION, "the shipped calibration table")
-    doc = cal.load(DEFAULT_CALIBRATION)
+    doc = _reference_only(cal.load(DEFAULT_CALIBRATION))
     proxies = {e["proxy"] for e in doc["entries"]}
     stairs = sorted((e for e in doc["entries"] if e["proxy"] == "wheeled"
                      and e["hazard"] == "stairs"), key=lambda e: e["params"]["rise_m"])
@@ -169,7 +177,7 @@ def test_shipped_table_contrasts():
 
 def test_shipped_table_rubble_hurts_wheeled_more_than_legged():
     require(DEFAULT_CALIBRATION, "the shipped calibration table")
-    doc = cal.load(DEFAULT_CALIBRATION)
+    doc = _reference_only(cal.load(DEFAULT_CALIBRATION))
     rubble = {(e["proxy"], e["params"]["height_m"]): e["p"] for e in doc["entries"]
               if e["hazard"] == "rubble" and e["proxy"] in ("wheeled", "legged")}
     heights = sorted({h for _, h in rubble})

@@ -88,18 +88,24 @@ def test_every_unmodelled_capability_is_a_default_one():
 
 def test_axis_fit_recovers_a_planted_shift_and_keeps_the_reference_slice():
     ref = LogisticFit("rise_m", 12.0, -100.0, 0.05, 0.25)
-    c_true, d_true, rng = 40.0, 100.0, np.random.default_rng(3)
+    c_true, d_true, e_true, rng = 40.0, 100.0, -1000.0, np.random.default_rng(3)
+
+    def shift(x, y):
+        return (c_true + d_true * x) * (y - 0.165) + e_true * (y - 0.165) ** 2
+
     cells = []
     for y in (0.12, 0.14, 0.19, 0.21):
         for x in (0.075, 0.10, 0.125, 0.15):
-            z = ref.intercept + ref.slope * x + (c_true + d_true * x) * (y - 0.165)
+            z = ref.intercept + ref.slope * x + shift(x, y)
             cells.append((x, y, int(rng.binomial(400, 1 / (1 + math.exp(-z)))), 400))
     fit = axes.fit_axis(ref, "wheeled", "stairs", "wheel_radius_m", 0.165, cells)
     assert (fit.y_min, fit.y_max) == (0.12, 0.21)
-    lo, hi = fit.to_dict()["coef_ci95"]
-    assert lo < c_true < hi
+    for key, true in (("coef_ci95", c_true), ("curvature_ci95", e_true)):
+        lo, hi = fit.to_dict()[key]
+        assert lo < true < hi, key
     for x in (0.08, 0.12):   # the fitted shift is close where the data are
-        assert fit.shift(x, 0.21) == pytest.approx((c_true + d_true * x) * 0.045, abs=0.4)
+        for y in (0.12, 0.21):
+            assert fit.shift(x, y) == pytest.approx(shift(x, y), abs=0.4)
     assert axes.probability(ref, [fit], 0.12, {"wheel_radius_m": 0.165}) == ref(0.12)
     lo_p, hi_p = axes.interval(ref, fit, 0.1, 0.21)
     assert lo_p < axes.probability(ref, [fit], 0.1, {"wheel_radius_m": 0.21}) < hi_p

@@ -5,11 +5,12 @@ robot's in one physical parameter ``y`` (its ``axis`` field names it). For each
 (proxy, hazard, y) with axis entries, an :class:`AxisFit` extends the reference fit
 ``p(x) = sigma(a + b x)`` to
 
-    p(x, y) = sigma(a + b x + (c + d x) (y - y0)),
+    p(x, y) = sigma(a + b x + (c + d x) (y - y0) + e (y - y0)^2),
 
-a logistic in both parameters with an interaction, whose ``y = y0`` slice is the
-reference fit itself (so the reference robots' probabilities do not move). (c, d)
-are fitted by maximum likelihood on the axis entries with the reference logit as an
+a logistic in both parameters with an interaction and a curvature in y, whose
+``y = y0`` slice is the reference fit itself (so the reference robots'
+probabilities do not move). The curvature lets a robot lose on both sides of the
+reference (e.g. a gait tuned for the reference size). (c, d, e) are fitted by maximum likelihood on the axis entries with the reference logit as an
 offset and the fit's ``pseudo`` counts per cell; ``cov`` is the inverse Hessian at
 the optimum (Laplace), from which :meth:`AxisFit.interval` gives a 95% band.
 x is clamped to the reference fit's range and y to the axis's calibrated range.
@@ -40,37 +41,41 @@ class AxisFit:
     reference: float        # y0, the reference robot's value
     coef: float             # c
     interaction: float      # d
+    curvature: float        # e
     y_min: float
     y_max: float
-    cov: tuple[tuple[float, float], tuple[float, float]]
+    cov: tuple[tuple[float, ...], ...]   # 3 x 3, of (c, d, e)
     pseudo: float = 0.1
 
     def shift(self, x: float, y: float) -> float:
         """Logit shift at hazard value ``x`` (already clamped) and robot value ``y``."""
         dy = min(self.y_max, max(self.y_min, float(y))) - self.reference
-        return (self.coef + self.interaction * x) * dy
+        return (self.coef + self.interaction * x) * dy + self.curvature * dy * dy
 
     def shift_sd(self, x: float, y: float) -> float:
         """Standard error of :meth:`shift` (Laplace)."""
         dy = min(self.y_max, max(self.y_min, float(y))) - self.reference
-        g = np.array([dy, x * dy])
+        g = np.array([dy, x * dy, dy * dy])
         return float(math.sqrt(max(0.0, g @ np.array(self.cov) @ g)))
 
     def to_dict(self) -> dict[str, Any]:
         ci = [[round(v - 1.96 * math.sqrt(s), 6), round(v + 1.96 * math.sqrt(s), 6)]
-              for v, s in ((self.coef, self.cov[0][0]), (self.interaction, self.cov[1][1]))]
+              for v, s in ((self.coef, self.cov[0][0]), (self.interaction, self.cov[1][1]),
+                           (self.curvature, self.cov[2][2]))]
         return {"proxy": self.proxy, "hazard": self.hazard, "parameter": self.parameter,
                 "robot_parameter": self.robot_parameter, "reference": self.reference,
-                "coef": self.coef, "interaction": self.interaction, "y_min": self.y_min,
-                "y_max": self.y_max, "cov": [list(r) for r in self.cov], "pseudo": self.pseudo,
-                "coef_ci95": ci[0], "interaction_ci95": ci[1]}
+                "coef": self.coef, "interaction": self.interaction,
+                "curvature": self.curvature, "y_min": self.y_min, "y_max": self.y_max,
+                "cov": [list(r) for r in self.cov], "pseudo": self.pseudo,
+                "coef_ci95": ci[0], "interaction_ci95": ci[1], "curvature_ci95": ci[2]}
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> "AxisFit":
         cov = tuple(tuple(float(v) for v in row) for row in d["cov"])
         return AxisFit(str(d["proxy"]), str(d["hazard"]), str(d["parameter"]),
                        str(d["robot_parameter"]), float(d["reference"]), float(d["coef"]),
-                       float(d["interaction"]), float(d["y_min"]), float(d["y_max"]),
+                       float(d["interaction"]), float(d["curvature"]), float(d["y_min"]),
+                       float(d["y_max"]),
                        cov, float(d.get("pseudo", 0.1)))  # type: ignore[arg-type]
 
 
@@ -102,16 +107,16 @@ def interval(ref: LogisticFit, axis: AxisFit, x: float, y: float,
 
 def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
              reference: float, cells: list[tuple[float, float, int, int]]) -> AxisFit:
-    """Fit (c, d) on cells ``(x, y, successes, trials)`` with the reference as offset."""
+    """Fit (c, d, e) on cells ``(x, y, successes, trials)`` with the reference as offset."""
     x = np.array([_clamp(ref, c[0]) for c in cells])
     dy = np.array([c[1] for c in cells]) - reference
     k = np.array([c[2] for c in cells], dtype=float) + ref.pseudo
     n = np.array([c[3] for c in cells], dtype=float) + 2 * ref.pseudo
     offset = ref.intercept + ref.slope * x
-    # Standardized design for conditioning: columns dy/sy and dy*(x-mx)/(sy*sx).
+    # Standardized design for conditioning: dy/sy, dy*(x-mx)/(sy*sx), (dy/sy)^2.
     sy = float(np.abs(dy).max()) or 1.0
     mx, sx = float(x.mean()), float(x.std()) or 1.0
-    design = np.column_stack([dy / sy, dy * (x - mx) / (sy * sx)])
+    design = np.column_stack([dy / sy, dy * (x - mx) / (sy * sx), (dy / sy) ** 2])
 
     def nll(theta: np.ndarray) -> float:
         z = offset + design @ theta
@@ -121,19 +126,19 @@ def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
         pz = 1.0 / (1.0 + np.exp(-np.clip(offset + design @ theta, -60, 60)))
         return design.T @ (n * pz - k)
 
-    theta = optimize.minimize(nll, np.zeros(2), jac=grad, method="BFGS").x
+    theta = optimize.minimize(nll, np.zeros(3), jac=grad, method="BFGS").x
     pz = 1.0 / (1.0 + np.exp(-np.clip(offset + design @ theta, -60, 60)))
     w = n * pz * (1.0 - pz)
     cov_u = np.linalg.pinv(design.T @ (design * w[:, None]))
-    # Back to raw units: c = (t0 - t1 mx / sx) / sy, d = t1 / (sx sy).
-    jac = np.array([[1.0 / sy, -mx / (sx * sy)], [0.0, 1.0 / (sx * sy)]])
-    c, d = jac @ theta
+    # Back to raw units: c = (t0 - t1 mx / sx) / sy, d = t1 / (sx sy), e = t2 / sy^2.
+    jac = np.array([[1.0 / sy, -mx / (sx * sy), 0.0], [0.0, 1.0 / (sx * sy), 0.0],
+                    [0.0, 0.0, 1.0 / sy ** 2]])
+    c, d, e = jac @ theta
     cov = jac @ cov_u @ jac.T
-    ys = [c[1] for c in cells] + [reference]
+    ys = [cell[1] for cell in cells] + [reference]
     return AxisFit(proxy, hazard, ref.parameter, robot_parameter, float(reference), float(c),
-                   float(d), float(min(ys)), float(max(ys)),
-                   ((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
-                   ref.pseudo)
+                   float(d), float(e), float(min(ys)), float(max(ys)),
+                   tuple(tuple(float(v) for v in row) for row in cov), ref.pseudo)
 
 
 def _x_name(hazard: str) -> str:
@@ -154,7 +159,7 @@ def x50(ref: LogisticFit, axis: AxisFit, y: float) -> float | None:
     slope = ref.slope + axis.interaction * dy
     if abs(slope) < 1e-12:
         return None
-    x = -(ref.intercept + axis.coef * dy) / slope
+    x = -(ref.intercept + axis.coef * dy + axis.curvature * dy * dy) / slope
     return x if ref.x_min <= x <= ref.x_max else None
 
 
@@ -163,18 +168,20 @@ def format_axes(doc: dict[str, Any]) -> list[str]:
     if not doc.get("axis_fits"):
         return []
     refs = {(f["proxy"], f["hazard"]): LogisticFit.from_dict(f) for f in doc["fits"]}
-    lines = ["", "robot-parameter axes: logit shift (c + d x)(y - y0) on the reference fit "
-             "(95% CI of c and d):"]
+    lines = ["", "robot-parameter axes: logit shift (c + d x)(y - y0) + e (y - y0)^2 on the "
+             "reference fit (95% CIs):"]
     for f in doc["axis_fits"]:
         axis, ref = AxisFit.from_dict(f), refs[(f["proxy"], f["hazard"])]
         c_lo, c_hi = f["coef_ci95"]
         d_lo, d_hi = f["interaction_ci95"]
+        e_lo, e_hi = f["curvature_ci95"]
         ends = ", ".join(f"x50({axis.robot_parameter}={y:g}) = "
                          + ("-" if x50(ref, axis, y) is None else f"{x50(ref, axis, y):.3f}")
                          for y in (axis.y_min, axis.reference, axis.y_max))
         lines.append(f"  {f['proxy']:8s} {f['hazard']:8s} {f['robot_parameter']:16s} "
                      f"c={f['coef']:9.2f} [{c_lo:.2f}, {c_hi:.2f}]  d={f['interaction']:9.2f} "
-                     f"[{d_lo:.2f}, {d_hi:.2f}]  {ends}")
+                     f"[{d_lo:.2f}, {d_hi:.2f}]  e={f['curvature']:9.1f} [{e_lo:.1f}, {e_hi:.1f}]"
+                     f"\n    {ends}")
         x = _x_name(f["hazard"])
         cells = "; ".join(f"{e['capability'][axis.robot_parameter]:g}@{e['params'][x]:g} "
                           f"{e['successes']}/{e['trials']}" for e in _axis_entries(doc, f))

@@ -237,7 +237,7 @@ def _validate_axis_fits(doc: dict[str, Any], src: str) -> None:
         if not isinstance(fit, dict):
             raise InputError(src, f, "expected an object")
         for key in ("proxy", "hazard", "parameter", "robot_parameter", "reference", "coef",
-                    "interaction", "y_min", "y_max", "cov"):
+                    "interaction", "curvature", "y_min", "y_max", "cov"):
             if key not in fit:
                 raise InputError(src, f"{f}.{key}", "missing")
         if (fit["proxy"], fit["hazard"]) not in refs:
@@ -245,12 +245,12 @@ def _validate_axis_fits(doc: dict[str, Any], src: str) -> None:
         if ROBOT_PARAMETERS.get(fit["proxy"], {}).get(fit["robot_parameter"]) is None:
             raise InputError(src, f"{f}.robot_parameter",
                              f"unknown {fit['proxy']} parameter {fit['robot_parameter']!r}")
-        for key in ("reference", "coef", "interaction", "y_min", "y_max"):
+        for key in ("reference", "coef", "interaction", "curvature", "y_min", "y_max"):
             _num(src, f"{f}.{key}", fit[key])
         cov = fit["cov"]
-        if not (isinstance(cov, list) and len(cov) == 2
-                and all(isinstance(r, list) and len(r) == 2 for r in cov)):
-            raise InputError(src, f"{f}.cov", "expected a 2 x 2 list")
+        if not (isinstance(cov, list) and len(cov) == 3
+                and all(isinstance(r, list) and len(r) == 3 for r in cov)):
+            raise InputError(src, f"{f}.cov", "expected a 3 x 3 list")
         for r, row in enumerate(cov):
             for c, v in enumerate(row):
                 _num(src, f"{f}.cov[{r}][{c}]", v)
