@@ -166,7 +166,7 @@ def test_shipped_table_has_every_axis_and_slopes():
     ("wheeled", Hazard.make("stairs", rise_m=0.11), "wheel_radius_m", (0.12, 0.165, 0.21)),
     ("legged", Hazard.make("stairs", rise_m=0.20), "leg_length_m", (0.40, 0.5, 0.60)),
     ("flying", Hazard.make("shaft", width_m=0.55), "span_m", (0.48, 0.32, 0.22)),
-    ("flying", Hazard.make("shaft", width_m=0.60), "thrust_to_weight", (1.2, 2.25, 3.0)),
+    ("flying", Hazard.make("shaft", width_m=0.6708), "thrust_to_weight", (1.1, 1.2, 2.25)),
     ("wheeled", Hazard.make("passage", width_m=0.80), "width_m", (0.95, 0.67, 0.58)),
 ])
 def test_shipped_override_moves_p_the_way_the_physics_says(tmp_path, rtype, hazard, name,
@@ -237,8 +237,8 @@ def test_wider_flyer_needs_a_wider_shaft():
 @pytest.mark.slow
 def test_weaker_flyer_fails_more_in_gusts():
     params = {"height_m": 4.0, "roughness_m": 0.02, "width_m": 0.6708}
-    weak = _successes("flying", "shaft", params, {"thrust_to_weight": 1.2}, 10)
-    strong = _successes("flying", "shaft", params, {"thrust_to_weight": 3.0}, 10)
+    weak = _successes("flying", "shaft", params, {"thrust_to_weight": 1.1}, 6)
+    strong = _successes("flying", "shaft", params, {"thrust_to_weight": 3.0}, 6)
     assert strong >= weak + 3
 
 

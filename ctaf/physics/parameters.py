@@ -83,7 +83,7 @@ ROBOT_PARAMETERS: dict[str, dict[str, RobotParameter]] = {
             "rotor tip to tip on both axes (arm and rotor discs); wall turbulence grows "
             "as the tip gap to a wall shrinks"),
         "thrust_to_weight": RobotParameter(
-            "thrust_to_weight", 2.25, (1.2, 1.4, 1.7, 3.0),
+            "thrust_to_weight", 2.25, (1.1, 1.15, 1.2, 1.4, 1.7, 3.0),
             {"shaft": (0.55, 0.6708, 0.82, 1.0031)},
             "each rotor's thrust cap, thrust_to_weight * m g / 4: the margin left to "
             "reject gusts and wall turbulence"),
