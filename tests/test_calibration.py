@@ -273,7 +273,8 @@ def test_killed_cli_run_resumes(tmp_path):
 
     out, log = tmp_path / "c.json", tmp_path / "c.trials.jsonl"
     cmd = [sys.executable, "-m", "ctaf.cli", "calibrate", "--proxies", "flying",
-           "--hazards", "passage", "--levels", "2", "--trials", "20", "--workers", "1",
+           "--hazards", "passage", "--levels", "2", "--trials", "20", "--axis-trials", "0",
+           "--workers", "1",
            "--out", str(out), "--log", str(log)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120

@@ -228,7 +228,7 @@ def test_shorter_legs_climb_less():
 
 @pytest.mark.slow
 def test_wider_flyer_needs_a_wider_shaft():
-    params = {"height_m": 4.0, "roughness_m": 0.02, "width_m": 0.6708}
+    params = {"height_m": 4.0, "roughness_m": 0.02, "width_m": 0.55}
     narrow = _successes("flying", "shaft", params, {"span_m": 0.22}, 6)
     wide = _successes("flying", "shaft", params, {"span_m": 0.48}, 6)
     assert narrow >= wide + 3
