@@ -159,6 +159,7 @@ def test_shipped_table_has_every_axis_and_slopes():
     for f in table.doc["axis_fits"]:
         spec = ROBOT_PARAMETERS[f["proxy"]][f["robot_parameter"]]
         assert (f["y_min"], f["y_max"]) == (spec.lo, spec.hi)
+        assert f["transform"] == spec.transform
     assert {("wheeled", "slope"), ("flying", "slope")} <= set(table.fits)
 
 

@@ -15,7 +15,9 @@ offset and the fit's ``pseudo`` counts per cell; ``cov`` is the inverse Hessian 
 the optimum (Laplace), from which :meth:`AxisFit.interval` gives a 95% band.
 x is clamped to the reference fit's range and y to the axis's calibrated range.
 Several overridden parameters add their logit shifts (each axis was run with the
-others at the reference).
+others at the reference). y enters through the parameter's ``transform``: itself
+("linear"), or ``log(y - 1)`` ("log_excess", for thrust-to-weight, whose margin over
+hover is what rejects disturbances).
 """
 
 from __future__ import annotations
@@ -46,15 +48,21 @@ class AxisFit:
     y_max: float
     cov: tuple[tuple[float, ...], ...]   # 3 x 3, of (c, d, e)
     pseudo: float = 0.1
+    transform: str = "linear"
+
+    def delta(self, y: float) -> float:
+        """The transformed distance of ``y`` (clamped) from the reference."""
+        y = min(self.y_max, max(self.y_min, float(y)))
+        return TRANSFORMS[self.transform](y) - TRANSFORMS[self.transform](self.reference)
 
     def shift(self, x: float, y: float) -> float:
         """Logit shift at hazard value ``x`` (already clamped) and robot value ``y``."""
-        dy = min(self.y_max, max(self.y_min, float(y))) - self.reference
+        dy = self.delta(y)
         return (self.coef + self.interaction * x) * dy + self.curvature * dy * dy
 
     def shift_sd(self, x: float, y: float) -> float:
         """Standard error of :meth:`shift` (Laplace)."""
-        dy = min(self.y_max, max(self.y_min, float(y))) - self.reference
+        dy = self.delta(y)
         g = np.array([dy, x * dy, dy * dy])
         return float(math.sqrt(max(0.0, g @ np.array(self.cov) @ g)))
 
@@ -67,6 +75,7 @@ class AxisFit:
                 "coef": self.coef, "interaction": self.interaction,
                 "curvature": self.curvature, "y_min": self.y_min, "y_max": self.y_max,
                 "cov": [list(r) for r in self.cov], "pseudo": self.pseudo,
+                "transform": self.transform,
                 "coef_ci95": ci[0], "interaction_ci95": ci[1], "curvature_ci95": ci[2]}
 
     @staticmethod
@@ -76,7 +85,11 @@ class AxisFit:
                        str(d["robot_parameter"]), float(d["reference"]), float(d["coef"]),
                        float(d["interaction"]), float(d["curvature"]), float(d["y_min"]),
                        float(d["y_max"]),
-                       cov, float(d.get("pseudo", 0.1)))  # type: ignore[arg-type]
+                       cov, float(d.get("pseudo", 0.1)),  # type: ignore[arg-type]
+                       str(d.get("transform", "linear")))
+
+
+TRANSFORMS = {"linear": lambda y: y, "log_excess": lambda y: math.log(y - 1.0)}
 
 
 def _clamp(fit: LogisticFit, x: float) -> float:
@@ -106,10 +119,12 @@ def interval(ref: LogisticFit, axis: AxisFit, x: float, y: float,
 
 
 def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
-             reference: float, cells: list[tuple[float, float, int, int]]) -> AxisFit:
+             reference: float, cells: list[tuple[float, float, int, int]],
+             transform: str = "linear") -> AxisFit:
     """Fit (c, d, e) on cells ``(x, y, successes, trials)`` with the reference as offset."""
+    u = TRANSFORMS[transform]
     x = np.array([_clamp(ref, c[0]) for c in cells])
-    dy = np.array([c[1] for c in cells]) - reference
+    dy = np.array([u(c[1]) - u(reference) for c in cells])
     k = np.array([c[2] for c in cells], dtype=float) + ref.pseudo
     n = np.array([c[3] for c in cells], dtype=float) + 2 * ref.pseudo
     offset = ref.intercept + ref.slope * x
@@ -138,7 +153,7 @@ def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
     ys = [cell[1] for cell in cells] + [reference]
     return AxisFit(proxy, hazard, ref.parameter, robot_parameter, float(reference), float(c),
                    float(d), float(e), float(min(ys)), float(max(ys)),
-                   tuple(tuple(float(v) for v in row) for row in cov), ref.pseudo)
+                   tuple(tuple(float(v) for v in row) for row in cov), ref.pseudo, transform)
 
 
 def _x_name(hazard: str) -> str:
@@ -155,7 +170,7 @@ def _axis_entries(doc: dict[str, Any], fit: dict[str, Any]) -> list[dict[str, An
 
 def x50(ref: LogisticFit, axis: AxisFit, y: float) -> float | None:
     """Hazard value where p(x, y) = 0.5 (None if outside the calibrated x range)."""
-    dy = min(axis.y_max, max(axis.y_min, y)) - axis.reference
+    dy = axis.delta(y)
     slope = ref.slope + axis.interaction * dy
     if abs(slope) < 1e-12:
         return None

@@ -99,7 +99,8 @@ def fit_axes(entries: list[dict[str, Any]], fits: list[dict[str, Any]]) -> list[
         cells = [(e["params"][x], e["capability"][name], e["successes"], e["trials"])
                  for e in sorted(group, key=lambda e: (e["capability"][name], e["params"][x]))]
         reference = ROBOT_PARAMETERS[proxy][name].default
-        fit = axis_model.fit_axis(refs[(proxy, hazard)], proxy, hazard, name, reference, cells)
+        fit = axis_model.fit_axis(refs[(proxy, hazard)], proxy, hazard, name, reference, cells,
+                                  ROBOT_PARAMETERS[proxy][name].transform)
         out.append({**fit.to_dict(), "cells": len(cells)})
     return out
 
@@ -247,6 +248,9 @@ def _validate_axis_fits(doc: dict[str, Any], src: str) -> None:
                              f"unknown {fit['proxy']} parameter {fit['robot_parameter']!r}")
         for key in ("reference", "coef", "interaction", "curvature", "y_min", "y_max"):
             _num(src, f"{f}.{key}", fit[key])
+        if fit.get("transform", "linear") not in axis_model.TRANSFORMS:
+            raise InputError(src, f"{f}.transform", f"unknown transform {fit['transform']!r} "
+                             f"(known: {', '.join(axis_model.TRANSFORMS)})")
         cov = fit["cov"]
         if not (isinstance(cov, list) and len(cov) == 3
                 and all(isinstance(r, list) and len(r) == 3 for r in cov)):

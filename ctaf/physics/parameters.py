@@ -28,6 +28,7 @@ class RobotParameter:
         levels: the other values the calibration runs (the default is not repeated).
         axes: hazard -> values of that hazard's varied parameter the axis runs at.
         doc: what changes in the body when the parameter changes.
+        transform: how the axis fit takes y: "linear", or "log_excess" (log(y - 1)).
     """
 
     name: str
@@ -35,6 +36,7 @@ class RobotParameter:
     levels: tuple[float, ...]
     axes: dict[str, tuple[float, ...]] = field(default_factory=dict)
     doc: str = ""
+    transform: str = "linear"
 
     @property
     def lo(self) -> float:
@@ -86,7 +88,7 @@ ROBOT_PARAMETERS: dict[str, dict[str, RobotParameter]] = {
             "thrust_to_weight", 2.25, (1.1, 1.15, 1.2, 1.4, 1.7, 3.0),
             {"shaft": (0.55, 0.6708, 0.82, 1.0031)},
             "each rotor's thrust cap, thrust_to_weight * m g / 4: the margin left to "
-            "reject gusts and wall turbulence"),
+            "reject gusts and wall turbulence", "log_excess"),
     },
 }
 
