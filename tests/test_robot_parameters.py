@@ -8,7 +8,6 @@ import warnings
 
 import numpy as np
 import pytest
-
 from conftest import MINIMAL, require, write_toml
 
 from ctaf import cli

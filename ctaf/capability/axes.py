@@ -79,7 +79,7 @@ class AxisFit:
                 "coef_ci95": ci[0], "interaction_ci95": ci[1], "curvature_ci95": ci[2]}
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "AxisFit":
+    def from_dict(d: dict[str, Any]) -> AxisFit:
         cov = tuple(tuple(float(v) for v in row) for row in d["cov"])
         return AxisFit(str(d["proxy"]), str(d["hazard"]), str(d["parameter"]),
                        str(d["robot_parameter"]), float(d["reference"]), float(d["coef"]),
@@ -114,8 +114,11 @@ def interval(ref: LogisticFit, axis: AxisFit, x: float, y: float,
     xc = _clamp(ref, x)
     z = ref.intercept + ref.slope * xc + axis.shift(xc, y)
     half = float(stats.norm.ppf(0.5 + level / 2)) * axis.shift_sd(xc, y)
-    sig = lambda v: 1.0 / (1.0 + math.exp(-max(-60.0, min(60.0, v))))  # noqa: E731
-    return sig(z - half), sig(z + half)
+    return _sigmoid(z - half), _sigmoid(z + half)
+
+
+def _sigmoid(z: float) -> float:
+    return 1.0 / (1.0 + math.exp(-max(-60.0, min(60.0, z))))
 
 
 def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
@@ -178,21 +181,25 @@ def x50(ref: LogisticFit, axis: AxisFit, y: float) -> float | None:
     return x if ref.x_min <= x <= ref.x_max else None
 
 
+def _x50_text(ref: LogisticFit, axis: AxisFit, y: float) -> str:
+    value = x50(ref, axis, y)
+    return f"x50({axis.robot_parameter}={y:g}) = " + ("-" if value is None else f"{value:.3f}")
+
+
 def format_axes(doc: dict[str, Any]) -> list[str]:
     """The axis entries and fits as text lines (empty without axes)."""
     if not doc.get("axis_fits"):
         return []
     refs = {(f["proxy"], f["hazard"]): LogisticFit.from_dict(f) for f in doc["fits"]}
-    lines = ["", "robot-parameter axes: logit shift (c + d x)(y - y0) + e (y - y0)^2 on the "
-             "reference fit (95% CIs):"]
+    head = ("robot-parameter axes: logit shift (c + d x)(y - y0) + e (y - y0)^2 on the "
+            "reference fit (95% CIs):")
+    lines = ["", head]
     for f in doc["axis_fits"]:
         axis, ref = AxisFit.from_dict(f), refs[(f["proxy"], f["hazard"])]
         c_lo, c_hi = f["coef_ci95"]
         d_lo, d_hi = f["interaction_ci95"]
         e_lo, e_hi = f["curvature_ci95"]
-        ends = ", ".join(f"x50({axis.robot_parameter}={y:g}) = "
-                         + ("-" if x50(ref, axis, y) is None else f"{x50(ref, axis, y):.3f}")
-                         for y in (axis.y_min, axis.reference, axis.y_max))
+        ends = ", ".join(_x50_text(ref, axis, y) for y in (axis.y_min, axis.reference, axis.y_max))
         lines.append(f"  {f['proxy']:8s} {f['hazard']:8s} {f['robot_parameter']:16s} "
                      f"c={f['coef']:9.2f} [{c_lo:.2f}, {c_hi:.2f}]  d={f['interaction']:9.2f} "
                      f"[{d_lo:.2f}, {d_hi:.2f}]  e={f['curvature']:9.1f} [{e_lo:.1f}, {e_hi:.1f}]"
