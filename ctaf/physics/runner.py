@@ -55,6 +55,7 @@ class Entry:
     seed: int
     trials: int
     source: str = ""
+    axis: str | None = None   # the robot parameter an axis entry varies
 
     @property
     def key(self) -> str:
@@ -91,8 +92,13 @@ def entry_seed(root_seed: int, key: str) -> int:
 
 
 def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
-         seed: int) -> list[Entry]:
-    """The entries of a calibration: every proxy x hazard x level.
+         seed: int, axis_trials: int = 0) -> list[Entry]:
+    """The entries of a calibration: every proxy x hazard x level, then the axes.
+
+    With ``axis_trials`` > 0, each robot parameter of a proxy (``Proxy.parameters``)
+    adds, for each of its hazards among ``hazards``, an entry of ``axis_trials``
+    trials per (parameter level, hazard value of that axis); the other capability
+    values stay the reference robot's.
 
     Raises:
         ProxyUnavailable: a proxy cannot be imported (e.g. legged not written yet).
@@ -102,13 +108,36 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
     for proxy in proxies:
         source = proxy_source(proxy)
         capability = default_capability(proxy)
+        skip = proxy_class(proxy).unsupported_hazards
         for hazard in hazards:
             if hazard not in LEVEL_SPECS:
                 raise ValueError(f"unknown hazard {hazard!r}")
+            if hazard in skip:
+                continue
             for params in levels(hazard, k):
                 key = entry_key(proxy, hazard, params, capability)
                 out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
                                  trials, source))
+        if axis_trials > 0:
+            out += _axis_entries(proxy, [h for h in hazards], axis_trials, seed, source)
+    return out
+
+
+def _axis_entries(proxy: str, hazards: list[str], trials: int, seed: int,
+                  source: str) -> list[Entry]:
+    out = []
+    for name, spec in sorted(proxy_class(proxy).parameters.items()):
+        for hazard, values in sorted(spec.axes.items()):
+            if hazard not in hazards:
+                continue
+            level = LEVEL_SPECS[hazard]
+            for y in spec.levels:
+                capability = {**default_capability(proxy), name: float(y)}
+                for x in values:
+                    params = {**level.fixed, level.parameter: float(x)}
+                    key = entry_key(proxy, hazard, params, capability)
+                    out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
+                                     trials, source, name))
     return out
 
 
@@ -315,7 +344,7 @@ def summarize(entries: list[Entry], log_path: str | Path) -> list[dict[str, Any]
                                    f"from {log_path}")
             outcomes.append(rec["outcome"])
         out.append(cal.summarize_entry(e.proxy, e.hazard, e.params, e.capability, e.seed,
-                                       outcomes))
+                                       outcomes, e.axis))
     return out
 
 
@@ -339,22 +368,49 @@ def provenance(seed: int, command: str | None = None, **extra: Any) -> dict[str,
 def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed: int,
               out: str | Path, log_path: str | Path, workers: int = 1,
               progress: bool | None = None, record_dir: str | Path | None = None,
-              command: str | None = None) -> tuple[dict[str, Any], RunStats]:
-    """Run (or resume) a calibration and write the table to ``out``."""
-    entries = plan(proxies, hazards, k, trials, seed)
-    st = run_entries(entries, log_path, workers, progress)
+              command: str | None = None, axis_trials: int = 0,
+              reuse: dict[str, Any] | None = None) -> tuple[dict[str, Any], RunStats]:
+    """Run (or resume) a calibration and write the table to ``out``.
+
+    ``reuse``: a validated calibration document; planned entries it holds (same
+    key, seed and trial count) are copied from it instead of run, and the table
+    notes how many and from which commit (``calibration verify`` reruns them).
+    """
+    entries = plan(proxies, hazards, k, trials, seed, axis_trials)
+    kept = _reusable(entries, reuse)
+    todo = [e for e in entries if (e.key, e.seed, e.trials) not in kept]
+    st = run_entries(todo, log_path, workers, progress)
     st.raise_errors(log_path)
-    summary = summarize(entries, log_path)
+    summary = summarize(todo, log_path) + [
+        {**kept[(e.key, e.seed, e.trials)]} for e in entries if (e.key, e.seed, e.trials) in kept]
     missing = [p for p in PROXIES if p not in proxies]
     notes = [f"proxy {p} not calibrated in this file" for p in missing]
+    notes += [f"{p} x {h} not calibrated: {why}" for p in proxies
+              for h, why in sorted(proxy_class(p).unsupported_hazards.items()) if h in hazards]
+    if kept:
+        notes.append(f"{len(kept)} entries copied from a table of commit "
+                     f"{reuse['provenance'].get('git_commit')} (its proxy sources "
+                     f"{reuse['provenance'].get('proxy_sources')}), not rerun")
     sources = {p: proxy_source(p) for p in proxies}
     doc = cal.make_table(summary, provenance(seed, command, levels=k, trials_per_entry=trials,
+                                             axis_trials_per_entry=axis_trials,
                                              trial_log=str(log_path), workers=workers,
                                              proxy_sources=sources), notes)
     cal.save(doc, out)
     if record_dir is not None:
         record(entries, record_dir)
     return doc, st
+
+
+def _reusable(entries: list[Entry], doc: dict[str, Any] | None
+              ) -> dict[tuple[str, int, int], dict[str, Any]]:
+    """Entries of ``doc`` matching a planned entry, by (key, seed, trials)."""
+    if not doc:
+        return {}
+    have = {(entry_key(e["proxy"], e["hazard"], e["params"], e["capability"]), e["seed"],
+             e["trials"]): e for e in doc["entries"]}
+    return {(e.key, e.seed, e.trials): have[(e.key, e.seed, e.trials)] for e in entries
+            if (e.key, e.seed, e.trials) in have}
 
 
 def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
@@ -366,6 +422,8 @@ def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
 
     groups: dict[tuple[str, str], list[Entry]] = {}
     for e in entries:
+        if e.axis:
+            continue
         groups.setdefault((e.proxy, e.hazard), []).append(e)
     paths = []
     for (proxy, hazard), group in groups.items():
@@ -425,7 +483,8 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
     for i in items:
         e = doc["entries"][i]
         chosen.append(Entry(e["proxy"], e["hazard"], dict(e["params"]), dict(e["capability"]),
-                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"])))
+                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"]),
+                            e.get("axis")))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "verify.jsonl"
         run_entries(chosen, log, workers, progress).raise_errors(log)
@@ -438,6 +497,7 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
         exp = {k: v for k, v in exp.items() if v}
         obs = {k: v for k, v in obs.items() if v}
         rows.append({"proxy": e["proxy"], "hazard": e["hazard"], "params": e["params"],
+                     "axis": {e["axis"]: e["capability"][e["axis"]]} if e.get("axis") else {},
                      "expected": exp, "got": obs, "match": exp == obs})
     return rows
 

@@ -16,6 +16,7 @@ from typing import Any
 from ctaf.capability.model import (DEFAULT_CAPABILITIES, FAILURE_RATES, HAZARD_PARAMETERS,
                                    HAZARD_TYPES, ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
 from ctaf.errors import InputError
+from ctaf.physics.parameters import override_problem
 from ctaf.validation import check_limit, read_toml
 
 FORMAT = "ctaf-scenario/1"
@@ -352,6 +353,9 @@ def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
                 c.fail(key, f"unknown capability for a {rtype} robot (known: "
                        f"{', '.join(sorted(DEFAULT_CAPABILITIES[rtype]))})")
             overrides[key] = c.get(key, float, **capability_rule(key))
+            problem = override_problem(rtype, key, overrides[key])
+            if problem:
+                c.fail(key, problem)
         c.finish()
     r.finish()
     return RobotSpec(rid, RobotCapability.make(rtype, **overrides), start)
