@@ -202,6 +202,8 @@ def validate(doc: Any, src: str) -> None:
         if sum(e["failures"].values()) + k != n:
             raise InputError(src, f"{f}.failures", "successes + failures != trials")
         if "axis" in e:
+            if not isinstance(e["axis"], str):
+                raise InputError(src, f"{f}.axis", f"expected a string, got {e['axis']!r}")
             spec = ROBOT_PARAMETERS.get(e["proxy"], {}).get(e["axis"])
             if spec is None:
                 raise InputError(src, f"{f}.axis", f"unknown {e['proxy']} parameter {e['axis']!r}")
@@ -267,6 +269,12 @@ def _validate_axis_fits(doc: dict[str, Any], src: str) -> None:
             _num(src, f"{f}.{key}", fit[key])
         if fit["y_min"] > fit["y_max"]:
             raise InputError(src, f"{f}.y_min", "must not exceed y_max")
+        for key in ("coef_ci95", "interaction_ci95", "curvature_ci95"):
+            ci = fit.get(key)
+            if not (isinstance(ci, list) and len(ci) == 2):
+                raise InputError(src, f"{f}.{key}", f"expected [low, high], got {ci!r}")
+            if _num(src, f"{f}.{key}[0]", ci[0]) > _num(src, f"{f}.{key}[1]", ci[1]):
+                raise InputError(src, f"{f}.{key}", "low must not exceed high")
         if fit.get("transform", "linear") not in axis_model.TRANSFORMS:
             raise InputError(src, f"{f}.transform", f"unknown transform {fit['transform']!r} "
                              f"(known: {', '.join(axis_model.TRANSFORMS)})")
