@@ -5,18 +5,23 @@ Two link models:
 * ``geometric`` (hand-written scenarios): two radios link when they are within
   ``range_m`` and the straight segment between them stays inside the union of the
   sectors' free-space boxes (line of sight).
-* ``subt`` (imported SubT worlds): the osrf/subt visibility model. The visibility
-  cost is the sum of passage ``visibility_cost`` along the cheapest path; the
-  path-loss exponent is ``1.5 + 0.2 * cost`` and the effective distance is
-  ``scale * (distance + hop_bonus_m * hops)``. A link exists when the received
-  power ``tx - (40 + 10 n log10 d')`` clears the noise floor, the cost is at most
-  ``max_visibility_cost`` and the distance at most ``max_range_m``. We use the
-  mean received power (no fading draw), so links are deterministic.
+* ``subt`` (imported SubT worlds): the osrf/subt visibility model, and its link
+  rule (docs/comms.md). The visibility cost of a hop is the sum of passage
+  ``visibility_cost`` along the cheapest path. A route is direct, or crosses fixed
+  relays (breadcrumbs, ``comms.relays``); as in the testbed, the route with the
+  lowest cost is taken (its cost is that of its costliest hop; ties go to fewer
+  breadcrumbs, and the direct route wins a tie). With ``k`` breadcrumbs crossed and
+  ``r`` the longest hop, the path-loss exponent is ``fading_exponent + 0.2 * cost``,
+  the effective distance ``scale * (r + hop_bonus_m * k)`` and the mean received
+  power ``tx - (40 + 10 n log10 d')``. The link exists when the cost is at most
+  ``max_visibility_cost``, ``r`` at most ``max_range_m``, and the mean power reaches
+  the 50% delivery point of one packet under the testbed's fading
+  (:func:`ctaf.world.link.delivery_threshold_dbm`).
 
-Radios sit at sector positions (robots at their sector, the base at its position).
-A comms *condition* is the nominal network or an outage (range scaled by a factor,
-and/or sectors whose radios are cut off); link tables are computed once per
-condition and cached.
+Radios sit at sector positions (robots and breadcrumbs at their sector, the base at
+its position). A comms *condition* is the nominal network or an outage (range scaled
+by a factor, and/or sectors whose radios are cut off), with its set of breadcrumb
+sectors; link tables are computed once per condition and cached.
 """
 
 from __future__ import annotations
@@ -26,9 +31,12 @@ import math
 
 import numpy as np
 
+from ctaf.world.link import delivery_threshold_dbm
 from ctaf.world.scenario import Scenario
 
 LOS_STEP_M = 0.25
+VISIBILITY_COST_TO_EXPONENT = 0.2  # the testbed's visibility_cost_to_fading_exponent
+L0_DB = 40.0  # the testbed's path loss at 1 m
 
 
 class CommsModel:
@@ -40,15 +48,25 @@ class CommsModel:
         self._positions = np.array([s.position for s in scenario.sectors], dtype=float)
         self._lo = np.array([s.extent[0] for s in scenario.sectors], dtype=float)
         self._hi = np.array([s.extent[1] for s in scenario.sectors], dtype=float)
-        self.conditions: list[tuple[float, frozenset[int]]] = [(1.0, frozenset())]
+        fixed = frozenset(scenario.comms.relays)
+        self.conditions: list[tuple[float, frozenset[int], frozenset[int]]] = [
+            (1.0, frozenset(), fixed)]
         self._tables: dict[int, tuple[tuple[int, ...], int]] = {}
         if scenario.comms.model == "subt":
-            self._vis_cost, self._hops = self._visibility_costs()
+            self._vis_cost = self._visibility_costs()
+            self._threshold = delivery_threshold_dbm(
+                scenario.comms.noise_floor_dbm, scenario.comms.packet_bytes,
+                scenario.comms.fading_variance_db2)
 
     # -- conditions -------------------------------------------------------
-    def condition(self, range_factor: float = 1.0, cut: tuple[int, ...] = ()) -> int:
-        """Index of the condition with this range factor and cut-off sectors."""
-        key = (float(range_factor), frozenset(cut))
+    def condition(self, range_factor: float = 1.0, cut: tuple[int, ...] = (),
+                  relays: tuple[int, ...] = ()) -> int:
+        """Index of the condition with this range factor, cut-off sectors and relays.
+
+        ``relays`` are breadcrumb sectors besides the scenario's fixed ones.
+        """
+        key = (float(range_factor), frozenset(cut),
+               frozenset(self.scenario.comms.relays) | frozenset(relays))
         if key not in self.conditions:
             self.conditions.append(key)
         return self.conditions.index(key)
@@ -69,49 +87,139 @@ class CommsModel:
         _, base_mask = self.tables(condition)
         return [i for i in range(self.n) if base_mask >> i & 1]
 
-    # -- link tests ---------------------------------------------------------
+    def coverage(self, relays: frozenset[int] | set[int]) -> int:
+        """How many sectors link to the base when breadcrumbs stand on ``relays``."""
+        return int(self._links_from([self.n], sorted(relays), 1.0)[0, :self.n].sum())
+
+    # -- link tables --------------------------------------------------------
     def _compute(self, condition: int) -> tuple[tuple[int, ...], int]:
-        factor, cut = self.conditions[condition]
-        masks = [0] * self.n
-        for i in range(self.n):
-            if i in cut:
-                continue
-            for j in range(i + 1, self.n):
-                if j in cut:
-                    continue
-                if self._linked(i, self._positions[i], j, self._positions[j], factor):
-                    masks[i] |= 1 << j
-                    masks[j] |= 1 << i
-            masks[i] |= 1 << i  # radios in the same sector always link
-        base = self.scenario.base_sector
-        base_pos = np.asarray(self.scenario.base_position, dtype=float)
-        base_mask = 0
-        for i in range(self.n):
-            if i not in cut and self._linked(base, base_pos, i, self._positions[i], factor):
-                base_mask |= 1 << i
-        return tuple(masks), base_mask
+        factor, cut, relays = self.conditions[condition]
+        linked = self._links_from(list(range(self.n + 1)),
+                                  sorted(r for r in relays if r not in cut), factor)
+        linked |= linked.T  # ties between breadcrumb routes may break either way
+        for i in cut:
+            linked[i, :] = linked[:, i] = False
+        masks = tuple(_bitmask(linked[i, :self.n]) for i in range(self.n))
+        return masks, _bitmask(linked[self.n, :self.n])
 
-    def _linked(self, i: int, pi: np.ndarray, j: int, pj: np.ndarray, factor: float) -> bool:
+    def _radio_positions(self) -> np.ndarray:
+        return np.vstack([self._positions, np.asarray(self.scenario.base_position, dtype=float)])
+
+    def _links_from(self, sources: list[int], relays: list[int], factor: float) -> np.ndarray:
+        """Bool matrix: radio ``sources[k]`` links with radio ``j`` (the base is radio n)."""
+        if self.scenario.comms.model == "geometric":
+            return self._geometric_links(sources, relays, factor)
+        return self._subt_links(sources, relays, factor)
+
+    # -- geometric model ------------------------------------------------------
+    def _geometric_links(self, sources: list[int], relays: list[int], factor: float) -> np.ndarray:
         spec = self.scenario.comms
-        distance = float(np.linalg.norm(pi - pj))
-        if spec.model == "geometric":
-            if distance > spec.range_m * factor:
+        pos = self._radio_positions()
+        m = len(pos)
+
+        def direct(i: int, j: int) -> bool:
+            if i == j:
+                return True
+            if float(np.linalg.norm(pos[i] - pos[j])) > spec.range_m * factor:
                 return False
-            return not spec.line_of_sight or self.line_of_sight(pi, pj)
-        if i == j:
-            return True
-        cost = self._vis_cost[i][j]
-        if cost > spec.max_visibility_cost or distance > spec.max_range_m * factor:
-            return False
-        return self.received_power_dbm(distance / factor, cost, self._hops[i][j]) \
-            >= spec.noise_floor_dbm
+            return not spec.line_of_sight or self.line_of_sight(pos[i], pos[j])
 
-    def received_power_dbm(self, distance_m: float, visibility_cost: float, hops: int) -> float:
-        """Mean received power of the SubT model for one link."""
+        rows = sorted(set(sources) | set(relays))
+        near = {i: np.array([direct(i, j) for j in range(m)]) for i in rows}
+        out = np.array([near[s] for s in sources])
+        if relays:  # breadcrumbs chain like standing robots: hops between relays
+            hop = np.array([[near[a][b] for b in relays] for a in relays])
+            closure = hop.copy()
+            for k in range(len(relays)):
+                closure |= closure[:, [k]] & closure[[k], :]
+            to_relay = np.array([[near[s][r] for r in relays] for s in sources])
+            reach_relay = (to_relay.astype(int) @ closure.astype(int)) > 0
+            out |= (reach_relay.astype(int) @ np.array([near[r] for r in relays]).astype(int)) > 0
+        return out
+
+    # -- SubT model -----------------------------------------------------------
+    def _subt_links(self, sources: list[int], relays: list[int], factor: float) -> np.ndarray:
         spec = self.scenario.comms
-        exponent = 1.5 + 0.2 * visibility_cost
-        effective = max(1.0, spec.scale * (distance_m + spec.hop_bonus_m * hops))
-        return spec.tx_power_dbm - (40.0 + 10.0 * exponent * math.log10(effective))
+        cost = self._vis_cost
+        pos = self._radio_positions()
+        dist = np.linalg.norm(pos[sources][:, None, :] - pos[None, :, :], axis=2)
+        best_cost = cost[sources].copy()
+        best_hops = np.zeros_like(best_cost)
+        best_range = dist.copy()
+        if relays:
+            self._relay_routes(sources, relays, pos, best_cost, best_hops, best_range)
+        power = self.received_power_dbm(best_range / factor, best_cost, best_hops)
+        linked = (best_cost <= spec.max_visibility_cost) \
+            & (best_range <= spec.max_range_m * factor) & (power >= self._threshold)
+        for k, s in enumerate(sources):
+            linked[k, s] = True
+            if s == self.n:
+                linked[k, self.scenario.base_sector] = True  # the base's own tile
+            if s == self.scenario.base_sector:
+                linked[k, self.n] = True
+        return linked
+
+    def _relay_routes(self, sources: list[int], relays: list[int], pos: np.ndarray,
+                      best_cost: np.ndarray, best_hops: np.ndarray,
+                      best_range: np.ndarray) -> None:
+        """Replace direct routes by cheaper routes over breadcrumbs, in place.
+
+        As the testbed's visibility table: a route's cost is its costliest hop,
+        ties go to fewer breadcrumbs and the direct route wins a tie.
+        """
+        cost = self._vis_cost
+        r = np.array(relays)
+        rel_cost = cost[np.ix_(r, r)].copy()
+        rel_range = np.linalg.norm(pos[r][:, None, :] - pos[r][None, :, :], axis=2)
+        rel_hops = np.where(np.eye(len(r), dtype=bool), 1.0, 2.0)
+        for k in range(len(r)):  # bottleneck closure among breadcrumbs
+            c = np.maximum(rel_cost[:, [k]], rel_cost[[k], :])
+            h = rel_hops[:, [k]] + rel_hops[[k], :] - 1.0
+            d = np.maximum(rel_range[:, [k]], rel_range[[k], :])
+            better = (c < rel_cost) | ((c == rel_cost) & (h < rel_hops))
+            rel_cost, rel_hops, rel_range = (np.where(better, c, rel_cost),
+                                             np.where(better, h, rel_hops),
+                                             np.where(better, d, rel_range))
+        src_cost = cost[np.ix_(sources, r)]
+        src_range = np.linalg.norm(pos[sources][:, None, :] - pos[r][None, :, :], axis=2)
+        to_cost = np.full((len(sources), len(r)), math.inf)
+        to_hops = np.zeros_like(to_cost)
+        to_range = np.zeros_like(to_cost)
+        for a in range(len(r)):  # source -> first breadcrumb a -> ... -> breadcrumb b
+            c = np.maximum(src_cost[:, [a]], rel_cost[[a], :])
+            h = np.broadcast_to(rel_hops[[a], :], c.shape)
+            d = np.maximum(src_range[:, [a]], rel_range[[a], :])
+            better = (c < to_cost) | ((c == to_cost) & (h < to_hops))
+            to_cost, to_hops, to_range = (np.where(better, c, to_cost),
+                                          np.where(better, h, to_hops),
+                                          np.where(better, d, to_range))
+        via_cost = np.full_like(best_cost, math.inf)
+        via_hops = np.zeros_like(best_cost)
+        via_range = np.zeros_like(best_cost)
+        radio_range = np.linalg.norm(pos[r][:, None, :] - pos[None, :, :], axis=2)
+        for b in range(len(r)):  # ... -> last breadcrumb b -> destination
+            c = np.maximum(to_cost[:, [b]], cost[[r[b]], :])
+            h = np.broadcast_to(to_hops[:, [b]], c.shape)
+            d = np.maximum(to_range[:, [b]], radio_range[[b], :])
+            better = (c < via_cost) | ((c == via_cost) & (h < via_hops))
+            via_cost, via_hops, via_range = (np.where(better, c, via_cost),
+                                             np.where(better, h, via_hops),
+                                             np.where(better, d, via_range))
+        use = via_cost < best_cost
+        best_cost[use], best_hops[use], best_range[use] = via_cost[use], via_hops[use], \
+            via_range[use]
+
+    def received_power_dbm(self, distance_m, visibility_cost, hops):
+        """Mean received power of the SubT model (scalars or arrays).
+
+        ``hops`` is the number of breadcrumbs the route crosses.
+        """
+        spec = self.scenario.comms
+        exponent = spec.fading_exponent + VISIBILITY_COST_TO_EXPONENT * np.asarray(visibility_cost)
+        effective = np.maximum(1.0, spec.scale * (np.asarray(distance_m)
+                                                  + spec.hop_bonus_m * np.asarray(hops)))
+        with np.errstate(invalid="ignore"):  # inf cost: no link anyway
+            return spec.tx_power_dbm - (L0_DB + 10.0 * exponent * np.log10(effective))
 
     def line_of_sight(self, p: np.ndarray, q: np.ndarray) -> bool:
         """Whether segment p-q stays within the union of sector free-space boxes."""
@@ -122,30 +230,36 @@ class CommsModel:
                         & (points[:, None, :] <= self._hi[None] + 1e-9), axis=2)
         return bool(np.all(inside.any(axis=1)))
 
-    def _visibility_costs(self) -> tuple[list[list[float]], list[list[int]]]:
+    def _visibility_costs(self) -> np.ndarray:
+        """Cheapest visibility cost between radios (the base is radio n); inf past the cut-off."""
         adj: list[list[tuple[int, float]]] = [[] for _ in range(self.n)]
         for p in self.scenario.passages:
             adj[p.a].append((p.b, p.visibility_cost))
             adj[p.b].append((p.a, p.visibility_cost))
         limit = self.scenario.comms.max_visibility_cost
-        costs, hops = [], []
+        costs = np.full((self.n + 1, self.n + 1), math.inf)
         for src in range(self.n):
-            dist = [math.inf] * self.n
-            hop = [0] * self.n
+            dist = costs[src]
             dist[src] = 0.0
-            heap = [(0.0, 0, src)]
+            heap = [(0.0, src)]
             while heap:
-                d, h, u = heapq.heappop(heap)
-                if d > dist[u] or d > limit:
+                d, u = heapq.heappop(heap)
+                if d > dist[u]:
                     continue
                 for v, w in adj[u]:
                     nd = d + w
-                    if nd < dist[v] or (nd == dist[v] and h + 1 < hop[v]):
-                        dist[v], hop[v] = nd, h + 1
-                        heapq.heappush(heap, (nd, h + 1, v))
-            costs.append(dist)
-            hops.append(hop)
-        return costs, hops
+                    if nd <= limit and nd < dist[v]:
+                        dist[v] = nd
+                        heapq.heappush(heap, (nd, v))
+        base = self.scenario.base_sector
+        costs[self.n, :] = costs[base, :]
+        costs[:, self.n] = costs[:, base]
+        costs[self.n, self.n] = 0.0
+        return costs
+
+
+def _bitmask(row: np.ndarray) -> int:
+    return sum(1 << int(j) for j in np.flatnonzero(row))
 
 
 def connected_sectors(link_masks: tuple[int, ...], base_mask: int, relay_sectors: int) -> int:

@@ -87,6 +87,25 @@ class CommsSpec:
     max_visibility_cost: float = 10.0
     hop_bonus_m: float = 2.0
     scale: float = 0.55
+    fading_exponent: float = 1.5
+    packet_bytes: int = 100
+    fading_variance_db2: float = 10.0
+    relays: tuple[int, ...] = ()  # sector indices holding a fixed relay (breadcrumb)
+
+
+GEOMETRIC_ONLY = ("range_m", "line_of_sight")
+SUBT_ONLY = ("tx_power_dbm", "noise_floor_dbm", "max_range_m", "max_visibility_cost",
+             "hop_bonus_m", "scale", "fading_exponent", "packet_bytes", "fading_variance_db2")
+
+
+def comms_field_unused(model: str, key: str) -> str | None:
+    """Why a comms model does not use a field, or None when it does."""
+    if model == "subt" and key in GEOMETRIC_ONLY:
+        return "is not used by the subt comms model (set its coverage through " \
+               "fading_exponent, max_visibility_cost or relays; docs/comms.md)"
+    if model == "geometric" and key in SUBT_ONLY:
+        return "is used only by the subt comms model, not by the geometric one"
+    return None
 
 
 @dataclass(frozen=True)
@@ -226,6 +245,17 @@ def load_scenario(spec: str | Path) -> Scenario:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(str(path), "file", f"cannot read ({exc})") from None
     return parse_scenario(data, str(path))
+
+
+def _relay_sectors(c: "_Reader", index_of: dict[str, int]) -> tuple[int, ...]:
+    """``comms.relays``: sector ids holding a fixed relay, as sorted indices."""
+    ids = c.get("relays", list, [])
+    for k, sid in enumerate(ids):
+        if not isinstance(sid, str) or sid not in index_of:
+            c.fail(f"relays[{k}]", f"unknown sector {sid!r}")
+    if len(set(ids)) != len(ids):
+        c.fail("relays", "lists a sector twice")
+    return tuple(sorted(index_of[sid] for sid in ids))
 
 
 class _Reader:
@@ -625,8 +655,13 @@ def parse_scenario(data: dict, source: str) -> Scenario:
 
     c = _Reader(source, top.get("comms", dict, {}), "comms")
     defaults = CommsSpec()
+    model = c.choice("model", COMMS_MODELS, "geometric")
+    for key in sorted(c.table):
+        unused = comms_field_unused(model, key)
+        if unused:
+            c.fail(key, unused)
     comms = CommsSpec(
-        model=c.choice("model", COMMS_MODELS, "geometric"),
+        model=model,
         range_m=c.get("range_m", float, defaults.range_m, positive=True),
         line_of_sight=c.get("line_of_sight", bool, True),
         tx_power_dbm=c.get("tx_power_dbm", float, defaults.tx_power_dbm),
@@ -636,6 +671,12 @@ def parse_scenario(data: dict, source: str) -> Scenario:
                                   nonnegative=True),
         hop_bonus_m=c.get("hop_bonus_m", float, defaults.hop_bonus_m, nonnegative=True),
         scale=c.get("scale", float, defaults.scale, positive=True),
+        fading_exponent=c.get("fading_exponent", float, defaults.fading_exponent,
+                              nonnegative=True),
+        packet_bytes=c.get("packet_bytes", int, defaults.packet_bytes, positive=True),
+        fading_variance_db2=c.get("fading_variance_db2", float, defaults.fading_variance_db2,
+                                  nonnegative=True),
+        relays=_relay_sectors(c, index_of),
     )
     c.finish()
 
