@@ -5,11 +5,13 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
 
 import pytest
 
+from ctaf.cli import main as cli_main
 from ctaf.errors import InputError
 from ctaf.world.subt import import_subt, write_scenario
 from ctaf.world.team import parse_team
@@ -420,6 +422,35 @@ def test_malformed_sdf(tmp_path):
     with pytest.raises(InputError) as err:
         import_subt(dot)
     assert err.value.field == "include tile_1.pose"
+
+
+def test_sdf_comments_with_double_hyphen(tmp_path):
+    # Gazebo (TinyXML2) accepts "--" inside a comment; a strict XML parser does not.
+    (tmp_path / "tile_types.csv").write_text(TILE_CSV)
+    dot, _ = line_world(tmp_path)
+    sdf = dot.with_suffix(".sdf")
+    clean, _ = import_subt(dot)
+    text = sdf.read_text()
+    sdf.write_text(text.replace("<sdf>", "<sdf>\n<!-- tiles -- placed by hand ---->\n", 1)
+                   .replace("</world>", "<!--\n <include><name>phone_7</name>"
+                            "<pose>0 0 0</pose></include> -- old\n--></world>"))
+    with pytest.raises(ET.ParseError):
+        ET.parse(sdf)  # the file really is not strict XML
+    data, warnings = import_subt(dot)
+    assert data == clean  # the commented-out artifact stays out
+    assert any("2 comment(s) hold '--'" in w for w in warnings)
+
+
+@pytest.mark.parametrize("content", [b"<sdf><world><!-- cut off", b"<sdf><world><include>",
+                                     b"\x89PNG\r\n\x1a\n\x00\x00", b"<sdf>\xff\xfe</sdf>"])
+def test_truncated_or_binary_sdf_exits_2(tmp_path, content, capsys):
+    (tmp_path / "tile_types.csv").write_text(TILE_CSV)
+    dot, _ = line_world(tmp_path)
+    dot.with_suffix(".sdf").write_bytes(content)
+    assert cli_main(["scenario", "import-subt", str(dot), "-o", str(tmp_path / "o.toml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(dot.with_suffix(".sdf")) in err[0]
+    assert not (tmp_path / "o.toml").exists()
 
 
 def test_malformed_tile_types(tmp_path):

@@ -284,17 +284,50 @@ def _floats(text: str | None, src: str, field_name: str,
     return tuple(values) + (0.0,) * (6 - len(values))
 
 
+_XML_COMMENT = re.compile(r"<!--(.*?)-->", re.S)
+
+
+def _drop_comments(text: str) -> tuple[str, int]:
+    """Blank out XML comments as Gazebo's parser reads them; count those holding '--'.
+
+    A comment runs from ``<!--`` to the first ``-->`` (a ``--`` inside is allowed, as
+    TinyXML2 allows it). Newlines are kept, so error lines stay those of the file.
+    An unclosed comment is left for the XML parser to refuse.
+    """
+    loose = 0
+
+    def blank(match: re.Match) -> str:
+        nonlocal loose
+        loose += "--" in match.group(1) or match.group(1).endswith("-")
+        return "\n" * match.group(0).count("\n")
+
+    return _XML_COMMENT.sub(blank, text), loose
+
+
 def parse_sdf(path: str | Path, warnings: list[str] | None = None) -> list[_Include]:
     """All ``<include>`` elements of an SDF world (comments are skipped), with poses."""
     path = Path(path)
     src = str(path)
     try:
-        root = ET.parse(path).getroot()
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InputError(src, "file", f"cannot read ({exc})") from None
+    if b"\x00" in raw:
+        raise InputError(src, "file", "is binary (it holds NUL bytes), not an SDF world")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(src, "file", f"is not UTF-8 text ({exc.reason} at byte "
+                                      f"{exc.start})") from None
+    text, loose = _drop_comments(text)
+    if loose and warnings is not None:
+        warnings.append(f"{src}: {loose} comment(s) hold '--', which strict XML forbids; "
+                        "read as Gazebo does (a comment ends at the first '-->')")
+    try:
+        root = ET.fromstring(text.encode("utf-8"))
     except ET.ParseError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else "?"
         raise InputError(src, f"line {line}", f"not valid XML ({exc})") from None
-    except OSError as exc:
-        raise InputError(src, "file", f"cannot read ({exc})") from None
     includes = []
     for i, inc in enumerate(root.iter("include")):
         name = (inc.findtext("name") or "").strip()
