@@ -14,7 +14,11 @@ count and seed, and a ``[grid]`` of parameters to vary::
     "comms.range_m" = [20.0, 40.0, 60.0]
     "robots.perception" = [0.6, 0.9]
 
-Grid keys: ``team`` (a --team spec), ``comms.range_m``, ``supervisor.capacity``,
+Grid keys: ``team`` (a --team spec), ``comms.range_m`` (geometric comms only),
+``comms.fading_exponent`` and ``comms.max_visibility_cost`` (SubT comms only),
+``comms.coverage`` (a target share of sectors in radio range, in (0, 1], reached by
+placing fixed relays: :mod:`ctaf.world.coverage`; the share reached is reported in
+the ``comms_coverage`` column of every sweep), ``supervisor.capacity``,
 ``supervisor.command_time_s``,
 ``mission.time_limit_s``, ``detection.search_probability``,
 ``detection.pass_probability`` and ``robots.<capability>`` (set on every robot;
@@ -39,6 +43,7 @@ import hashlib
 import itertools
 import json
 import sys
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -46,7 +51,9 @@ from ctaf.capability.model import DEFAULT_CAPABILITIES
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
-from ctaf.world.scenario import Scenario, _Reader, capability_rule, load_scenario, with_events
+from ctaf.world.coverage import coverage_share, with_coverage
+from ctaf.world.scenario import (Scenario, _Reader, capability_rule, comms_field_unused,
+                                 load_scenario, with_events)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -55,7 +62,9 @@ else:  # pragma: no cover
 
 FORMAT = "ctaf-sweep/1"
 POLICIES = ("naive", "supervision", "random", "mcts")
-SCALAR_KEYS = {"comms.range_m": float, "supervisor.capacity": int,
+SCALAR_KEYS = {"comms.range_m": float, "comms.coverage": float,
+               "comms.fading_exponent": float, "comms.max_visibility_cost": float,
+               "supervisor.capacity": int,
                "supervisor.command_time_s": float,
                "mission.time_limit_s": float, "detection.search_probability": float,
                "detection.pass_probability": float}
@@ -108,6 +117,11 @@ def load_sweep(path: str | Path) -> dict:
                                     and key[7:] in CAPABILITY_KEYS):
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
                 raise InputError(src, field, "values must be numbers")
+            if key == "comms.coverage" and not all(0.0 < v <= 1.0 for v in values):
+                raise InputError(src, field, "coverage targets must be within (0, 1]")
+            if key in ("comms.fading_exponent", "comms.max_visibility_cost") \
+                    and not all(v >= 0 for v in values):
+                raise InputError(src, field, "values must be >= 0")
             if key.startswith("robots."):
                 for v in values:  # the scenario's own rule for this capability
                     _Reader(src, {key[7:]: float(v)}, "grid.robots").get(
@@ -132,8 +146,13 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
     if "team" in point:
         scenario = team_scenario(scenario, point["team"])
     for key, value in point.items():
-        if key == "comms.range_m":
-            scenario = replace(scenario, comms=replace(scenario.comms, range_m=float(value)))
+        if key.startswith("comms."):
+            unused = comms_field_unused(scenario.comms.model, key[6:])
+            if unused:
+                raise InputError(source, f"grid.{key}", unused)
+        if key in ("comms.range_m", "comms.fading_exponent", "comms.max_visibility_cost"):
+            scenario = replace(scenario, comms=replace(scenario.comms,
+                                                       **{key[6:]: float(value)}))
         elif key == "supervisor.capacity":
             scenario = replace(scenario, supervisor_capacity=int(value))
         elif key == "supervisor.command_time_s":
@@ -149,7 +168,18 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
             robots = tuple(replace(r, capability=r.capability.with_params(**{name: value}))
                            for r in scenario.robots)
             scenario = replace(scenario, robots=robots)
+    if "comms.coverage" in point:  # after the other comms settings it builds on
+        scenario = _placed_for_coverage(scenario, float(point["comms.coverage"]))
     return scenario
+
+
+def _placed_for_coverage(scenario: Scenario, target: float) -> Scenario:
+    """The scenario with relays placed for a coverage target; one line if it is missed."""
+    placed, reached = with_coverage(scenario, target)
+    if abs(reached - target) > 1.0 / len(scenario.sectors) + 1e-9:
+        warnings.warn(f"comms.coverage = {target:g}: reached {reached:.3f} "
+                      f"({len(placed.comms.relays)} relays)")
+    return placed
 
 
 def point_id(point: dict) -> str:
@@ -192,14 +222,15 @@ def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
                                 store=out / "points" / f"{pid}.jsonl", progress=progress,
                                 backend=backend)
             stats = summarize(rows)
-            summary_rows.append({"point": pid, **point, "policy": policy, **{
+            summary_rows.append({"point": pid, **point, "policy": policy,
+                                 "comms_coverage": round(coverage_share(scenario), 4), **{
                 f"{m}_{k}": (v["mean"] if k == "mean" else v["ci95"][0 if k == "lo" else 1])
                 for m, v in stats.items() for k in ("mean", "lo", "hi")}, "_stats": stats})
     keys = list(spec["grid"])
-    headers = keys + ["policy", "reward", "robot_failures", "mission_time_s",
-                      "explored_fraction"]
-    body = [[r.get(k, "") for k in keys] + [r["policy"]] +
-            [fmt_ci(r["_stats"][m]) for m in headers[len(keys) + 1:]] for r in summary_rows]
+    metrics = ["reward", "robot_failures", "mission_time_s", "explored_fraction"]
+    headers = keys + ["policy", "comms_coverage"] + metrics
+    body = [[r.get(k, "") for k in keys] + [r["policy"], f"{r['comms_coverage']:.3f}"] +
+            [fmt_ci(r["_stats"][m]) for m in metrics] for r in summary_rows]
     table = format_table(headers, body)
     (out / "summary.md").write_text(format_table(headers, body, markdown=True) + "\n")
     flat_keys = [k for k in summary_rows[0] if k != "_stats"]
@@ -208,6 +239,10 @@ def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
         {**spec, "events": list(spec.get("events") or []) + list(events)}, indent=2))
     if keys:
         plot_sweep(summary_rows, keys, out / "summary.png", spec["name"])
+    if "comms.coverage" in keys:
+        from ctaf.experiments.coverage_figure import write_coverage_outputs
+        table += "\n\n" + write_coverage_outputs(summary_rows, keys, out, spec["name"],
+                                                 scenarios[0][1].total_artifacts_expected)
     for r in summary_rows:
         r.pop("_stats")
     return table, summary_rows
