@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import math
 import warnings
 from dataclasses import replace
@@ -216,3 +217,31 @@ def test_fading_exponent_sets_coverage(tmp_path, small_world):
     assert nominal == s
     assert coverage_share(lossy) < coverage_share(nominal)
     assert lossy == replace(s, comms=replace(s.comms, fading_exponent=4.0))
+
+
+@pytest.mark.slow
+def test_coverage_sweep_writes_fig6(tmp_path, small_world):
+    from ctaf.experiments.coverage_figure import saturation
+    from ctaf.experiments.sweep import run_sweep
+    sweep = write_toml(tmp_path, f'format = "ctaf-sweep/1"\nname = "fig6"\n'
+                       f'scenario = "{small_world}"\npolicies = ["naive"]\nepisodes = 2\n'
+                       '[grid]\n"comms.coverage" = [0.5, 1.0]\n'
+                       '"robots.mobility_failure_rate_per_h" = [0.0, 4.0]\n', "sw.toml")
+    table, rows = run_sweep(load_sweep(sweep), tmp_path / "out", progress=False)
+    assert [r["comms_coverage"] for r in rows][::2] == [pytest.approx(0.5, abs=1 / 21),
+                                                        1.0]
+    for name in ("coverage.csv", "coverage.md", "coverage_lines.png", "coverage_heatmap.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+    with open(tmp_path / "out" / "coverage.csv") as fh:
+        lines = list(csv.DictReader(fh))
+    assert len(lines) == 4 and "benefit saturates at" in table
+    total = load_scenario(small_world).total_artifacts_expected
+    scored = [float(line["scored_pct"]) for line in lines]
+    assert scored == pytest.approx([100 * r["reward_mean"] / total for r in
+                                    sorted(rows, key=lambda r: (r["robots.mobility_failure_rate_per_h"],
+                                                                r["comms_coverage"]))])
+    points = [{"coverage_reached": c, "scored_pct": s}
+              for c, s in ((0.1, 10.0), (0.5, 30.0), (0.9, 48.0), (1.0, 50.0))]
+    assert saturation(points) == 0.9  # 38 of 40 points gained: the first at >= 90% of the gain
+    assert saturation([{"coverage_reached": 0.1, "scored_pct": 5.0},
+                       {"coverage_reached": 1.0, "scored_pct": 4.0}]) is None
