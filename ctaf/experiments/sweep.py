@@ -175,11 +175,19 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
 
 def _placed_for_coverage(scenario: Scenario, target: float) -> Scenario:
     """The scenario with relays placed for a coverage target; one line if it is missed."""
-    placed, reached = with_coverage(scenario, target)
+    key = (scenario.comms, scenario.sectors, scenario.passages, scenario.base_sector,
+           scenario.base_position, target)  # all the placement depends on
+    if key not in _PLACEMENTS:
+        placed, reached = with_coverage(scenario, target)
+        _PLACEMENTS[key] = (placed.comms, reached)
+    comms, reached = _PLACEMENTS[key]
     if abs(reached - target) > 1.0 / len(scenario.sectors) + 1e-9:
         warnings.warn(f"comms.coverage = {target:g}: reached {reached:.3f} "
-                      f"({len(placed.comms.relays)} relays)")
-    return placed
+                      f"({len(comms.relays)} relays)")
+    return replace(scenario, comms=comms)
+
+
+_PLACEMENTS: dict[tuple, tuple] = {}  # relay placements already made in this process
 
 
 def point_id(point: dict) -> str:
