@@ -167,15 +167,21 @@ def test_coverage_reaches_its_target_within_one_sector(small_world):
     assert hits[-1] and sum(hits) >= 3  # full coverage is reachable; most targets are hit
 
 
-def test_sweep_says_what_coverage_it_reached(small_world):
+def test_coverage_below_the_base_range_raises_the_path_loss(small_world):
     s = load_scenario(small_world)
     low = coverage_share(s) / 2  # below what the base covers on its own
-    with pytest.warns(UserWarning, match=rf"comms.coverage = {low:g}: reached"):
-        placed = apply_point(s, {"comms.coverage": low})
-    assert coverage_share(placed) == coverage_share(s)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        apply_point(s, {"comms.coverage": 1.0})
+        lossy = apply_point(s, {"comms.coverage": low})
+    assert abs(coverage_share(lossy) - low) <= 1.0 / len(s.sectors) + 1e-9
+    assert lossy.comms.fading_exponent > s.comms.fading_exponent and not lossy.comms.relays
+
+
+def test_sweep_says_what_coverage_it_reached(urban):
+    # relays cannot remove coverage, and the geometric model has no path-loss exponent
+    with pytest.warns(UserWarning, match=r"comms.coverage = 0.1: reached 0.857 \(0 relays\)"):
+        placed = apply_point(urban, {"comms.coverage": 0.1})
+    assert placed == urban
 
 
 def test_range_m_on_a_visibility_world_exits_2(tmp_path, small_world, capsys):

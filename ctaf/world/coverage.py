@@ -1,5 +1,9 @@
 """Comms coverage as a parameter: fixed relays (breadcrumbs) placed to reach a target.
 
+A target below what the base covers without new relays is reached on a SubT world by
+raising the path-loss exponent (``comms.fading_exponent``) instead: a lossier radio,
+which shortens the robots' links too.
+
 Coverage is the share of sectors with a link to the base (the paper's V_o over all
 sectors), under the scenario's own comms model. A target is reached by adding fixed
 relays one at a time (``comms.relays``), on top of any the scenario already has:
@@ -12,10 +16,13 @@ link tables the mission uses, and returned.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from ctaf.world.comms import CommsModel
 from ctaf.world.scenario import Scenario
+
+MAX_EXPONENT = 64.0  # path-loss exponent cap when shrinking coverage
 
 
 def coverage_share(scenario: Scenario) -> float:
@@ -29,6 +36,9 @@ def with_coverage(scenario: Scenario, target: float) -> tuple[Scenario, float]:
     goal = target * comms.n
     relays = set(scenario.comms.relays)
     count = comms.coverage(relays)
+    if count - goal > 0.5 and scenario.comms.model == "subt":
+        lossier = _lossier_for(scenario, goal, count)
+        return lossier, coverage_share(lossier)
     while abs(count - goal) > 0.5:
         step = _closest_step(comms, relays, goal, count)
         if step is None:
@@ -37,6 +47,30 @@ def with_coverage(scenario: Scenario, target: float) -> tuple[Scenario, float]:
         relays.add(relay)
     placed = replace(scenario, comms=replace(scenario.comms, relays=tuple(sorted(relays))))
     return placed, coverage_share(placed)
+
+
+def _lossier_for(scenario: Scenario, goal: float, count: int) -> Scenario:
+    """The scenario with the path-loss exponent raised until coverage is closest to ``goal``.
+
+    Coverage falls as the exponent rises; bisection finds the smallest exponent at
+    which it is at most ``goal`` rounded, and the closer of that and the one just
+    below it is kept.
+    """
+    def variant(exponent: float) -> Scenario:
+        return replace(scenario, comms=replace(scenario.comms, fading_exponent=exponent))
+
+    def covered(exponent: float) -> int:
+        return CommsModel(variant(exponent)).coverage(set(scenario.comms.relays))
+
+    want = math.floor(goal + 0.5)
+    lo, hi = scenario.comms.fading_exponent, scenario.comms.fading_exponent + 1.0
+    while covered(hi) > want and hi < MAX_EXPONENT:
+        lo, hi = hi, min(MAX_EXPONENT, 2.0 * hi)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if covered(mid) > want else (lo, mid)
+    best = min((hi, lo), key=lambda e: (abs(covered(e) - goal), e))
+    return variant(best)
 
 
 def _closest_step(comms: CommsModel, relays: set[int], goal: float,
