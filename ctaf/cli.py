@@ -459,6 +459,9 @@ def _scenario_check(args) -> int:
     print(f"base       {s.sectors[s.base_sector].id}; comms model {s.comms.model}")
     shown = ", ".join(vo) if len(vo) <= 30 else ", ".join(vo[:30]) + ", ..."
     print(f"in comms   {len(vo)}/{len(s.sectors)} sectors (V_o): {shown}")
+    if s.comms.relays:
+        print(f"relays     {len(s.comms.relays)} fixed: "
+              + ", ".join(s.sectors[i].id for i in s.comms.relays))
     homing = f"{s.homing_margin:g} x the way home" if s.homing_margin else "off"
     print(f"events     {len(s.events)}; time limit {s.time_limit_s:g} s; "
           f"supervisor capacity {s.supervisor_capacity}; homing {homing}")
