@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import write_toml
 
 from ctaf.cli import main as cli_main
 from ctaf.errors import InputError
@@ -18,8 +19,6 @@ from ctaf.world.coverage import coverage_share, with_coverage
 from ctaf.world.link import delivery_probability, delivery_threshold_dbm
 from ctaf.world.scenario import load_scenario
 from ctaf.world.subt import import_subt, write_scenario
-
-from conftest import write_toml
 
 
 def reference_delivery(mean_dbm: float, noise_dbm: float = -90.0, packet_bytes: int = 100,
@@ -162,8 +161,9 @@ def test_coverage_reaches_its_target_within_one_sector(small_world):
             warnings.simplefilter("always")
             assert apply_point(s, {"comms.coverage": target}) == placed
         said = [str(w.message) for w in caught]
-        assert said == ([] if within else [f"comms.coverage = {target:g}: reached "
-                                           f"{reached:.3f} ({len(placed.comms.relays)} relays)"])
+        message = (f"comms.coverage = {target:g}: reached {reached:.3f} "
+                   f"({len(placed.comms.relays)} relays)")
+        assert said == ([] if within else [message])
     assert hits[-1] and sum(hits) >= 3  # full coverage is reachable; most targets are hit
 
 

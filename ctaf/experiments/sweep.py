@@ -52,8 +52,14 @@ from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
 from ctaf.world.coverage import coverage_share, with_coverage
-from ctaf.world.scenario import (Scenario, _Reader, capability_rule, comms_field_unused,
-                                 load_scenario, with_events)
+from ctaf.world.scenario import (
+    Scenario,
+    _Reader,
+    capability_rule,
+    comms_field_unused,
+    load_scenario,
+    with_events,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib

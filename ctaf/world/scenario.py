@@ -247,7 +247,7 @@ def load_scenario(spec: str | Path) -> Scenario:
     return parse_scenario(data, str(path))
 
 
-def _relay_sectors(c: "_Reader", index_of: dict[str, int]) -> tuple[int, ...]:
+def _relay_sectors(c: _Reader, index_of: dict[str, int]) -> tuple[int, ...]:
     """``comms.relays``: sector ids holding a fixed relay, as sorted indices."""
     ids = c.get("relays", list, [])
     for k, sid in enumerate(ids):

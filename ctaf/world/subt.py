@@ -284,7 +284,7 @@ def _floats(text: str | None, src: str, field_name: str,
     return tuple(values) + (0.0,) * (6 - len(values))
 
 
-_XML_COMMENT = re.compile(r"<!--(.*?)-->", re.S)
+_XML_COMMENT = re.compile(r"<!--(.*?)-->", re.DOTALL)
 
 
 def _drop_comments(text: str) -> tuple[str, int]:
