@@ -9,12 +9,15 @@ foothold planned from the known hazard geometry (for stairs: the safe middle of 
 tread, away from riser edges). Joint targets come from an analytic leg IK and are
 sent as POSITION_CONTROL commands with the URDF effort limit.
 
-See docs/legged-gait.md for the gait and its parameters.
+See docs/legged-gait.md for the gait and its parameters. Another quadruped URDF is
+driven the same way through a :class:`LeggedBody` (a robot file,
+:mod:`ctaf.physics.robot_file`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -35,6 +38,33 @@ _TRUNK_MASS = 9.041
 _POSITION_CONTROL = p.POSITION_CONTROL
 _PI, _TWO_PI = math.pi, 2.0 * math.pi
 _sqrt, _atan2, _acos = math.sqrt, math.atan2, math.acos
+
+
+@dataclass(frozen=True)
+class LeggedBody:
+    """The quadruped URDF the crawl drives, with the leg geometry its IK needs.
+
+    Lengths are the URDF's own (before scaling); ``joints`` are the hip-roll,
+    thigh and knee joint indices of FR, FL, RR, RL in that order; ``toes`` the
+    index of each leg's toe link; ``efforts`` one effort limit per joint.
+    """
+
+    urdf: str
+    hip_xy: dict[str, tuple[float, float]]
+    lateral: float
+    link: float
+    joints: tuple[int, ...]
+    toes: dict[str, int]
+    efforts: tuple[float, ...]
+    knee_limits: tuple[float, float] = _KNEE_LIMITS
+    roll_limit: float = _ROLL_LIMIT
+    toe_radius: float = 0.0265
+
+
+ALIENGO = LeggedBody("aliengo/aliengo.urdf", _HIP_XY, _HIP_LATERAL, _LINK,
+                     joints=(1, 2, 3, 5, 6, 7, 9, 10, 11, 13, 14, 15),
+                     toes={"FR": 4, "FL": 8, "RR": 12, "RL": 16}, efforts=(_EFFORT,) * 12)
+
 # Crawl schedule: (start phase, end phase, swinging legs; none for a four-foot sway pause).
 _CRAWL = ((0.00, 0.20, ()), (0.20, 0.35, ("RR",)), (0.35, 0.50, ("FR",)),
           (0.50, 0.70, ()), (0.70, 0.85, ("RL",)), (0.85, 1.00, ("FL",)))
@@ -128,15 +158,20 @@ def leg_ik(foot: np.ndarray, side: float, lateral: float, link: float) -> tuple[
     d = side * lateral
     dd = d * d
     return _ik(float(foot[0]), float(foot[1]), float(foot[2]), d, dd, dd + 1e-6,
-               0.2 * link, 1.98 * link, 2.0 * link * link)
+               0.2 * link, 1.98 * link, 2.0 * link * link, *_LIMITS)
+
+
+_LIMITS = (_KNEE_LIMITS[0], _KNEE_LIMITS[1], _ROLL_LIMIT)
 
 
 def _ik(x: float, y: float, z: float, d: float, dd: float, r2_min: float,
-        reach_lo: float, reach_hi: float, ll2: float) -> tuple[float, float, float]:
+        reach_lo: float, reach_hi: float, ll2: float, knee_lo: float, knee_hi: float,
+        roll_limit: float) -> tuple[float, float, float]:
     """:func:`leg_ik` on plain floats, with its per-leg constants precomputed.
 
     ``d = side * lateral``, ``dd = d * d``, ``r2_min = dd + 1e-6``, ``reach_lo =
-    0.2 * link``, ``reach_hi = 1.98 * link``, ``ll2 = 2.0 * link * link``. The clamps
+    0.2 * link``, ``reach_hi = 1.98 * link``, ``ll2 = 2.0 * link * link``; then the
+    body's knee and hip-roll limits. The clamps
     are conditionals with exactly the semantics of the builtins they replace
     (``max(a, b)`` is ``a`` unless ``b > a``; ``min(a, b)`` is ``a`` unless ``b < a``).
     """
@@ -157,14 +192,14 @@ def _ik(x: float, y: float, z: float, d: float, dd: float, r2_min: float,
         c = -1.0
     knee = -_acos(c if c < 1.0 else 1.0)  # noqa: FURB136
     thigh = _atan2(-x, -zs) - 0.5 * knee
-    if not roll > -_ROLL_LIMIT:
-        roll = -_ROLL_LIMIT
-    if _ROLL_LIMIT < roll:  # noqa: PLR1730
-        roll = _ROLL_LIMIT
-    if not knee > _KNEE_LIMITS[0]:
-        knee = _KNEE_LIMITS[0]
-    if _KNEE_LIMITS[1] < knee:  # noqa: PLR1730
-        knee = _KNEE_LIMITS[1]
+    if not roll > -roll_limit:
+        roll = -roll_limit
+    if roll_limit < roll:  # noqa: PLR1730
+        roll = roll_limit
+    if not knee > knee_lo:
+        knee = knee_lo
+    if knee_hi < knee:  # noqa: PLR1730
+        knee = knee_hi
     return roll, thigh, knee
 
 
@@ -297,16 +332,26 @@ class LeggedProxy(Proxy):
     SWING_GAIN = 1.0         # stiffer servo for swing legs (they must track their path)
     VEL_GAIN = 1.0
 
+    def __init__(self, capability: dict[str, float] | None = None,
+                 model: LeggedBody = ALIENGO):
+        super().__init__(capability)
+        self.model = model
+
     # ------------------------------------------------------------------ spawn
     def spawn(self, client: int, course: Course, rng: np.random.Generator) -> int:
         """Load the robot standing at the jittered start; randomize friction and mass."""
         cap = self.capability
         self.client = client
         self.course = course
+        # The gait's lengths were tuned on Aliengo's 0.5 m legs and scale with the leg
+        # length; the URDF is scaled from its own leg length (equal for Aliengo).
+        model = self.model
         self.scale = cap["leg_length_m"] / (2.0 * _LINK)
-        self.link = _LINK * self.scale
-        self.lateral = _HIP_LATERAL * self.scale
-        self.hip_xy = {k: np.array(v) * self.scale for k, v in _HIP_XY.items()}
+        self.body_scale = cap["leg_length_m"] / (2.0 * model.link)
+        self.link = model.link * self.body_scale
+        self.lateral = model.lateral * self.body_scale
+        self.hip_xy = {k: np.array(v) * self.body_scale for k, v in model.hip_xy.items()}
+        self.toe_r = model.toe_radius * self.body_scale
         self.terrain = TerrainModel(course)
         self.max_z = float((course.geometry or {}).get("max_z", 0.5))
         rough = self.rough = not self.terrain.known  # scanned ground: lower, wider, gated
@@ -334,28 +379,23 @@ class LeggedProxy(Proxy):
         ground0 = self.terrain.height(float(xy0[0]))
         z0 = ground0 + self.h_nom + 0.005
         quat = p.getQuaternionFromEuler([0.0, 0.0, yaw0])
-        path = pybullet_data.getDataPath() + "/aliengo/aliengo.urdf"
+        path = model.urdf if model.urdf.startswith("/") else (
+            pybullet_data.getDataPath() + "/" + model.urdf)
         # Visual meshes only matter for rendering (~30 ms of the ~35 ms load otherwise).
         flags = {} if self.visual else {"flags": p.URDF_IGNORE_VISUAL_SHAPES}
-        self.body = p.loadURDF(path, [xy0[0], xy0[1], z0], quat, globalScaling=self.scale,
+        self.body = p.loadURDF(path, [xy0[0], xy0[1], z0], quat, globalScaling=self.body_scale,
                                physicsClientId=client, **flags)
-        self.joints: list[int] = []
-        self.toe: dict[str, int] = {}
-        for j in range(p.getNumJoints(self.body, physicsClientId=client)):
-            info = p.getJointInfo(self.body, j, physicsClientId=client)
-            jname = info[1].decode()
-            if info[2] == p.JOINT_REVOLUTE:
-                self.joints.append(j)
-            if jname.endswith("_toe_fixed"):
-                self.toe[jname[:2]] = j
+        self.joints = list(model.joints)
+        self.toe = dict(model.toes)
         for link in range(-1, p.getNumJoints(self.body, physicsClientId=client)):
             p.changeDynamics(self.body, link, lateralFriction=self.mu, physicsClientId=client)
-        p.changeDynamics(self.body, -1, mass=cap["body_mass_kg"] * self.scale ** 3 * mass_k,
+        p.changeDynamics(self.body, -1, mass=cap["body_mass_kg"] * self.body_scale ** 3 * mass_k,
                          physicsClientId=client)
         for j in self.joints:  # a little joint damping (the URDF has none)
             p.changeDynamics(self.body, j, jointDamping=0.05, physicsClientId=client)
         n = len(self.joints)
-        self._forces = [_EFFORT * self.scale ** 3] * n   # motor commands: fixed per trial
+        # motor commands: fixed per trial
+        self._forces = [effort * self.body_scale ** 3 for effort in model.efforts]
         self._vel_gains = [self.VEL_GAIN] * n
         self._zero_vel = [0.0] * n
         # Links with mass, for the whole-body centre of mass.
@@ -381,7 +421,7 @@ class LeggedProxy(Proxy):
         for leg in LEGS:
             hip = self._nominal_foot_offset(leg)
             w = np.array([xy0[0], xy0[1], 0.0]) + R @ hip
-            w[2] = self.terrain.height(float(w[0])) + 0.0265 * self.scale
+            w[2] = self.terrain.height(float(w[0])) + self.toe_r
             self.foot[leg] = tuple(w.tolist())
         # Put the joints in the standing pose so the robot lands on its feet.
         targets = self._joint_targets(np.array([xy0[0], xy0[1], z0]), 0.0, yaw0, None)
@@ -409,7 +449,8 @@ class LeggedProxy(Proxy):
                          d, d * d, d * d + 1e-6))
         self._legs = tuple(legs)
         self._neg_hip_x = tuple(-leg[1] for leg in legs)
-        self._ik_link = (0.2 * self.link, 1.98 * self.link, 2.0 * self.link * self.link)
+        self._ik_link = (0.2 * self.link, 1.98 * self.link, 2.0 * self.link * self.link,
+                         *self.model.knee_limits, self.model.roll_limit)
         self._span = 2.0 * float(self.hip_xy["FR"][0])
         self._reach = self.REACH_MAX_M * self.scale
         self._ux, self._uy = math.cos(self.lane_yaw), math.sin(self.lane_yaw)
@@ -446,7 +487,7 @@ class LeggedProxy(Proxy):
         ox, oy, oz = float(base[0]), float(base[1]), float(base[2])
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_des
         foot, swing = self.foot, self.swing
-        reach_lo, reach_hi, ll2 = self._ik_link
+        ik_link = self._ik_link
         out: list[float] = []
         for leg, hx, hy, d, dd, r2_min in self._legs:
             f0, f1, f2 = foot[leg]
@@ -462,7 +503,7 @@ class LeggedProxy(Proxy):
                 lx = r00 * dx + r01 * dy + r02 * dz
                 ly = r10 * dx + r11 * dy + r12 * dz
                 lz = r20 * dx + r21 * dy + r22 * dz
-            out.extend(_ik(lx - hx, ly - hy, lz, d, dd, r2_min, reach_lo, reach_hi, ll2))
+            out.extend(_ik(lx - hx, ly - hy, lz, d, dd, r2_min, *ik_link))
         return out
 
     def _send(self, targets: list[float]) -> None:
@@ -751,7 +792,7 @@ class LeggedProxy(Proxy):
         margin = cap["foot_margin_m"] * self.scale
         goal[0] = self.terrain.limit_rise(float(start[0]), float(goal[0]), margin)
         goal[0] = self.terrain.safe_x(float(goal[0]), margin)
-        toe_r = 0.0265 * self.scale
+        toe_r = self.toe_r
         if self.terrain.known:
             goal[2] = self.terrain.height(float(goal[0])) + toe_r
             over = self.terrain.max_height(float(start[0]), float(goal[0])) + toe_r

@@ -3,21 +3,45 @@
 The four wheel joints (2-5: front left, front right, rear left, rear right) run
 under VELOCITY_CONTROL with a torque limit; a heading controller steers the
 skid-steer base along the line through the goal box centre. Whether Husky gets up
-a step or over debris is decided by the contact dynamics alone.
+a step or over debris is decided by the contact dynamics alone. Another skid-steer
+URDF is driven the same way through a :class:`WheeledBody` (a robot file,
+:mod:`ctaf.physics.robot_file`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
-from ctaf.physics.pb import p, pybullet_data
+from ctaf.physics.pb import p
 from ctaf.physics.proxy import Course, Proxy
 from ctaf.physics.quiet import quiet
 
-WHEELS = (2, 3, 4, 5)
-LEFT = (2, 4)
-RIGHT = (3, 5)
+
+@dataclass(frozen=True)
+class WheeledBody:
+    """The URDF a skid-steer controller drives and its joint indices.
+
+    ``hold`` joints (e.g. a car's steering hinges) are held at angle 0; a wheel's
+    sign is -1 where a positive joint speed turns it backwards; ``mass_link`` is the
+    link whose mass the trial randomizes.
+    """
+
+    urdf: str
+    left: tuple[int, ...]
+    right: tuple[int, ...]
+    hold: tuple[int, ...] = ()
+    left_signs: tuple[float, ...] = (1.0, 1.0)
+    right_signs: tuple[float, ...] = (1.0, 1.0)
+    mass_link: int = 0
+
+    @property
+    def wheels(self) -> tuple[int, ...]:
+        return self.left + self.right
+
+
+HUSKY = WheeledBody("husky/husky.urdf", left=(2, 4), right=(3, 5))
 
 
 def _wrap(a: float) -> float:
@@ -38,6 +62,11 @@ class WheeledProxy(Proxy):
     ground = True
     control_every = 4  # steps between controller updates (60 Hz at 240 Hz)
 
+    def __init__(self, capability: dict[str, float] | None = None,
+                 model: WheeledBody = HUSKY):
+        super().__init__(capability)
+        self.model = model
+
     def spawn(self, client: int, course: Course, rng: np.random.Generator) -> int:
         self.course = course
         self._goal = (np.asarray(course.goal_min) + np.asarray(course.goal_max)) / 2
@@ -46,15 +75,20 @@ class WheeledProxy(Proxy):
         yaw = float(jitter[2])
         orn = p.getQuaternionFromEuler((0.0, 0.0, yaw))
         with quiet():
-            body = p.loadURDF("husky/husky.urdf", [x + jitter[0], y + jitter[1], z + 0.05], orn,
+            body = p.loadURDF(self.model.urdf, [x + jitter[0], y + jitter[1], z + 0.05], orn,
                               physicsClientId=client)
         self.body = body
         mass_scale = float(rng.uniform(0.9, 1.1))
-        base_mass = p.getDynamicsInfo(body, 0, physicsClientId=client)[0]
-        p.changeDynamics(body, 0, mass=base_mass * mass_scale, physicsClientId=client)
+        heavy = self.model.mass_link
+        base_mass = p.getDynamicsInfo(body, heavy, physicsClientId=client)[0]
+        p.changeDynamics(body, heavy, mass=base_mass * mass_scale, physicsClientId=client)
         friction = float(rng.uniform(0.6, 1.2))
-        for j in WHEELS:
+        for j in self.model.wheels:
             p.changeDynamics(body, j, lateralFriction=friction, physicsClientId=client)
+        if self.model.hold:
+            p.setJointMotorControlArray(body, self.model.hold, p.POSITION_CONTROL,
+                                        targetPositions=[0.0] * len(self.model.hold),
+                                        physicsClientId=client)
         self.randomized = {"mass_scale": mass_scale, "wheel_friction": friction,
                            "jitter_x": float(jitter[0]), "jitter_y": float(jitter[1]),
                            "jitter_yaw": yaw}
@@ -82,10 +116,12 @@ class WheeledProxy(Proxy):
         else:
             v = w = 0.0
         force = self.capability["wheel_torque_nm"]
-        p.setJointMotorControlArray(self.body, LEFT, p.VELOCITY_CONTROL,
-                                    targetVelocities=[v - w] * 2, forces=[force] * 2,
+        p.setJointMotorControlArray(self.body, self.model.left, p.VELOCITY_CONTROL,
+                                    targetVelocities=[(v - w) * s for s in self.model.left_signs],
+                                    forces=[force] * len(self.model.left),
                                     physicsClientId=client)
-        p.setJointMotorControlArray(self.body, RIGHT, p.VELOCITY_CONTROL,
-                                    targetVelocities=[v + w] * 2, forces=[force] * 2,
+        p.setJointMotorControlArray(self.body, self.model.right, p.VELOCITY_CONTROL,
+                                    targetVelocities=[(v + w) * s for s in self.model.right_signs],
+                                    forces=[force] * len(self.model.right),
                                     physicsClientId=client)
 
