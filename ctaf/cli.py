@@ -34,13 +34,18 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_terrain_build)
 
     p = sub.add_parser("calibrate", help="run physics trials and write a calibration table")
-    p.add_argument("--proxies", default="wheeled,legged,flying")
+    p.add_argument("--proxies", help="built-in proxies (default wheeled,legged,flying)")
+    p.add_argument("--robot", metavar="FILE", help="calibrate the robot of a robot file "
+                   "(docs/calibration.md) instead of the built-in proxies")
+    p.add_argument("--base", metavar="PATH", help="with --robot: the table whose other robot "
+                   "types are copied (default: the shipped calibration)")
     p.add_argument("--hazards", default="stairs,rubble,shaft,passage")
     p.add_argument("--levels", type=_phys_int(2), default=5, help="levels per hazard")
     p.add_argument("--trials", type=_phys_int(1), default=40, help="trials per entry")
     p.add_argument("--workers", type=_phys_int(1), default=2)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="calibration/default.json")
+    p.add_argument("--out", help="table to write (default calibration/default.json, "
+                   "with --robot calibration/NAME.json)")
     p.add_argument("--log", help="trial log JSONL (default: OUT with .trials.jsonl)")
     p.add_argument("--record", metavar="DIR", help="save a GIF of one trial per proxy x hazard")
     p.set_defaults(func=_calibrate)
@@ -93,7 +98,13 @@ def _calibrate(args) -> int:
     from ctaf.physics.registry import PROXIES, ProxyUnavailable
     from ctaf.physics.runner import calibrate
     from ctaf.terrain.levels import HAZARDS
-    proxies = _phys_list(args.proxies, PROXIES, "--proxies")
+    if args.robot:
+        from ctaf.robot_command import calibrate_robot_command
+        return calibrate_robot_command(args, _phys_list(args.hazards, HAZARDS, "--hazards"))
+    if args.base:
+        raise InputError("argument", "--base", "only with --robot")
+    args.out = args.out or "calibration/default.json"
+    proxies = _phys_list(args.proxies or ",".join(PROXIES), PROXIES, "--proxies")
     hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
     log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
     command = (f"ctaf calibrate --proxies {','.join(proxies)} --hazards {','.join(hazards)} "

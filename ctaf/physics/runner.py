@@ -51,10 +51,12 @@ class Entry:
     seed: int
     trials: int
     source: str = ""
+    robot: Any = None   # a RobotFile whose body the proxy type's controller drives
 
     @property
     def key(self) -> str:
-        return entry_key(self.proxy, self.hazard, self.params, self.capability)
+        return entry_key(self.proxy, self.hazard, self.params, self.capability,
+                         self.robot.name if self.robot else None)
 
     @property
     def done_key(self) -> str:
@@ -74,10 +76,26 @@ def proxy_source(name: str) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] if path else ""
 
 
-def entry_key(proxy: str, hazard: str, params: dict, capability: dict) -> str:
-    """Canonical text identifying an entry (independent of dict order)."""
-    return json.dumps([proxy, hazard, dict(sorted(params.items())),
-                       dict(sorted(capability.items()))], sort_keys=True)
+def entry_key(proxy: str, hazard: str, params: dict, capability: dict,
+              robot: str | None = None) -> str:
+    """Canonical text identifying an entry (independent of dict order).
+
+    A robot file's entries add the robot's name.
+    """
+    fields = [proxy, hazard, dict(sorted(params.items())), dict(sorted(capability.items()))]
+    return json.dumps(fields + ([robot] if robot else []), sort_keys=True)
+
+
+def robot_source(proxy: str, robot) -> str:
+    """The log's code identity of a robot file's entries: controller and robot file + URDF."""
+    return f"{proxy_source(proxy)}+{robot.sha256[:16]}"
+
+
+def entry_source(entry: Entry) -> str:
+    """The code identity a trial of ``entry`` runs with (see :func:`proxy_source`)."""
+    if entry.robot is None:
+        return proxy_source(entry.proxy)
+    return robot_source(entry.proxy, entry.robot)
 
 
 def entry_seed(root_seed: int, key: str) -> int:
@@ -108,15 +126,29 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
     return out
 
 
+def plan_robot(robot, hazards: Iterable[str], k: int, trials: int, seed: int) -> list[Entry]:
+    """The entries of a robot file's calibration: hazard x level, at its own capability."""
+    source = robot_source(robot.type, robot)
+    out = []
+    for hazard in hazards:
+        if hazard not in LEVEL_SPECS:
+            raise ValueError(f"unknown hazard {hazard!r}")
+        for params in levels(hazard, k):
+            key = entry_key(robot.type, hazard, params, robot.capability, robot.name)
+            out.append(Entry(robot.type, hazard, params, dict(robot.capability),
+                             entry_seed(seed, key), trials, source, robot))
+    return out
+
+
 def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
     from ctaf.physics.trial import run_trial
 
     t0 = time.perf_counter()
     res = run_trial(entry.proxy, entry.hazard, entry.params, entry.seed, trial,
-                    capability=entry.capability)
+                    capability=entry.capability, robot_file=entry.robot)
     return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
             "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
-            "seed": entry.seed, "trial": trial, "source": proxy_source(entry.proxy), **res,
+            "seed": entry.seed, "trial": trial, "source": entry_source(entry), **res,
             "wall_s": round(time.perf_counter() - t0, 4)}
 
 
@@ -245,8 +277,10 @@ def summarize(entries: list[Entry], log_path: str | Path) -> list[dict[str, Any]
                 raise RuntimeError(f"trial {i} of {e.proxy}/{e.hazard} {e.params} missing "
                                    f"from {log_path}")
             outcomes.append(rec["outcome"])
-        out.append(cal.summarize_entry(e.proxy, e.hazard, e.params, e.capability, e.seed,
-                                       outcomes))
+        row = cal.summarize_entry(e.proxy, e.hazard, e.params, e.capability, e.seed, outcomes)
+        if e.robot is not None:
+            row["robot"] = e.robot.name
+        out.append(row)
     return out
 
 
@@ -287,8 +321,44 @@ def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed:
     return doc, st
 
 
+def calibrate_robot(robot, hazards: list[str], k: int, trials: int, seed: int,
+                    out: str | Path, log_path: str | Path, base: dict[str, Any] | None,
+                    base_path: str | None = None, workers: int = 1,
+                    progress: bool | None = None, record_dir: str | Path | None = None,
+                    command: str | None = None) -> tuple[dict[str, Any], RunStats]:
+    """Calibrate a robot file's robot and write a table with it as its type.
+
+    The other robot types' entries are copied from ``base`` (a calibration
+    document), so a scenario run with this table uses the robot for every robot of
+    its type and the base table's proxies for the rest.
+    """
+    entries = plan_robot(robot, hazards, k, trials, seed)
+    st = run_entries(entries, log_path, workers, progress)
+    rows = summarize(entries, log_path)
+    notes = [f"{robot.type}: robot file {robot.path} ({robot.name})"]
+    sources = {robot.type: robot_source(robot.type, robot)}
+    if base is not None:
+        kept = [e for e in base["entries"] if e["proxy"] != robot.type]
+        rows += kept
+        copied = sorted({e["proxy"] for e in kept})
+        base_sources = base["provenance"].get("proxy_sources", {})
+        sources.update({p: base_sources[p] for p in copied if p in base_sources})
+        if copied:
+            notes.append(f"{', '.join(copied)} entries copied from {base_path}")
+    doc = cal.make_table(rows, provenance(seed, command, levels=k, trials_per_entry=trials,
+                                          trial_log=str(log_path), workers=workers,
+                                          proxy_sources=sources, robot=robot.describe(),
+                                          base_calibration=base_path), notes)
+    cal.save(doc, out)
+    if record_dir is not None:
+        record(entries, record_dir)
+    return doc, st
+
+
 def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
     """Render trial 0 of one level per (proxy, hazard) to ``out_dir/<proxy>_<hazard>.gif``.
+
+    A robot file's entries are named after the robot instead of the proxy.
 
     The level is the reference staircase for stairs and the middle level otherwise.
     """
@@ -304,23 +374,37 @@ def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
         pick = group[len(group) // 2]
         if hazard == "stairs":
             pick = min(group, key=lambda e: abs(e.params["rise_m"] - 0.15))
-        path = Path(out_dir) / f"{proxy}_{hazard}.gif"
+        name = pick.robot.name if pick.robot is not None else proxy
+        path = Path(out_dir) / f"{name}_{hazard}.gif"
         res = run_trial(pick.proxy, pick.hazard, pick.params, pick.seed, 0,
-                        capability=pick.capability, record=path)
+                        capability=pick.capability, record=path, robot_file=pick.robot)
         meta = {"proxy": proxy, "hazard": hazard, "params": pick.params, "seed": pick.seed,
-                "trial": 0, "outcome": res["outcome"], "sim_time_s": res["sim_time_s"]}
+                "trial": 0, "outcome": res["outcome"], "sim_time_s": res["sim_time_s"],
+                **({"robot": name} if pick.robot is not None else {})}
         path.with_suffix(".json").write_text(json.dumps(meta, indent=1) + "\n")
         paths.append(path)
     return paths
 
 
+def table_robot(doc: dict[str, Any]):
+    """The robot file a table's robot entries were calibrated from (None if it has none)."""
+    spec = doc.get("provenance", {}).get("robot")
+    if not spec:
+        return None
+    from ctaf.physics.robot_file import load_robot
+
+    return load_robot(spec["file"])
+
+
 def source_changes(doc: dict[str, Any]) -> list[str]:
-    """Proxies whose module source differs from the one the table was made with."""
+    """Proxies whose module source (or robot file) differs from the table's."""
     recorded = doc.get("provenance", {}).get("proxy_sources") or {}
+    robot = table_robot(doc)
     out = []
     for name, digest in sorted(recorded.items()):
         try:
-            now = proxy_source(name)
+            now = (robot_source(name, robot) if robot is not None and robot.type == name
+                   else proxy_source(name))
         except ProxyUnavailable:
             now = "missing"
         if now != digest:
@@ -351,11 +435,14 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
     if sample is not None and sample < len(items):
         rng = rng if rng is not None else np.random.default_rng(0)
         items = sorted(rng.choice(len(items), size=sample, replace=False).tolist())
+    robot = table_robot(doc) if any("robot" in doc["entries"][i] for i in items) else None
     chosen = []
     for i in items:
         e = doc["entries"][i]
+        own = robot if "robot" in e else None
+        source = proxy_source(e["proxy"]) if own is None else robot_source(e["proxy"], own)
         chosen.append(Entry(e["proxy"], e["hazard"], dict(e["params"]), dict(e["capability"]),
-                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"])))
+                            int(e["seed"]), int(e["trials"]), source, own))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "verify.jsonl"
         run_entries(chosen, log, workers, progress)
@@ -372,5 +459,5 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
     return rows
 
 
-__all__ = ["Entry", "plan", "run_entries", "summarize", "calibrate", "verify", "record",
+__all__ = ["Entry", "plan", "plan_robot", "calibrate_robot", "run_entries", "summarize", "calibrate", "verify", "record",
            "read_log", "entry_key", "entry_seed", "provenance", "ProxyUnavailable", "HAZARDS"]

@@ -99,7 +99,7 @@ def _visual_mesh(terrain: Terrain) -> tuple[list, list, list]:
 
 def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, trial: int,
               capability: dict[str, float] | None = None, record: str | Path | None = None,
-              bare: bool = False, profile: bool = False) -> dict[str, Any]:
+              bare: bool = False, profile: bool = False, robot_file=None) -> dict[str, Any]:
     """Run one trial and return its outcome record.
 
     Args:
@@ -113,6 +113,8 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
         bare: skip the controller and classification (benchmark baseline).
         profile: also return ``loop_s`` (stepping loop wall time) and ``step_s``
             (of which inside stepSimulation).
+        robot_file: a :class:`~ctaf.physics.robot_file.RobotFile` whose body the
+            ``proxy`` type's controller drives instead of the built-in one.
 
     Returns:
         ``{"outcome", "sim_time_s", "steps", "terrain_seed", "final_xyz", "randomized"}``.
@@ -122,7 +124,8 @@ def run_trial(proxy: str, hazard: str, params: dict[str, float], seed: int, tria
     friction = float(rng.uniform(0.7, 1.1))
     terrain = generate(hazard, params, terrain_seed)
     course = terrain.course
-    robot = make_proxy(proxy, capability)
+    robot = (make_proxy(proxy, capability) if robot_file is None
+             else robot_file.proxy(capability))
     robot.visual = record is not None
     with quiet():
         client = p.connect(p.DIRECT)
