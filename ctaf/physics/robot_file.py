@@ -41,7 +41,7 @@ LEG_JOINTS = ("hip", "thigh", "calf")
 LENGTH_TOLERANCE_M = 0.005   # a stated link length may differ this much from the URDF's
 # Capability parameters measured from the URDF, not set in [parameters].
 MEASURED = {"wheeled": ("wheel_radius_m", "width_m"), "legged": ()}
-_TOP_FIELDS = ("name", "type", "urdf", "joints", "links", "parameters")
+_TOP_FIELDS = ("name", "type", "urdf", "joints", "links", "motors", "parameters")
 
 
 @dataclass(frozen=True)
@@ -110,11 +110,12 @@ def load_robot(path: str | Path) -> RobotFile:
             model, measured = _wheeled(src, client, body, names, urdf, joints)
         else:
             model, measured = _legged(src, client, body, names, urdf, joints,
-                                      data.get("links"))
+                                      data.get("links"), _motors(src, data.get("motors", {})))
     finally:
         p.disconnect(client)
-    if rtype != "legged" and "links" in data:
-        raise InputError(src, "links", "only a legged robot states link lengths")
+    for key, what in (("links", "link lengths"), ("motors", "joint torque limits")):
+        if rtype != "legged" and key in data:
+            raise InputError(src, key, f"only a legged robot states {what}")
     capability = {**CONTROLLERS[rtype].default_capability, **measured,
                   **_parameters(src, rtype, data.get("parameters", {}))}
     return RobotFile(name, rtype, src, urdf, digest, model, capability)
@@ -255,8 +256,24 @@ def _aabb_extent(client: int, body: int, link: int, axis: int) -> float:
     return hi[axis] - lo[axis]
 
 
+def _motors(src: str, motors: Any) -> dict[str, float]:
+    """Torque limits (N·m) per joint role that replace the URDF's effort limits."""
+    if not isinstance(motors, dict):
+        raise InputError(src, "motors", "expected a table")
+    out = {}
+    for key, value in motors.items():
+        part = key.removesuffix("_nm")
+        if part not in LEG_JOINTS or not key.endswith("_nm"):
+            raise InputError(src, f"motors.{key}", "unknown (expected hip_nm, thigh_nm, calf_nm)")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+            raise InputError(src, f"motors.{key}", f"expected a torque > 0, got {value!r}")
+        out[part] = float(value)
+    return out
+
+
 def _legged(src: str, client: int, body: int, names: dict[str, int], urdf: str,
-            joints: dict, links: Any) -> tuple[LeggedBody, dict[str, float]]:
+            joints: dict, links: Any, motors: dict[str, float]
+            ) -> tuple[LeggedBody, dict[str, float]]:
     for key in joints:
         if key not in LEGS:
             raise InputError(src, f"joints.{key}", f"unknown leg (expected {', '.join(LEGS)})")
@@ -298,10 +315,11 @@ def _legged(src: str, client: int, body: int, names: dict[str, int], urdf: str,
     for leg in LEGS:
         for part in LEG_JOINTS:
             info = p.getJointInfo(body, index[leg][part], physicsClientId=client)
-            if not info[10] > 0:
+            effort = motors.get(part, float(info[10]))
+            if not effort > 0:
                 raise InputError(src, f"joints.{leg}.{part}", "joint has no effort limit "
-                                                              "in the URDF")
-            efforts.append(float(info[10]))
+                                                              f"in the URDF (give motors.{part}_nm)")
+            efforts.append(effort)
     knee = p.getJointInfo(body, index["FR"]["calf"], physicsClientId=client)
     if not knee[8] < knee[9] <= 0.0:
         raise InputError(src, "joints.FR.calf", f"knee range [{knee[8]:g}, {knee[9]:g}] is "
