@@ -11,9 +11,13 @@ Measures, on this machine:
 2. trials/s of a fixed mixed batch with 1 and with 2 workers;
 3. the time of the full default calibration, estimated from the measured
    per-trial wall time of each (proxy, hazard) times the planned trial counts,
-   divided by the worker count (stated as an estimate).
+   divided by the worker count (stated as an estimate);
+4. the same step rates for the robots of robot files (default: the shipped
+   ``calibration/robots/*.toml``), and each one's rate against the built-in proxy
+   of its type on the same hazard, measured in the same run.
 
-Usage: ``python benchmarks/physics.py [--trials N] [--json out.json] [--proxies ...]``
+Usage: ``python benchmarks/physics.py [--trials N] [--json out.json] [--proxies ...]
+[--robots FILE,...]``
 """
 
 from __future__ import annotations
@@ -33,21 +37,27 @@ from ctaf.physics.runner import plan, run_entries  # noqa: E402
 from ctaf.physics.trial import run_trial  # noqa: E402
 from ctaf.terrain.levels import HAZARDS, levels  # noqa: E402
 
+ROBOT_FILES = sorted((Path(__file__).resolve().parents[1] / "calibration" / "robots").glob("*.toml"))
 
-def step_rates(proxy: str, hazard: str, trials: int) -> dict:
-    """Proxy loop rate vs its own stepSimulation time vs a bare scene."""
+
+def step_rates(proxy: str, hazard: str, trials: int, robot=None) -> dict:
+    """Proxy loop rate vs its own stepSimulation time vs a bare scene.
+
+    ``robot``: a RobotFile whose body the ``proxy`` type's controller drives.
+    """
     lv = levels(hazard, 5)[2]
     loop = steps = inside = 0.0
     wall = 0.0
     for i in range(trials):
         t0 = time.perf_counter()
-        r = run_trial(proxy, hazard, lv, 12345, i, profile=True)
+        r = run_trial(proxy, hazard, lv, 12345, i, profile=True, robot_file=robot)
         wall += time.perf_counter() - t0
         loop += r["loop_s"]
         inside += r["step_s"]
         steps += r["steps"]
-    b = run_trial(proxy, hazard, lv, 12345, 0, profile=True, bare=True)
+    b = run_trial(proxy, hazard, lv, 12345, 0, profile=True, bare=True, robot_file=robot)
     return {"proxy": proxy, "hazard": hazard, "params": lv,
+            **({"robot": robot.name} if robot is not None else {}),
             "substeps": int(getattr(proxy_class(proxy), "substeps", 1)),
             "proxy_steps_per_s": steps / loop, "stepsim_steps_per_s": steps / inside,
             "ratio": inside / loop, "bare_scene_steps_per_s": b["steps"] / b["loop_s"],
@@ -107,6 +117,29 @@ def flyer_call_floor(hazard: str, calls: int = 3000) -> dict:
             "ratio_ceiling": step_s / (step_s + call_s)}
 
 
+def robot_rates(files: list[str], builtin: list[dict], trials: int) -> list[dict]:
+    """Step rates of robot-file robots, each against the built-in proxy of its type."""
+    from ctaf.physics.robot_file import load_robot
+
+    ref = {(r["proxy"], r["hazard"]): r for r in builtin}
+    out = []
+    if files:
+        print(f"{'robot':8s} {'hazard':8s} {'type':8s} {'robot steps/s':>13s} {'ratio':>6s} "
+              f"{'vs built-in':>11s} {'s/trial':>8s}")
+    for path in files:
+        robot = load_robot(path)
+        for hazard in HAZARDS:
+            r = step_rates(robot.type, hazard, trials, robot)
+            base = ref.get((robot.type, hazard))
+            r["vs_builtin"] = (r["proxy_steps_per_s"] / base["proxy_steps_per_s"]
+                               if base else None)
+            out.append(r)
+            vs = f"{r['vs_builtin']:11.2f}" if base else f"{'-':>11s}"
+            print(f"{robot.name:8s} {hazard:8s} {robot.type:8s} {r['proxy_steps_per_s']:13.0f} "
+                  f"{r['ratio']:6.2f} {vs} {r['wall_per_trial_s']:8.3f}")
+    return out
+
+
 def throughput(proxies: list[str], workers: int, n: int) -> float:
     """Trials/s of a fixed batch (n trials per proxy on the reference stairs and a shaft)."""
     entries = plan(proxies, ["stairs", "shaft"], 1, n, 777)
@@ -125,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--throughput-trials", type=int, default=4)
     ap.add_argument("--calibration-trials", type=int, default=40)
     ap.add_argument("--calibration-levels", type=int, default=5)
+    ap.add_argument("--robots", default=",".join(str(p) for p in ROBOT_FILES),
+                    help="robot files whose robots to measure too ('' for none)")
     ap.add_argument("--json", help="write the figures to this JSON file")
     args = ap.parse_args(argv)
     proxies = []
@@ -147,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{proxy:8s} {hazard:8s} {r['substeps']:3d} {r['proxy_steps_per_s']:13.0f} "
                   f"{r['stepsim_steps_per_s']:15.0f} {r['ratio']:6.2f} "
                   f"{r['bare_scene_steps_per_s']:10.0f} {r['wall_per_trial_s']:8.3f}")
+    robot_rows = robot_rates([f for f in args.robots.split(",") if f], rows, args.trials)
     floors = []
     if "flying" in proxies:
         print("flyer ceiling: the four pybullet calls every control period needs (pose and "
@@ -172,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
           f"estimate from the measured per-trial times above)")
     if args.json:
         Path(args.json).write_text(json.dumps({
-            "step_rates": rows, "flyer_ceiling": floors, "trials_per_s": tput,
+            "step_rates": rows, "robot_step_rates": robot_rows, "flyer_ceiling": floors, "trials_per_s": tput,
             "calibration_estimate_s": est,
             "calibration_trials": n_trials, "proxies": proxies,
             "load_average": os.getloadavg()[0]}, indent=1, default=str))

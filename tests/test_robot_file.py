@@ -9,7 +9,8 @@ import pytest
 
 from ctaf import cli
 from ctaf.capability import calibration as cal
-from ctaf.capability.defaults import DEFAULT_CALIBRATION
+from ctaf.capability.defaults import DEFAULT_CALIBRATION, load_model
+from ctaf.capability.model import Hazard, RobotCapability
 from ctaf.errors import InputError
 from ctaf.physics.robot_file import load_robot
 from ctaf.physics.runner import verify
@@ -151,6 +152,14 @@ def test_racecar_calibrates_records_and_verifies(tmp_path, capsys):
         "racecar_stairs.json"]
     own = dict(doc, entries=[e for e in doc["entries"] if e.get("robot") == "racecar"])
     assert all(r["match"] for r in verify(own, sample=2, workers=1))
+    # A scenario takes the table through --calibration: its wheeled robots are racecars.
+    narrow = Hazard.make("passage", width_m=0.4)
+    wheeled = RobotCapability.make("wheeled")
+    as_racecar = load_model(str(tmp_path / "racecar.json")).source
+    assert as_racecar.physical_success(wheeled, narrow) > \
+        load_model().source.physical_success(wheeled, narrow)
+    assert cli.main(["simulate", "urban", "--policy", "naive", "--episodes", "2",
+                     "--calibration", str(tmp_path / "racecar.json")]) == 0
     # A rerun resumes everything from the trial log.
     capsys.readouterr()
     _calibrate(tmp_path, RACECAR, "stairs,passage", 2, 2)
