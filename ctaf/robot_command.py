@@ -43,6 +43,11 @@ def calibrate_robot_command(args, hazards: list[str]) -> int:
     if args.proxies:
         raise InputError("argument", "--proxies", "not with --robot (the robot file names "
                                                   "its type)")
+    if getattr(args, "axis_trials", None) is not None:
+        raise InputError("argument", "--axis-trials", "not with --robot (a robot file's "
+                                                      "robot has no parameter axes)")
+    if getattr(args, "reuse", None):
+        raise InputError("argument", "--reuse", "not with --robot")
     robot = load_robot(args.robot)
     out = args.out or f"calibration/{robot.name}.json"
     check_table_output(out)

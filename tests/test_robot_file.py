@@ -118,6 +118,8 @@ def test_missing_robot_file_and_flag_conflicts_exit_2(tmp_path, capsys):
     assert capsys.readouterr().err.strip() == "argument: --base: only with --robot"
     assert cli.main(["calibrate", "--robot", str(RACECAR), "--out", str(tmp_path)]) == 2
     assert "is a folder" in capsys.readouterr().err
+    assert cli.main(["calibrate", "--robot", str(RACECAR), "--axis-trials", "5"]) == 2
+    assert capsys.readouterr().err.startswith("argument: --axis-trials: not with --robot")
 
 
 def _calibrate(tmp_path, robot: Path, hazards: str, levels: int, trials: int, *extra) -> dict:
