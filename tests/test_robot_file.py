@@ -27,9 +27,14 @@ def test_a1_geometry_is_measured_from_its_urdf():
     assert a1.model.hip_xy["FR"] == pytest.approx((0.183, -0.047))
     assert a1.model.hip_xy["RL"] == pytest.approx((-0.183, 0.047))
     assert a1.model.lateral == pytest.approx(0.08505)
-    assert a1.model.efforts[:3] == (20.0, 55.0, 55.0)     # hip, thigh, knee of FR
+    assert a1.model.efforts[:3] == (20.0, 33.5, 33.5)     # hip (URDF), thigh, knee ([motors])
     assert a1.model.knee_limits[1] == pytest.approx(-0.9163, abs=1e-4)
     assert len(set(a1.model.joints)) == 12 and len(a1.model.toes) == 4
+
+
+def test_without_motors_the_urdf_efforts_apply(tmp_path):
+    text = A1_TEXT.replace("thigh_nm = 33.5\n", "").replace("calf_nm = 33.5\n", "")
+    assert load_robot(_write(tmp_path, text)).model.efforts[:3] == (20.0, 55.0, 55.0)
 
 
 def test_racecar_geometry_is_measured_from_its_urdf():
