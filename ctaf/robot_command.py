@@ -30,8 +30,12 @@ def _base_table(path: str | None):
 
     if path is not None:
         return load(path), path
-    if DEFAULT_CALIBRATION.exists():
-        return load(DEFAULT_CALIBRATION), str(DEFAULT_CALIBRATION)
+    if DEFAULT_CALIBRATION.exists():   # named relative to the working folder when inside it
+        try:
+            name = str(DEFAULT_CALIBRATION.relative_to(Path.cwd()))
+        except ValueError:
+            name = str(DEFAULT_CALIBRATION)
+        return load(DEFAULT_CALIBRATION), name
     return None, None
 
 
