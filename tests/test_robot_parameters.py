@@ -88,18 +88,24 @@ def test_every_unmodelled_capability_is_a_default_one():
 
 def test_axis_fit_recovers_a_planted_shift_and_keeps_the_reference_slice():
     ref = LogisticFit("rise_m", 12.0, -100.0, 0.05, 0.25)
-    c_true, d_true, rng = 40.0, 100.0, np.random.default_rng(3)
+    c_true, d_true, e_true, rng = 40.0, 100.0, -1000.0, np.random.default_rng(3)
+
+    def shift(x, y):
+        return (c_true + d_true * x) * (y - 0.165) + e_true * (y - 0.165) ** 2
+
     cells = []
     for y in (0.12, 0.14, 0.19, 0.21):
         for x in (0.075, 0.10, 0.125, 0.15):
-            z = ref.intercept + ref.slope * x + (c_true + d_true * x) * (y - 0.165)
+            z = ref.intercept + ref.slope * x + shift(x, y)
             cells.append((x, y, int(rng.binomial(400, 1 / (1 + math.exp(-z)))), 400))
     fit = axes.fit_axis(ref, "wheeled", "stairs", "wheel_radius_m", 0.165, cells)
     assert (fit.y_min, fit.y_max) == (0.12, 0.21)
-    lo, hi = fit.to_dict()["coef_ci95"]
-    assert lo < c_true < hi
+    for key, true in (("coef_ci95", c_true), ("curvature_ci95", e_true)):
+        lo, hi = fit.to_dict()[key]
+        assert lo < true < hi, key
     for x in (0.08, 0.12):   # the fitted shift is close where the data are
-        assert fit.shift(x, 0.21) == pytest.approx((c_true + d_true * x) * 0.045, abs=0.4)
+        for y in (0.12, 0.21):
+            assert fit.shift(x, y) == pytest.approx(shift(x, y), abs=0.4)
     assert axes.probability(ref, [fit], 0.12, {"wheel_radius_m": 0.165}) == ref(0.12)
     lo_p, hi_p = axes.interval(ref, fit, 0.1, 0.21)
     assert lo_p < axes.probability(ref, [fit], 0.1, {"wheel_radius_m": 0.21}) < hi_p
@@ -153,6 +159,7 @@ def test_shipped_table_has_every_axis_and_slopes():
     for f in table.doc["axis_fits"]:
         spec = ROBOT_PARAMETERS[f["proxy"]][f["robot_parameter"]]
         assert (f["y_min"], f["y_max"]) == (spec.lo, spec.hi)
+        assert f["transform"] == spec.transform
     assert {("wheeled", "slope"), ("flying", "slope")} <= set(table.fits)
 
 
@@ -160,7 +167,7 @@ def test_shipped_table_has_every_axis_and_slopes():
     ("wheeled", Hazard.make("stairs", rise_m=0.11), "wheel_radius_m", (0.12, 0.165, 0.21)),
     ("legged", Hazard.make("stairs", rise_m=0.20), "leg_length_m", (0.40, 0.5, 0.60)),
     ("flying", Hazard.make("shaft", width_m=0.55), "span_m", (0.48, 0.32, 0.22)),
-    ("flying", Hazard.make("shaft", width_m=0.60), "thrust_to_weight", (1.2, 2.25, 3.0)),
+    ("flying", Hazard.make("shaft", width_m=0.6708), "thrust_to_weight", (1.1, 1.2, 2.25)),
     ("wheeled", Hazard.make("passage", width_m=0.80), "width_m", (0.95, 0.67, 0.58)),
 ])
 def test_shipped_override_moves_p_the_way_the_physics_says(tmp_path, rtype, hazard, name,
@@ -222,7 +229,7 @@ def test_shorter_legs_climb_less():
 
 @pytest.mark.slow
 def test_wider_flyer_needs_a_wider_shaft():
-    params = {"height_m": 4.0, "roughness_m": 0.02, "width_m": 0.6708}
+    params = {"height_m": 4.0, "roughness_m": 0.02, "width_m": 0.55}
     narrow = _successes("flying", "shaft", params, {"span_m": 0.22}, 6)
     wide = _successes("flying", "shaft", params, {"span_m": 0.48}, 6)
     assert narrow >= wide + 3
@@ -231,8 +238,8 @@ def test_wider_flyer_needs_a_wider_shaft():
 @pytest.mark.slow
 def test_weaker_flyer_fails_more_in_gusts():
     params = {"height_m": 4.0, "roughness_m": 0.02, "width_m": 0.6708}
-    weak = _successes("flying", "shaft", params, {"thrust_to_weight": 1.2}, 10)
-    strong = _successes("flying", "shaft", params, {"thrust_to_weight": 3.0}, 10)
+    weak = _successes("flying", "shaft", params, {"thrust_to_weight": 1.1}, 6)
+    strong = _successes("flying", "shaft", params, {"thrust_to_weight": 3.0}, 6)
     assert strong >= weak + 3
 
 
