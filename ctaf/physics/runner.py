@@ -53,10 +53,13 @@ class Entry:
     seed: int
     trials: int
     source: str = ""
+    axis: str | None = None   # the robot parameter an axis entry varies
+    robot: Any = None   # a RobotFile whose body the proxy type's controller drives
 
     @property
     def key(self) -> str:
-        return entry_key(self.proxy, self.hazard, self.params, self.capability)
+        return entry_key(self.proxy, self.hazard, self.params, self.capability,
+                         self.robot.name if self.robot else None)
 
     @property
     def done_key(self) -> str:
@@ -76,10 +79,26 @@ def proxy_source(name: str) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] if path else ""
 
 
-def entry_key(proxy: str, hazard: str, params: dict, capability: dict) -> str:
-    """Canonical text identifying an entry (independent of dict order)."""
-    return json.dumps([proxy, hazard, dict(sorted(params.items())),
-                       dict(sorted(capability.items()))], sort_keys=True)
+def entry_key(proxy: str, hazard: str, params: dict, capability: dict,
+              robot: str | None = None) -> str:
+    """Canonical text identifying an entry (independent of dict order).
+
+    A robot file's entries add the robot's name.
+    """
+    fields = [proxy, hazard, dict(sorted(params.items())), dict(sorted(capability.items()))]
+    return json.dumps(fields + ([robot] if robot else []), sort_keys=True)
+
+
+def robot_source(proxy: str, robot) -> str:
+    """The log's code identity of a robot file's entries: controller and robot file + URDF."""
+    return f"{proxy_source(proxy)}+{robot.sha256[:16]}"
+
+
+def entry_source(entry: Entry) -> str:
+    """The code identity a trial of ``entry`` runs with (see :func:`proxy_source`)."""
+    if entry.robot is None:
+        return proxy_source(entry.proxy)
+    return robot_source(entry.proxy, entry.robot)
 
 
 def entry_seed(root_seed: int, key: str) -> int:
@@ -89,8 +108,13 @@ def entry_seed(root_seed: int, key: str) -> int:
 
 
 def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
-         seed: int) -> list[Entry]:
-    """The entries of a calibration: every proxy x hazard x level.
+         seed: int, axis_trials: int = 0) -> list[Entry]:
+    """The entries of a calibration: every proxy x hazard x level, then the axes.
+
+    With ``axis_trials`` > 0, each robot parameter of a proxy (``Proxy.parameters``)
+    adds, for each of its hazards among ``hazards``, an entry of ``axis_trials``
+    trials per (parameter level, hazard value of that axis); the other capability
+    values stay the reference robot's.
 
     Raises:
         ProxyUnavailable: a proxy cannot be imported (e.g. legged not written yet).
@@ -100,20 +124,60 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
     for proxy in proxies:
         source = proxy_source(proxy)
         capability = default_capability(proxy)
+        skip = proxy_class(proxy).unsupported_hazards
         for hazard in hazards:
             if hazard not in LEVEL_SPECS:
                 raise ValueError(f"unknown hazard {hazard!r}")
+            if hazard in skip:
+                continue
             for params in levels(hazard, k):
                 key = entry_key(proxy, hazard, params, capability)
                 out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
                                  trials, source))
+        if axis_trials > 0:
+            out += _axis_entries(proxy, [h for h in hazards], axis_trials, seed, source)
+    return out
+
+
+def _axis_entries(proxy: str, hazards: list[str], trials: int, seed: int,
+                  source: str) -> list[Entry]:
+    out = []
+    for name, spec in sorted(proxy_class(proxy).parameters.items()):
+        for hazard, values in sorted(spec.axes.items()):
+            if hazard not in hazards:
+                continue
+            level = LEVEL_SPECS[hazard]
+            for y in spec.levels:
+                capability = {**default_capability(proxy), name: float(y)}
+                for x in values:
+                    params = {**level.fixed, level.parameter: float(x)}
+                    key = entry_key(proxy, hazard, params, capability)
+                    out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
+                                     trials, source, name))
+    return out
+
+
+def plan_robot(robot, hazards: Iterable[str], k: int, trials: int, seed: int) -> list[Entry]:
+    """The entries of a robot file's calibration: hazard x level, at its own capability."""
+    source = robot_source(robot.type, robot)
+    skip = proxy_class(robot.type).unsupported_hazards   # the controller's limits
+    out = []
+    for hazard in hazards:
+        if hazard not in LEVEL_SPECS:
+            raise ValueError(f"unknown hazard {hazard!r}")
+        if hazard in skip:
+            continue
+        for params in levels(hazard, k):
+            key = entry_key(robot.type, hazard, params, robot.capability, robot.name)
+            out.append(Entry(robot.type, hazard, params, dict(robot.capability),
+                             entry_seed(seed, key), trials, source, robot=robot))
     return out
 
 
 def _record(entry: Entry, trial: int, **result: Any) -> dict[str, Any]:
     return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
             "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
-            "seed": entry.seed, "trial": trial, "source": proxy_source(entry.proxy), **result}
+            "seed": entry.seed, "trial": trial, "source": entry_source(entry), **result}
 
 
 def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
@@ -123,7 +187,7 @@ def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     try:
         res = run_trial(entry.proxy, entry.hazard, entry.params, entry.seed, trial,
-                        capability=entry.capability)
+                        capability=entry.capability, robot_file=entry.robot)
     except Exception as exc:  # recorded with its seed; a rerun retries it
         import traceback
         return _record(entry, trial, outcome=ERROR, error=f"{type(exc).__name__}: {exc}",
@@ -304,8 +368,11 @@ def summarize(entries: list[Entry], log_path: str | Path) -> list[dict[str, Any]
                 raise RuntimeError(f"trial {i} of {e.proxy}/{e.hazard} {e.params} missing "
                                    f"from {log_path}")
             outcomes.append(rec["outcome"])
-        out.append(cal.summarize_entry(e.proxy, e.hazard, e.params, e.capability, e.seed,
-                                       outcomes))
+        row = cal.summarize_entry(e.proxy, e.hazard, e.params, e.capability, e.seed, outcomes,
+                                  e.axis)
+        if e.robot is not None:
+            row["robot"] = e.robot.name
+        out.append(row)
     return out
 
 
@@ -329,18 +396,82 @@ def provenance(seed: int, command: str | None = None, **extra: Any) -> dict[str,
 def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed: int,
               out: str | Path, log_path: str | Path, workers: int = 1,
               progress: bool | None = None, record_dir: str | Path | None = None,
-              command: str | None = None) -> tuple[dict[str, Any], RunStats]:
-    """Run (or resume) a calibration and write the table to ``out``."""
-    entries = plan(proxies, hazards, k, trials, seed)
-    st = run_entries(entries, log_path, workers, progress)
+              command: str | None = None, axis_trials: int = 0,
+              reuse: dict[str, Any] | None = None) -> tuple[dict[str, Any], RunStats]:
+    """Run (or resume) a calibration and write the table to ``out``.
+
+    ``reuse``: a validated calibration document; planned entries it holds (same
+    key, seed and trial count) are copied from it instead of run, and the table
+    notes how many and from which commit (``calibration verify`` reruns them).
+    """
+    entries = plan(proxies, hazards, k, trials, seed, axis_trials)
+    kept = _reusable(entries, reuse)
+    todo = [e for e in entries if (e.key, e.seed, e.trials) not in kept]
+    st = run_entries(todo, log_path, workers, progress)
     st.raise_errors(log_path)
-    summary = summarize(entries, log_path)
+    summary = summarize(todo, log_path) + [
+        {**kept[(e.key, e.seed, e.trials)]} for e in entries if (e.key, e.seed, e.trials) in kept]
     missing = [p for p in PROXIES if p not in proxies]
     notes = [f"proxy {p} not calibrated in this file" for p in missing]
+    notes += [f"{p} x {h} not calibrated: {why}" for p in proxies
+              for h, why in sorted(proxy_class(p).unsupported_hazards.items()) if h in hazards]
+    if kept:
+        notes.append(f"{len(kept)} entries copied from a table of commit "
+                     f"{reuse['provenance'].get('git_commit')} (its proxy sources "
+                     f"{reuse['provenance'].get('proxy_sources')}), not rerun")
     sources = {p: proxy_source(p) for p in proxies}
     doc = cal.make_table(summary, provenance(seed, command, levels=k, trials_per_entry=trials,
+                                             axis_trials_per_entry=axis_trials,
                                              trial_log=str(log_path), workers=workers,
                                              proxy_sources=sources), notes)
+    cal.save(doc, out)
+    if record_dir is not None:
+        record(entries, record_dir)
+    return doc, st
+
+
+def _reusable(entries: list[Entry], doc: dict[str, Any] | None
+              ) -> dict[tuple[str, int, int], dict[str, Any]]:
+    """Entries of ``doc`` matching a planned entry, by (key, seed, trials)."""
+    if not doc:
+        return {}
+    have = {(entry_key(e["proxy"], e["hazard"], e["params"], e["capability"]), e["seed"],
+             e["trials"]): e for e in doc["entries"]}
+    return {(e.key, e.seed, e.trials): have[(e.key, e.seed, e.trials)] for e in entries
+            if (e.key, e.seed, e.trials) in have}
+
+
+def calibrate_robot(robot, hazards: list[str], k: int, trials: int, seed: int,
+                    out: str | Path, log_path: str | Path, base: dict[str, Any] | None,
+                    base_path: str | None = None, workers: int = 1,
+                    progress: bool | None = None, record_dir: str | Path | None = None,
+                    command: str | None = None) -> tuple[dict[str, Any], RunStats]:
+    """Calibrate a robot file's robot and write a table with it as its type.
+
+    The other robot types' entries are copied from ``base`` (a calibration
+    document), so a scenario run with this table uses the robot for every robot of
+    its type and the base table's proxies for the rest.
+    """
+    entries = plan_robot(robot, hazards, k, trials, seed)
+    st = run_entries(entries, log_path, workers, progress)
+    st.raise_errors(log_path)
+    rows = summarize(entries, log_path)
+    notes = [f"{robot.type}: robot file {robot.path} ({robot.name})"]
+    notes += [f"{robot.name} x {h} not calibrated: {why}" for h, why in
+              sorted(proxy_class(robot.type).unsupported_hazards.items()) if h in hazards]
+    sources = {robot.type: robot_source(robot.type, robot)}
+    if base is not None:
+        kept = [e for e in base["entries"] if e["proxy"] != robot.type]
+        rows += kept
+        copied = sorted({e["proxy"] for e in kept})
+        base_sources = base["provenance"].get("proxy_sources", {})
+        sources.update({p: base_sources[p] for p in copied if p in base_sources})
+        if copied:
+            notes.append(f"{', '.join(copied)} entries copied from {base_path}")
+    doc = cal.make_table(rows, provenance(seed, command, levels=k, trials_per_entry=trials,
+                                          trial_log=str(log_path), workers=workers,
+                                          proxy_sources=sources, robot=robot.describe(),
+                                          base_calibration=base_path), notes)
     cal.save(doc, out)
     if record_dir is not None:
         record(entries, record_dir)
@@ -350,12 +481,16 @@ def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed:
 def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
     """Render trial 0 of one level per (proxy, hazard) to ``out_dir/<proxy>_<hazard>.gif``.
 
+    A robot file's entries are named after the robot instead of the proxy.
+
     The level is the reference staircase for stairs and the middle level otherwise.
     """
     from ctaf.physics.trial import run_trial
 
     groups: dict[tuple[str, str], list[Entry]] = {}
     for e in entries:
+        if e.axis:
+            continue
         groups.setdefault((e.proxy, e.hazard), []).append(e)
     paths = []
     for (proxy, hazard), group in groups.items():
@@ -364,23 +499,37 @@ def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
         pick = group[len(group) // 2]
         if hazard == "stairs":
             pick = min(group, key=lambda e: abs(e.params["rise_m"] - 0.15))
-        path = Path(out_dir) / f"{proxy}_{hazard}.gif"
+        name = pick.robot.name if pick.robot is not None else proxy
+        path = Path(out_dir) / f"{name}_{hazard}.gif"
         res = run_trial(pick.proxy, pick.hazard, pick.params, pick.seed, 0,
-                        capability=pick.capability, record=path)
+                        capability=pick.capability, record=path, robot_file=pick.robot)
         meta = {"proxy": proxy, "hazard": hazard, "params": pick.params, "seed": pick.seed,
-                "trial": 0, "outcome": res["outcome"], "sim_time_s": res["sim_time_s"]}
+                "trial": 0, "outcome": res["outcome"], "sim_time_s": res["sim_time_s"],
+                **({"robot": name} if pick.robot is not None else {})}
         path.with_suffix(".json").write_text(json.dumps(meta, indent=1) + "\n")
         paths.append(path)
     return paths
 
 
+def table_robot(doc: dict[str, Any]):
+    """The robot file a table's robot entries were calibrated from (None if it has none)."""
+    spec = doc.get("provenance", {}).get("robot")
+    if not spec:
+        return None
+    from ctaf.physics.robot_file import load_robot
+
+    return load_robot(spec["file"])
+
+
 def source_changes(doc: dict[str, Any]) -> list[str]:
-    """Proxies whose module source differs from the one the table was made with."""
+    """Proxies whose module source (or robot file) differs from the table's."""
     recorded = doc.get("provenance", {}).get("proxy_sources") or {}
+    robot = table_robot(doc)
     out = []
     for name, digest in sorted(recorded.items()):
         try:
-            now = proxy_source(name)
+            now = (robot_source(name, robot) if robot is not None and robot.type == name
+                   else proxy_source(name))
         except ProxyUnavailable:
             now = "missing"
         if now != digest:
@@ -411,11 +560,14 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
     if sample is not None and sample < len(items):
         rng = rng if rng is not None else np.random.default_rng(0)
         items = sorted(rng.choice(len(items), size=sample, replace=False).tolist())
+    robot = table_robot(doc) if any("robot" in doc["entries"][i] for i in items) else None
     chosen = []
     for i in items:
         e = doc["entries"][i]
+        own = robot if "robot" in e else None
+        source = proxy_source(e["proxy"]) if own is None else robot_source(e["proxy"], own)
         chosen.append(Entry(e["proxy"], e["hazard"], dict(e["params"]), dict(e["capability"]),
-                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"])))
+                            int(e["seed"]), int(e["trials"]), source, e.get("axis"), own))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "verify.jsonl"
         run_entries(chosen, log, workers, progress).raise_errors(log)
@@ -428,9 +580,11 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
         exp = {k: v for k, v in exp.items() if v}
         obs = {k: v for k, v in obs.items() if v}
         rows.append({"proxy": e["proxy"], "hazard": e["hazard"], "params": e["params"],
+                     "axis": {e["axis"]: e["capability"][e["axis"]]} if e.get("axis") else {},
                      "expected": exp, "got": obs, "match": exp == obs})
     return rows
 
 
-__all__ = ["Entry", "TrialErrors", "plan", "run_entries", "summarize", "calibrate", "verify", "record",
+__all__ = ["Entry", "TrialErrors", "plan", "plan_robot", "calibrate_robot", "run_entries",
+           "summarize", "calibrate", "verify", "record",
            "read_log", "entry_key", "entry_seed", "provenance", "ProxyUnavailable", "HAZARDS"]
