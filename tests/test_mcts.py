@@ -124,7 +124,7 @@ def test_action_children_follow_k_n_alpha(big, n):
     for visits in range(n):
         if expected <= cfg.k_action * visits ** cfg.alpha_action:
             expected += 1
-    got = len(planner.s_children[planner.root])
+    got = len(planner.tree.s_children[planner.root])
     assert got == expected
     assert got == math.floor(cfg.k_action * (n - 1) ** 0.5) + 1
 
@@ -135,10 +135,10 @@ def test_state_children_follow_k_n_alpha(urban):
     state = urban.belief(urban.initial_state())._replace(coverage=(2, 0, 0, 0, 0, 0, 0))
     planner = DPWPlanner(urban, cfg)
     planner.plan(state, np.random.default_rng(0))
-    for a in planner.s_children[planner.root]:
-        n = planner.a_N[a]
-        assert len(planner.a_out[a]) <= math.floor(cfg.k_state * max(n - 1, 0) ** 0.4) + 1
-        assert sum(planner.a_out_n[a]) == n  # reuses count (count_reuses)
+    for a in planner.tree.s_children[planner.root]:
+        n = planner.tree.a_N[a]
+        assert len(planner.tree.a_out[a]) <= math.floor(cfg.k_state * max(n - 1, 0) ** 0.4) + 1
+        assert sum(planner.tree.a_out_n[a]) == n  # reuses count (count_reuses)
 
 
 @pytest.mark.parametrize("count_reuses", [True, False])
@@ -150,9 +150,9 @@ def test_outcome_weights_count_reuses_only_when_asked(urban, count_reuses):
                     replay_transitions=False, count_reuses=count_reuses)
     planner = DPWPlanner(urban, cfg)
     planner.plan(urban.belief(urban.initial_state()), np.random.default_rng(0))
-    weights = sum(sum(w) for w in planner.a_out_n)
-    assert planner.last_info["steps"] < sum(planner.a_N)  # outcomes were reused
-    assert weights == (sum(planner.a_N) if count_reuses else planner.last_info["steps"])
+    weights = sum(sum(w) for w in planner.tree.a_out_n)
+    assert planner.last_info["steps"] < sum(planner.tree.a_N)  # outcomes were reused
+    assert weights == (sum(planner.tree.a_N) if count_reuses else planner.last_info["steps"])
 
 
 # -- determinism, terminal root, reuse ----------------------------------------------------
@@ -189,7 +189,7 @@ def test_replaying_transitions_is_exact(team, keep_tree, prior, request):
             j_on, j_off = on.plan(state, rng_on), off.plan(state, rng_off)
             assert j_on == j_off
             assert on.root_summary()["children"] == off.root_summary()["children"]
-            assert on.a_out_n == off.a_out_n and on.n_state_nodes == off.n_state_nodes
+            assert on.tree.a_out_n == off.tree.a_out_n and on.n_state_nodes == off.n_state_nodes
             assert on.last_info["steps"] + on.last_info["replayed_transitions"] \
                 == off.last_info["steps"]
             assert off.last_info["replayed_transitions"] == 0
@@ -237,22 +237,22 @@ def test_tree_reuse_keeps_the_right_subtree(urban):
     state = urban.belief(urban.initial_state())
     joint = planner.plan(state, np.random.default_rng(3))
     best = planner.best_action_node()
-    assert planner.a_joint[best] == joint
+    assert planner.tree.a_joint[best] == joint
     # the most visited outcome of the chosen action becomes the next root
-    outs = planner.a_out[best]
-    child = outs[int(np.argmax(planner.a_out_n[best]))]
-    nxt = planner.s_state[child]
-    before = {planner.a_joint[a]: (planner.a_N[a], planner.a_Q[a])
-              for a in planner.s_children[child]}
-    visits = planner.s_N[child]
+    outs = planner.tree.a_out[best]
+    child = outs[int(np.argmax(planner.tree.a_out_n[best]))]
+    nxt = planner.tree.s_state[child]
+    before = {planner.tree.a_joint[a]: (planner.tree.a_N[a], planner.tree.a_Q[a])
+              for a in planner.tree.s_children[child]}
+    visits = planner.tree.s_N[child]
     planner._set_root(nxt, {})
-    assert planner.s_state[planner.root] == nxt
-    after = {planner.a_joint[a]: (planner.a_N[a], planner.a_Q[a])
-             for a in planner.s_children[planner.root]}
-    assert after == before and planner.s_N[planner.root] == visits
-    assert state not in planner.lookup  # the old root and its siblings were pruned
+    assert planner.tree.s_state[planner.root] == nxt
+    after = {planner.tree.a_joint[a]: (planner.tree.a_N[a], planner.tree.a_Q[a])
+             for a in planner.tree.s_children[planner.root]}
+    assert after == before and planner.tree.s_N[planner.root] == visits
+    assert state not in planner.tree.lookup  # the old root and its siblings were pruned
     planner.plan(nxt, np.random.default_rng(4))
-    assert planner.s_N[planner.root] == visits + cfg.n_iterations
+    assert planner.tree.s_N[planner.root] == visits + cfg.n_iterations
 
 
 def test_anytime_time_budget(urban):
@@ -299,9 +299,9 @@ def test_supervisor_constraint_never_broken(big, capacity):
             planner = DPWPlanner(model, DPWConfig(n_iterations=40, depth=3))
             planner.plan(state, rng, fixed)
             for a in range(planner.n_action_nodes):
-                assert sum(x.kind == GUIDED for x in planner.a_joint[a]) <= capacity
-            for a in planner.s_children[planner.root]:
-                assert model.is_legal(state, planner.a_joint[a])
+                assert sum(x.kind == GUIDED for x in planner.tree.a_joint[a]) <= capacity
+            for a in planner.tree.s_children[planner.root]:
+                assert model.is_legal(state, planner.tree.a_joint[a])
     finally:
         model.capacity = 1
 
@@ -576,7 +576,7 @@ def test_leaf_memo_key_holds_everything_the_potential_reads(team, request):
     root = model.belief(model.initial_state())
     planner.plan(root, np.random.default_rng(1))
     groups: dict = {}
-    for state in planner.s_state:
+    for state in planner.tree.s_state:
         groups.setdefault(potential_key(model, state), []).append(state)
     shared = 0
     for key, states in groups.items():

@@ -42,7 +42,7 @@ Rules in brief:
 
 Every random draw goes through three helpers (``_below``, ``_choice``,
 ``_binomial``), so a step is a deterministic function of its draws' discrete
-results. With ``Rules.trace`` set to a list, each draw is recorded as (kind,
+results. Inside ``Rules.recorded`` each draw is recorded as (kind,
 parameter, raw value); the planner replays steps from these records
 (:mod:`ctaf.planning.transitions`).
 """
@@ -172,6 +172,14 @@ class Rules:
         return memo
 
     # -- random draws (the only places the rules touch a generator) ------------
+    def recorded(self, fn, *args):
+        """``fn(*args)`` and the draws it made through the helpers: (result, record)."""
+        trace = self.trace = []
+        try:
+            return fn(*args), trace
+        finally:
+            self.trace = None
+
     def _below(self, rng, p: float) -> bool:
         """A Bernoulli(p) draw: ``rng.random() < p``."""
         u = rng.random()
