@@ -366,8 +366,7 @@ def _mcts_options(args) -> dict:
     Every key is a :class:`ctaf.planning.config.DPWConfig` field; it is checked by
     building the policy once, so a bad key or value is one line and exit code 2.
     """
-    from ctaf.planning.config import DPWConfig
-    from ctaf.planning.registry import make_policy
+    from ctaf.planning.registry import make_policy, parse_mcts_option
     options = {}
     for key in ("iterations", "depth", "max_time"):
         if getattr(args, key, None) is not None:
@@ -376,31 +375,11 @@ def _mcts_options(args) -> dict:
         key, sep, text = item.partition("=")
         if not sep or not key:
             raise InputError("argument", "--mcts", f"expected KEY=VALUE, got {item!r}")
-        value: object = text
-        if text.lower() in ("true", "false"):
-            value = text.lower() == "true"
-        else:
-            for kind in (int, float):
-                try:
-                    value = kind(text)
-                    break
-                except ValueError:
-                    pass
         key = key.strip().replace("-", "_")
-        field = DPWConfig.__dataclass_fields__.get(key)
-        kind = str(field.type) if field is not None else ""  # e.g. "float | None"
-        if "None" in kind and text.lower() == "none":
-            value = None
-        elif "bool" in kind:
-            if not isinstance(value, bool):
-                raise InputError("argument", "--mcts", f"{key} must be true or false, "
-                                 f"got {text!r}")
-        elif "int" in kind or "float" in kind:
-            if not isinstance(value, (int, float)) or isinstance(value, bool):
-                raise InputError("argument", "--mcts", f"{key} must be a number, got {text!r}")
-            if "float" not in kind and not isinstance(value, int):
-                raise InputError("argument", "--mcts", f"{key} must be an integer, "
-                                 f"got {text!r}")
+        try:
+            value = parse_mcts_option(key, text)
+        except ValueError as exc:
+            raise InputError("argument", "--mcts", str(exc)) from None
         options[key] = value
     try:
         make_policy("mcts", **options)

@@ -534,9 +534,9 @@ def test_guided_moves_cost_the_supervisors_command_time(urban):
 def test_large_teams_trust_autonomy_more(big, urban):
     config = DPWConfig(min_autonomous_success=0.9, large_team_size=3,
                        large_team_autonomous_success=0.5)
-    assert config.autonomous_threshold(7, 1) == 0.5
-    assert config.autonomous_threshold(7, 3) == 0.9   # 7 robots, 3 supervisor slots
-    assert config.autonomous_threshold(2, 1) == 0.9
+    assert config.for_team(7, 1).min_autonomous_success == 0.5
+    assert config.for_team(7, 3).min_autonomous_success == 0.9   # 7 robots, 3 slots
+    assert config.for_team(2, 1).min_autonomous_success == 0.9
     assert (big.n_robots, big.capacity) == (7, 1)
     assert DPWPlanner(big, config).sampler.min_autonomous == 0.5
     assert DPWPlanner(urban, config).sampler.min_autonomous == 0.9

@@ -229,8 +229,9 @@ def test_frontier_prior_pays_per_robot_arriving_where_none_had_been(urban):
             return s._replace(robots=robots, visited=s.visited | 1 << M2), 0.0, {}
     assert FrontierPrior(ArriveTogether(), 0.7).step(state, joint, None)[1] \
         == pytest.approx(1.4)  # each robot there can push on past it
-    assert DPWConfig(frontier_value=1.0, large_team_frontier_value=0.0).frontier_prior(7, 1) == 0.0
-    assert DPWConfig(frontier_value=1.0, large_team_frontier_value=0.0).frontier_prior(2, 1) == 1.0
+    config = DPWConfig(frontier_value=1.0, large_team_frontier_value=0.0)
+    assert config.for_team(7, 1).frontier_value == 0.0
+    assert config.for_team(2, 1).frontier_value == 1.0
 
 
 def test_large_team_frontier_value_is_the_unlocated_artifacts_per_frontier(tmp_path,

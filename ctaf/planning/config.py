@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+import typing
+from dataclasses import dataclass, fields, replace
 
 ROLLOUTS = ("naive", "supervision", "hybrid", "random", "none")
 LEAF_VALUES = ("potential", "none")
@@ -13,9 +14,24 @@ GOAL_OPTIONS = ("off", "on", "small-teams")
 AUTONOMY_FALLBACK = 0.9
 
 
+# Each large-team override and the plain field it sets for a large team.
+TEAM_OVERRIDES = {"large_team_frontier_value": "frontier_value",
+                  "large_team_frontier_from_count": "frontier_from_count",
+                  "large_team_frontier_safe_entry": "frontier_safe_entry",
+                  "large_team_autonomous_success": "min_autonomous_success",
+                  "large_team_no_idle_success": "no_idle_success",
+                  "large_team_robot_value_from_count": "robot_value_from_count"}
+
+
 @dataclass(frozen=True)
 class DPWConfig:
     """Double-progressive-widening MCTS parameters (MCTS.jl's DPWSolver, plus ours).
+
+    The fields come in four groups (``FIELD_GROUPS``): the search parameters, as in
+    MCTS.jl's ``DPWSolver``; the domain priors (what the planner is told about the
+    mission beyond its rules); the large-team overrides, which :meth:`for_team`
+    resolves once per team into the plain fields; and the goal options. The planner
+    reads only a resolved configuration.
 
     Attributes:
         depth: tree depth in MDP steps, i.e. decision epochs (a step ends when the
@@ -58,19 +74,23 @@ class DPWConfig:
             robot can still reach them (:class:`ctaf.planning.belief.FrontierPrior`,
             :func:`ctaf.planning.value.potential`). The mission reward reported is
             unchanged. 0 = off.
-        large_team_frontier_value: ``frontier_value`` for a large team (``None``: no
-            difference).
-        large_team_frontier_from_count: for a large team, set ``frontier_value`` at
-            each root to the artifacts the scenario announces but the team has not
-            located, per frontier sector, faded by the fraction of mission time left
+        frontier_from_count: set ``frontier_value`` at each root to the artifacts the
+            scenario announces but the team has not located, per frontier sector,
+            faded by the fraction of mission time left
             (:func:`ctaf.planning.belief.frontier_value_from_count`); it replaces
-            ``large_team_frontier_value``.
-        large_team_frontier_safe_entry: for a large team, the frontier prior pays
-            for a sector only when the robot reaching it could have entered it on its
-            own with at least this success, and the leaf counts only such sectors:
-            the prior rewards exploration autonomy can do safely, never a gamble on
-            a risky crossing (:meth:`ctaf.planning.belief.FrontierPrior.safe_for`).
-            0 = every sector.
+            ``frontier_value``.
+        frontier_safe_entry: the frontier prior pays for a sector only when the robot
+            reaching it could have entered it on its own with at least this success,
+            and the leaf counts only such sectors: the prior rewards exploration
+            autonomy can do safely, never a gamble on a risky crossing
+            (:meth:`ctaf.planning.belief.FrontierPrior.safe_for`). 0 = every sector.
+        large_team_frontier_value, large_team_frontier_from_count,
+        large_team_frontier_safe_entry, large_team_autonomous_success,
+        large_team_no_idle_success, large_team_robot_value_from_count: for a large
+            team (``large_team_size``), the value of ``frontier_value``,
+            ``frontier_from_count``, ``frontier_safe_entry``,
+            ``min_autonomous_success``, ``no_idle_success`` and
+            ``robot_value_from_count``; ``None`` (the default): no difference.
         robot_value: added to the leaf value per robot still operational, a small
             planning-only term that makes losing a robot for nothing strictly worse
             (the mission reward reported is unchanged).
@@ -88,18 +108,17 @@ class DPWConfig:
             probability: autonomy is trusted only where it is nearly safe, and hazards
             are crossed under supervision. 0 = use ``min_success``.
         large_team_size: robots per supervisor slot from which a team counts as
-            large (the supervisor is oversubscribed).
-        large_team_autonomous_success: ``min_autonomous_success`` for a large team
-            (``None``: no difference). With one supervisor and seven robots, waiting
-            for a command at every hazard costs more than some autonomous risk.
-        large_team_no_idle_success: for a large team, the tree never proposes stay for
-            an idle robot whose frontier-seeking would move it with every move it may
-            make at least this safe on its own (unsupervised): a robot held where
-            autonomy is safe only waits for a supervisor seven robots share. 0 = off.
-        large_team_robot_value_from_count: for a large team, ``robot_value`` at each
-            root is this times what one operational robot is still worth to the team
-            (:func:`ctaf.planning.belief.future_per_robot`), so that a large team does
-            not spend robots as if they were free once the autonomy is pushed on. 0 = off.
+            large (the supervisor is oversubscribed; with one supervisor and seven
+            robots, waiting for a command at every hazard costs more than some
+            autonomous risk).
+        no_idle_success: the tree never proposes stay for an idle robot whose
+            frontier-seeking would move it with every move it may make at least this
+            safe on its own (unsupervised): a robot held where autonomy is safe only
+            waits for a supervisor many robots share. 0 = off.
+        robot_value_from_count: ``robot_value`` at each root is this times what one
+            operational robot is still worth to the team
+            (:func:`ctaf.planning.belief.future_per_robot`), so that a team does not
+            spend robots as if they were free once the autonomy is pushed on. 0 = off.
         prune_dominated: never propose a local search that cannot raise coverage
             (sector already searched, or perception lost): stay does the same, sooner.
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
@@ -115,6 +134,7 @@ class DPWConfig:
         seed: seed of the planner's generator when ``plan`` is given none.
     """
 
+    # search parameters (MCTS.jl's DPWSolver)
     depth: int | None = None
     exploration_constant: float = 1.0
     n_iterations: int = 200
@@ -130,26 +150,33 @@ class DPWConfig:
     replay_transitions: bool = True
     rollout: str = "naive"
     rollout_depth: int | None = None
+    discount: float = 1.0
+    final_action: str = "q"
+    seed: int = 0
+    # domain priors
     leaf_value: str = "potential"
     leaf_weight: float = 0.5
     frontier_value: float = 0.0
-    large_team_frontier_value: float | None = None
-    large_team_frontier_from_count: bool = False
-    large_team_frontier_safe_entry: float = 0.0
+    frontier_from_count: bool = False
+    frontier_safe_entry: float = 0.0
     robot_value: float = 0.0
-    discount: float = 1.0
+    robot_value_from_count: float = 0.0
     half_life_s: float | None = None
     prior_weight: float = 3.0
     min_success: float = 0.0
     min_autonomous_success: float = 0.0
-    large_team_size: int = 3
-    large_team_autonomous_success: float | None = None
-    large_team_no_idle_success: float = 0.0
-    large_team_robot_value_from_count: float = 0.0
+    no_idle_success: float = 0.0
     prune_dominated: bool = True
+    # large-team overrides (resolved by for_team)
+    large_team_size: int = 3
+    large_team_frontier_value: float | None = None
+    large_team_frontier_from_count: bool | None = None
+    large_team_frontier_safe_entry: float | None = None
+    large_team_autonomous_success: float | None = None
+    large_team_no_idle_success: float | None = None
+    large_team_robot_value_from_count: float | None = None
+    # options
     goal_options: str = "off"
-    final_action: str = "q"
-    seed: int = 0
 
     def __post_init__(self):
         if self.depth is not None and self.depth < 1:
@@ -172,14 +199,15 @@ class DPWConfig:
             raise ValueError("rollout_depth must be >= 0")
         if self.large_team_size < 1:
             raise ValueError("large_team_size must be >= 1")
-        thresholds = [self.min_success, self.min_autonomous_success,
-                      self.large_team_no_idle_success, self.large_team_frontier_safe_entry]
-        if self.large_team_autonomous_success is not None:
-            thresholds.append(self.large_team_autonomous_success)
-        if not all(0.0 <= t <= 1.0 for t in thresholds):
+        thresholds = [self.min_success, self.min_autonomous_success, self.no_idle_success,
+                      self.frontier_safe_entry]
+        thresholds += [getattr(self, f"large_team_{name}") for name in (
+            "autonomous_success", "no_idle_success", "frontier_safe_entry")]
+        if not all(0.0 <= t <= 1.0 for t in thresholds if t is not None):
             raise ValueError("success thresholds must lie in [0, 1]")
-        if self.large_team_robot_value_from_count < 0:
-            raise ValueError("large_team_robot_value_from_count must be >= 0")
+        for name in ("robot_value_from_count", "large_team_robot_value_from_count"):
+            if (getattr(self, name) or 0.0) < 0:
+                raise ValueError(f"{name} must be >= 0")
         for name in ("k_action", "k_state"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
@@ -189,38 +217,19 @@ class DPWConfig:
         """``max_time`` as a float (infinity when unset)."""
         return math.inf if self.max_time is None else float(self.max_time)
 
-    def autonomous_threshold(self, n_robots: int, capacity: int) -> float:
-        """The ``min_autonomous_success`` in force for a team of ``n_robots``."""
-        if self.large_team_autonomous_success is not None \
-                and self.is_large_team(n_robots, capacity):
-            return self.large_team_autonomous_success
-        return self.min_autonomous_success
-
-    def frontier_prior(self, n_robots: int, capacity: int) -> float:
-        """The ``frontier_value`` in force for a team of ``n_robots``."""
-        if self.large_team_frontier_value is not None \
-                and self.is_large_team(n_robots, capacity):
-            return self.large_team_frontier_value
-        return self.frontier_value
-
-    def frontier_safe_entry(self, n_robots: int, capacity: int) -> float:
-        """The ``large_team_frontier_safe_entry`` in force for ``n_robots``."""
-        return self.large_team_frontier_safe_entry \
-            if self.is_large_team(n_robots, capacity) else 0.0
-
-    def frontier_from_count(self, n_robots: int, capacity: int) -> bool:
-        """Whether the frontier value comes from the announced artifact count."""
-        return self.large_team_frontier_from_count and self.is_large_team(n_robots, capacity)
-
-    def no_idle_threshold(self, n_robots: int, capacity: int) -> float:
-        """The ``large_team_no_idle_success`` in force for a team of ``n_robots``."""
-        return self.large_team_no_idle_success if self.is_large_team(n_robots, capacity) \
-            else 0.0
-
-    def robot_value_scale(self, n_robots: int, capacity: int) -> float:
-        """The ``large_team_robot_value_from_count`` in force for ``n_robots``."""
-        return self.large_team_robot_value_from_count \
-            if self.is_large_team(n_robots, capacity) else 0.0
+    def for_team(self, n_robots: int, capacity: int) -> "DPWConfig":
+        """This configuration for a team of ``n_robots`` with ``capacity`` supervisor
+        slots: a large team's overrides moved into the plain fields, every override
+        cleared, and ``goal_options`` decided (``on`` or ``off``). Resolving twice
+        changes nothing."""
+        changes: dict = dict.fromkeys(TEAM_OVERRIDES)
+        if self.is_large_team(n_robots, capacity):
+            for override, plain in TEAM_OVERRIDES.items():
+                value = getattr(self, override)
+                if value is not None:
+                    changes[plain] = value
+        changes["goal_options"] = "on" if self.uses_goal_options(n_robots, capacity) else "off"
+        return replace(self, **changes)
 
     def is_large_team(self, n_robots: int, capacity: int) -> bool:
         """At least ``large_team_size`` robots per supervisor slot."""
@@ -235,3 +244,54 @@ class DPWConfig:
     def with_options(self, **changes) -> "DPWConfig":
         """A copy with some fields changed (``None`` values are ignored)."""
         return replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+
+def _groups() -> dict[str, tuple[str, ...]]:
+    """The fields per group, in declaration order (the comments in the class body)."""
+    names = [f.name for f in fields(DPWConfig)]
+    cut = [names.index(first) for first in ("depth", "leaf_value", "large_team_size",
+                                            "goal_options")] + [len(names)]
+    return {group: tuple(names[a:b]) for group, a, b in zip(
+        ("search", "priors", "large_team", "options"), cut, cut[1:])}
+
+
+FIELD_GROUPS = _groups()
+
+
+def parse_field(name: str, text: str):
+    """``text`` as a value of the field ``name``, by the field's declared type.
+
+    ``none`` is None for an optional field; a bool is ``true``/``false``; a float
+    field takes an integer as it is written (so ``1`` stays ``1``).
+
+    Raises:
+        ValueError: an unknown field, or text that is no value of its type.
+    """
+    hint = typing.get_type_hints(DPWConfig).get(name)
+    if hint is None:
+        raise ValueError(f"unknown mcts option {name!r}")
+    kinds = typing.get_args(hint) or (hint,)
+    if type(None) in kinds and text.strip().lower() == "none":
+        return None
+    kind = next(k for k in kinds if k is not type(None))
+    return parse_as(kind, name, text)
+
+
+def parse_as(kind: type, name: str, text: str):
+    """``text`` as a ``kind`` (bool, int, float or str) for the option ``name``."""
+    word = text.strip()
+    if kind is bool:
+        if word.lower() not in ("true", "false"):
+            raise ValueError(f"{name} must be true or false, got {text!r}")
+        return word.lower() == "true"
+    if kind is str:
+        return text
+    try:
+        return int(word)
+    except ValueError:
+        if kind is int:
+            raise ValueError(f"{name} must be an integer, got {text!r}") from None
+    try:
+        return float(word)
+    except ValueError:
+        raise ValueError(f"{name} must be a number, got {text!r}") from None

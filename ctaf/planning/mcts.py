@@ -81,24 +81,22 @@ class DPWPlanner:
 
     def __init__(self, model: MissionModel, config: DPWConfig | None = None,
                  sampler=None):
-        self.config = config or DPWConfig()
-        self.frontier_value = self.config.frontier_prior(model.n_robots, model.capacity)
-        self.frontier_from_count = self.config.frontier_from_count(model.n_robots,
-                                                                   model.capacity)
-        self.safe_entry = self.config.frontier_safe_entry(model.n_robots, model.capacity)
-        self.robot_value = self.config.robot_value
-        self.robot_value_scale = self.config.robot_value_scale(model.n_robots, model.capacity)
+        cfg = self.config = (config or DPWConfig()).for_team(model.n_robots, model.capacity)
+        self.frontier_value = cfg.frontier_value
+        self.frontier_from_count = cfg.frontier_from_count
+        self.safe_entry = cfg.frontier_safe_entry
+        self.robot_value = cfg.robot_value
+        self.robot_value_scale = cfg.robot_value_from_count
         self.use_model(model)
-        depth = self.config.depth
+        depth = cfg.depth
         if depth is None:
             depth = getattr(getattr(model, "scenario", None), "planning_horizon", 5)
         self.depth = int(depth)
         self.sampler = sampler or JointActionSampler(
-            self.config.prior_weight, self.config.min_success, self.config.prune_dominated,
-            self.config.autonomous_threshold(model.n_robots, model.capacity),
-            self.config.no_idle_threshold(model.n_robots, model.capacity))
-        key = (self.config.k_action, self.config.alpha_action, self.config.k_state,
-               self.config.alpha_state, self.config.exploration_constant)
+            cfg.prior_weight, cfg.min_success, cfg.prune_dominated,
+            cfg.min_autonomous_success, cfg.no_idle_success)
+        key = (cfg.k_action, cfg.alpha_action, cfg.k_state, cfg.alpha_state,
+               cfg.exploration_constant)
         tables = _TABLES.get(key)
         if tables is None:
             tables = _TABLES[key] = ([], [], [], [])
@@ -536,7 +534,7 @@ class MCTSPolicy(Policy):
     state, so the model frees them when the world will. A robot still waiting for
     the supervisor keeps its guided action at the root. Events drop the kept tree.
 
-    With goal options (``config.uses_goal_options`` for the team) the tree chooses a
+    With goal options (``goal_options`` on for the team, :meth:`DPWConfig.for_team`) the tree chooses a
     goal sector per robot; between plans an idle robot takes the next primitive
     action toward its goal, and the policy plans again when an idle robot's goal is
     done or gone, or after an event.
@@ -561,8 +559,8 @@ class MCTSPolicy(Policy):
     def reset(self, model: MissionModel, rng: np.random.Generator) -> None:
         self.model = model
         self.views = BeliefModels(model, self.restrict_map)
-        cfg = self.config
-        self.goal_options = cfg.uses_goal_options(model.n_robots, model.capacity)
+        cfg = self.config.for_team(model.n_robots, model.capacity)
+        self.goal_options = cfg.goal_options == "on"
         sampler = GoalSampler(cfg.prior_weight) if self.goal_options else None
         self.planner = DPWPlanner(model, cfg, sampler)
         self.rng = np.random.default_rng([int(cfg.seed), int(rng.integers(2 ** 32))])
@@ -575,10 +573,9 @@ class MCTSPolicy(Policy):
         """A primitive joint action from a search (over goals with ``goal_options``)."""
         view = self.views(state.visited)
         planner = self.planner
-        cfg = self.config
         if view is not self.last_view:
             if self.goal_options:
-                self.option_model = OptionModel.for_config(view, cfg)
+                self.option_model = OptionModel.for_config(view, planner.config)
                 planner.use_model(self.option_model)
             else:
                 planner.use_model(view)

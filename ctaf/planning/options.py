@@ -76,7 +76,7 @@ class OptionModel:
     @classmethod
     def for_config(cls, model: MissionModel, config: DPWConfig) -> "OptionModel":
         """The option model a planner with ``config`` uses on ``model``."""
-        autonomy = config.autonomous_threshold(model.n_robots, model.capacity)
+        autonomy = config.for_team(model.n_robots, model.capacity).min_autonomous_success
         return cls(model, autonomy or AUTONOMY_FALLBACK, config.min_success)
 
     def is_terminal(self, state: MissionState) -> bool:

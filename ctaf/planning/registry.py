@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ctaf.planning.baselines import BASELINES
-from ctaf.planning.config import DPWConfig
+from ctaf.planning.config import DPWConfig, parse_as, parse_field
 from ctaf.planning.policy import Policy
 
 POLICY_NAMES = ("naive", "supervision", "random", "mcts")
@@ -17,6 +17,21 @@ DEFAULT_MCTS = DPWConfig(n_iterations=100, min_success=0.5, min_autonomous_succe
                          large_team_frontier_from_count=True,
                          large_team_frontier_safe_entry=0.9)
 SEARCH_FIRST = True
+
+
+ALIASES = {"iterations": "n_iterations"}  # mcts option -> DPWConfig field
+POLICY_FLAGS = ("restrict_map", "search_first")  # mcts options that are not config fields
+
+
+def parse_mcts_option(key: str, text: str):
+    """One ``KEY=VALUE`` mcts option's value, parsed by the type of what it sets.
+
+    Raises:
+        ValueError: an unknown key or a value of the wrong type.
+    """
+    if key in POLICY_FLAGS:
+        return parse_as(bool, key, text)
+    return parse_field(ALIASES.get(key, key), text)
 
 
 def make_policy(name: str, **options) -> Policy:
@@ -39,11 +54,10 @@ def make_policy(name: str, **options) -> Policy:
     if name == "mcts":
         from ctaf.planning.mcts import MCTSPolicy
         fields = dict(options)
-        alias = {"iterations": "n_iterations"}
         changes = {}
         for key, value in fields.items():
-            key = alias.get(key, key)
-            if key in ("restrict_map", "search_first"):
+            key = ALIASES.get(key, key)
+            if key in POLICY_FLAGS:
                 continue
             if key not in DPWConfig.__dataclass_fields__:
                 raise ValueError(f"unknown mcts option {key!r}")
