@@ -24,6 +24,7 @@ import copy
 
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, MissionState
+from ctaf.planning.protocols import ModelWrapper
 
 
 def known_adjacency(model: MissionModel, visited: int):
@@ -46,10 +47,7 @@ def restricted_model(model: MissionModel, visited: int) -> MissionModel:
     """
     adjacency = known_adjacency(model, visited)
     rules = copy.copy(model.rules)
-    rules.map = copy.copy(model.rules.map)
-    rules.map.adjacency = adjacency
-    rules.map.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in adjacency)
-    rules.map._known_cache = {}  # never share the truth map's memos
+    rules.map = model.rules.map.with_adjacency(adjacency)  # with memos of its own
     rules.fresh_memos()
     rules.adjacency = adjacency
     view = copy.copy(model)
@@ -74,7 +72,7 @@ class BeliefModels:
         return view
 
 
-class FrontierPrior:
+class FrontierPrior(ModelWrapper):
     """A generative model that also pays ``value`` per robot reaching a new sector.
 
     Reaching a frontier sector reveals its passages, and what lies past them is
@@ -90,19 +88,18 @@ class FrontierPrior:
     """
 
     def __init__(self, model, value: float, safe_entry: float = 0.0):
-        self.model = model
+        super().__init__(model)
         self.value = value
-        self.rules = model.rules
-        self.n_robots = model.n_robots
-        self.capacity = model.capacity
         self.safe_entry = safe_entry
-        self._safe: dict = {}
+        self._safe: dict = {}  # keyed (robot, sector); the map is the wrapped model's
 
     def __getattr__(self, name):
-        return getattr(self.model, name)
+        if name == "unwrapped":  # not set yet (a copy being built)
+            raise AttributeError(name)
+        return getattr(self.unwrapped, name)
 
     def step(self, state, action, rng):
-        sp, r, info = self.model.step(state, action, rng)
+        sp, r, info = self.unwrapped.step(state, action, rng)
         new = sp.visited & ~state.visited
         if new:  # per robot arriving where no robot had been (and entering it safely)
             safe = self.safe_for if self.safe_entry else None

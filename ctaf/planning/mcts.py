@@ -61,6 +61,7 @@ from ctaf.planning.joint_actions import JointActionSampler, count_joint_actions
 from ctaf.planning.options import GOTO, HOLD, Goal, GoalSampler, OptionModel
 from ctaf.planning.outcomes import outcome_sampler
 from ctaf.planning.policy import Policy, fixed_actions
+from ctaf.planning.protocols import GenerativeModel, Sampler
 from ctaf.planning.tree import DPWTree
 from ctaf.planning.value import potential, potential_key
 from ctaf.seeding import BlockUniforms
@@ -79,8 +80,8 @@ class DPWPlanner:
         sampler: the joint action sampler (default: primitive joint actions).
     """
 
-    def __init__(self, model: MissionModel, config: DPWConfig | None = None,
-                 sampler=None):
+    def __init__(self, model: GenerativeModel, config: DPWConfig | None = None,
+                 sampler: Sampler | None = None):
         cfg = self.config = (config or DPWConfig()).for_team(model.n_robots, model.capacity)
         self.frontier_value = cfg.frontier_value
         self.frontier_from_count = cfg.frontier_from_count
@@ -107,7 +108,7 @@ class DPWPlanner:
 
     def use_model(self, model) -> None:
         """Search ``model`` from now on (with the frontier prior when it is set)."""
-        self.base_model = model
+        self.plain_model = model  # the model given, without the frontier prior
         self.model = FrontierPrior(model, self.frontier_value, self.safe_entry) \
             if self.frontier_value else model
         cfg = self.config
@@ -217,13 +218,13 @@ class DPWPlanner:
     def _set_root(self, state: MissionState, fixed: dict[int, Action]) -> None:
         keep = self.config.keep_tree and state in self.tree.lookup
         if self.frontier_from_count:
-            value = frontier_value_from_count(self.base_model, state)
+            value = frontier_value_from_count(self.plain_model, state)
             if value != self.frontier_value:  # the stored returns hold the old bonus
                 keep = False
                 self.frontier_value = value
-                self.use_model(self.base_model)
+                self.use_model(self.plain_model)
         if self.robot_value_scale:
-            value = self.robot_value_scale * future_per_robot(self.base_model, state)
+            value = self.robot_value_scale * future_per_robot(self.plain_model, state)
             if value != self.robot_value:  # the stored returns hold the old value
                 keep = False
                 self.robot_value = value

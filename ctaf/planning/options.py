@@ -30,6 +30,7 @@ from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.assignment import assign
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK, DPWConfig
+from ctaf.planning.protocols import ModelWrapper
 from ctaf.planning.routes import routes
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
 
@@ -50,7 +51,7 @@ class Goal(NamedTuple):
 HOLD_GOAL = Goal(HOLD)
 
 
-class OptionModel:
+class OptionModel(ModelWrapper):
     """The mission model seen through goal options (same rules, longer steps).
 
     Args:
@@ -64,11 +65,8 @@ class OptionModel:
 
     def __init__(self, model: MissionModel, autonomy: float, min_success: float,
                  max_steps: int = 32):
-        self.base = model
-        self.rules = model.rules
+        super().__init__(model)
         self.scenario = model.scenario
-        self.n_robots = model.n_robots
-        self.capacity = model.capacity
         self.autonomy = autonomy
         self.min_success = min_success
         self.max_steps = max_steps
@@ -78,9 +76,6 @@ class OptionModel:
         """The option model a planner with ``config`` uses on ``model``."""
         autonomy = config.for_team(model.n_robots, model.capacity).min_autonomous_success
         return cls(model, autonomy or AUTONOMY_FALLBACK, config.min_success)
-
-    def is_terminal(self, state: MissionState) -> bool:
-        return self.base.is_terminal(state)
 
     def routes(self, state: MissionState, i: int) -> dict[int, tuple[float, int, int, int]]:
         return routes(self.rules, i, state.robots[i].location, state.visited,
@@ -195,7 +190,7 @@ class OptionModel:
     def step(self, state: MissionState, goals, rng: np.random.Generator
              ) -> tuple[MissionState, float, StepInfo]:
         """Run primitive steps until some robot's goal is done (one option step)."""
-        base = self.base
+        base = self.unwrapped
         start = state.time_s
         total = 0.0
         failures = 0

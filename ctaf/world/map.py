@@ -9,6 +9,8 @@ hazards). Belief queries work on bitmasks so the mission rules stay fast.
 
 from __future__ import annotations
 
+import copy
+
 from collections import deque
 
 import networkx as nx
@@ -31,6 +33,14 @@ class MissionMap:
         self.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in self.adjacency)
         # known_mask memo; a copy with other adjacency must get a fresh dict
         self._known_cache: dict[int, int] = {}
+
+    def with_adjacency(self, adjacency) -> "MissionMap":
+        """A copy of this map with other ``adjacency`` (and memos of its own)."""
+        view = copy.copy(self)
+        view.adjacency = adjacency
+        view.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in adjacency)
+        view._known_cache = {}
+        return view
 
     def truth_graph(self) -> nx.Graph:
         """The ground-truth map as a networkx graph (for analysis and drawing)."""

@@ -1,0 +1,34 @@
+"""The declared protocols: every model the planner searches and every sampler meet them."""
+
+from __future__ import annotations
+
+from ctaf.planning.belief import FrontierPrior, restricted_model
+from ctaf.planning.joint_actions import JointActionSampler
+from ctaf.planning.options import GoalSampler, OptionModel
+from ctaf.planning.protocols import GenerativeModel, ModelWrapper, Sampler
+
+
+def test_models_and_wrappers_are_generative_models(urban_model):
+    view = restricted_model(urban_model, 1)
+    options = OptionModel(view, 0.9, 0.5)
+    prior = FrontierPrior(options, 1.0)
+    for model in (urban_model, view, options, prior):
+        assert isinstance(model, GenerativeModel)
+    for wrapper, inner in ((options, view), (prior, options)):
+        assert isinstance(wrapper, ModelWrapper) and wrapper.unwrapped is inner
+        assert wrapper.rules is inner.rules and wrapper.n_robots == inner.n_robots
+
+
+def test_both_samplers_are_samplers():
+    assert isinstance(JointActionSampler(), Sampler) and isinstance(GoalSampler(), Sampler)
+
+
+def test_a_restricted_view_has_its_own_map_memos(urban_model):
+    truth = urban_model.rules.map
+    base = urban_model.rules.base
+    view = restricted_model(urban_model, 1 << base).rules.map
+    k = next(j for j, _ in truth.adjacency[base])  # a frontier sector of the view
+    both = 1 << base | 1 << k
+    truth_known = truth.known_mask(both)  # memoized by the truth map first
+    own = both | view.neighbor_mask[base] | view.neighbor_mask[k]
+    assert view.known_mask(both) == own != truth_known
