@@ -16,11 +16,6 @@ def root_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed))
 
 
-def spawn_generators(seed: int | np.random.SeedSequence, n: int) -> list[np.random.Generator]:
-    """Return ``n`` independent generators, child ``i`` depending only on (seed, i)."""
-    return [np.random.default_rng(s) for s in root_sequence(seed).spawn(n)]
-
-
 def episode_sequence(seed: int, index: int) -> np.random.SeedSequence:
     """The SeedSequence of episode ``index`` of a run seeded with ``seed``.
 

@@ -502,11 +502,14 @@ def test_half_life_discounts_rewards_by_mission_time(urban):
 def test_search_first_macro_leaves_a_sector_being_searched_to_the_planner(urban):
     policy = make_policy("mcts", iterations=20)
     policy.reset(urban, np.random.default_rng(0))
+    plans = []
+    plan = policy._plan
+    policy._plan = lambda *args: plans.append(args) or plan(*args)
     state = urban.belief(urban.initial_state())  # both robots at the unsearched base
     assert policy.decide(state, [0], {}, np.random.default_rng(0)) == {0: SEARCH_ACTION}
-    assert policy.plans == 0  # the macro: search where coverage can rise, no planning
+    assert not plans  # the macro: search where coverage can rise, no planning
     policy.decide(state, [0], {1: SEARCH_ACTION}, np.random.default_rng(0))
-    assert policy.plans == 1  # robot 1 is searching here: the planner decides
+    assert len(plans) == 1  # robot 1 is searching here: the planner decides
 
 
 def test_guided_moves_cost_the_supervisors_command_time(urban):

@@ -58,8 +58,6 @@ def test_planner_leaves_its_generator_as_plain_draws_would(monkeypatch, urban_mo
 
 def test_episode_generators_are_the_spawned_children():
     """A worker derives episode i's generator alone; it is child i of the run's seed."""
-    from ctaf.seeding import spawn_generators
-
-    spawned = spawn_generators(7, 5)
+    spawned = [np.random.default_rng(s) for s in np.random.SeedSequence(7).spawn(5)]
     for i, rng in enumerate(spawned):
         assert rng.random() == episode_rng(7, i).random()

@@ -568,7 +568,6 @@ class MCTSPolicy(Policy):
         self.last_view = None
         self.option_model = None
         self.goals = None  # the last plan's goal per robot (goal options)
-        self.plans = 0
 
     def _plan(self, state: MissionState, fixed: dict[int, Action]) -> JointAction:
         """A primitive joint action from a search (over goals with ``goal_options``)."""
@@ -582,7 +581,6 @@ class MCTSPolicy(Policy):
                 planner.use_model(view)
             planner.new_tree()  # a tree grown on another known map is stale
             self.last_view = view
-        self.plans += 1
         if not self.goal_options:
             return planner.plan(state, self.rng, fixed)
         # a robot still queued for the supervisor keeps heading to its next sector

@@ -25,43 +25,32 @@ from ctaf.planning.joint_actions import JointActionSampler, naive_joint
 from ctaf.planning.policy import Policy, fixed_actions
 
 
-class _State(pomdp_py.State):
-    __slots__ = ("s",)
+class _Wrapped:
+    """pomdp_py wants its own State/Observation/Action types: one hashable value each,
+    equal to another of the same type around an equal value."""
 
-    def __init__(self, s):
-        self.s = s
+    __slots__ = ()
 
-    def __hash__(self):
-        return hash(self.s)
-
-    def __eq__(self, other):
-        return isinstance(other, _State) and self.s == other.s
-
-
-class _Obs(pomdp_py.Observation):
-    __slots__ = ("s",)
-
-    def __init__(self, s):
-        self.s = s
+    def __init__(self, value):
+        self.value = value
 
     def __hash__(self):
-        return hash(self.s)
+        return hash(self.value)
 
     def __eq__(self, other):
-        return isinstance(other, _Obs) and self.s == other.s
+        return type(other) is type(self) and self.value == other.value
 
 
-class _Action(pomdp_py.Action):
-    __slots__ = ("joint",)
+class _State(_Wrapped, pomdp_py.State):
+    __slots__ = ("value",)  # a MissionState
 
-    def __init__(self, joint):
-        self.joint = joint
 
-    def __hash__(self):
-        return hash(self.joint)
+class _Obs(_Wrapped, pomdp_py.Observation):
+    __slots__ = ("value",)  # the next MissionState (a fully observed MDP)
 
-    def __eq__(self, other):
-        return isinstance(other, _Action) and self.joint == other.joint
+
+class _Action(_Wrapped, pomdp_py.Action):
+    __slots__ = ("value",)  # a joint action
 
 
 class MissionPOMDP:
@@ -87,7 +76,7 @@ class MissionPOMDP:
 
         class T(pomdp_py.TransitionModel):
             def sample(self, state, action):
-                sp, r, _ = outer.model.step(state.s, action.joint, outer.rng)
+                sp, r, _ = outer.model.step(state.value, action.value, outer.rng)
                 outer.steps += 1
                 nxt = _State(sp)
                 outer._last = (state, action, nxt, r)
@@ -95,7 +84,7 @@ class MissionPOMDP:
 
         class O(pomdp_py.ObservationModel):
             def sample(self, next_state, action):
-                return _Obs(next_state.s)
+                return _Obs(next_state.value)
 
         class R(pomdp_py.RewardModel):
             def sample(self, state, action, next_state):
@@ -106,11 +95,11 @@ class MissionPOMDP:
 
         class P(pomdp_py.RolloutPolicy):
             def get_all_actions(self, state=None, history=None):
-                return outer.actions(state.s if state is not None else outer.root,
+                return outer.actions(state.value if state is not None else outer.root,
                                      not history)
 
             def rollout(self, state, history=None):
-                return _Action(naive_joint(outer.model, state.s))
+                return _Action(naive_joint(outer.model, state.value))
 
             def sample(self, state):
                 return self.rollout(state)
@@ -197,7 +186,7 @@ class POUCTPolicy(Policy):
             return tuple(fixed.get(i, STAY_ACTION) for i in range(self.model.n_robots))
         planner = pouct(self.depth_, self.num_sims, self.max_time if self.num_sims < 0
                         else -1.0, self.exploration, adapter.policy)
-        return planner.plan(adapter.agent(state)).joint
+        return planner.plan(adapter.agent(state)).value
 
     def decide(self, state, idle, committed, rng):
         joint = self._plan(state, fixed_actions(self.model.n_robots, idle, committed))
