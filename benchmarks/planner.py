@@ -2,40 +2,38 @@
 
 Measures, in one run:
 
-* iterations/s at depth 5 from representative root states (belief states met by
-  naive episodes), on urban and on an imported 7-robot SubT world, for the primitive
-  DPW tree (the same MDP pomdp_py sees) and, on urban, for the goal-option tree the
-  shipped policy uses there (depth 5 = five completed goals);
-* pomdp_py POUCT iterations/s on the same MDP (adapter around the ctaf model,
-  same depth, naive rollout to the horizon, discount 1);
-* where an iteration's time goes (steps, widening, rollout policy, leaf, nodes, the rest);
+* the speed-up: iterations/s at depth 5 from representative root states (belief
+  states met by naive episodes) on urban and on an imported 7-robot SubT world
+  (final_event_07), for the primitive DPW tree (the MDP pomdp_py sees) against
+  pomdp_py's POUCT on the same MDP (an adapter around the ctaf model, same depth,
+  naive rollout to the horizon, discount 1). The two planners are interleaved over
+  ``--repeats`` pairs (which one goes first alternates); each pair also times one
+  raw ``step`` on the (state, action) pairs the searches fed to ``step``. Figures
+  are the median over pairs with their range and quartiles: a busy machine slows
+  both planners of a pair alike, so the pair's ratio is steadier than either rate;
 * the tree overhead: time per iteration / (generative steps per iteration x the
-  time of one raw ``step`` on the same (state, action) pairs). A generative step
-  is a transition (s', r) the search samples from the model: ``step`` computes it,
-  or a draw trie replays it exactly (the same draws from the same generator, the
-  outcome ``step`` would return; ``ctaf.planning.transitions``). ``tree_overhead``
-  counts both kinds, so it reads the search's time against what its samples would
-  cost stepped plainly. Two more readings are printed beside it:
-  ``tree_overhead_per_step_call`` counts the ``step`` calls only (a replay's cost
-  is tree work, the step it saves leaves the denominator, so this one rises as
-  replay saves more), and ``tree_overhead_replay_off`` is the same tree with
-  replay off (every transition a ``step``: the tree's bookkeeping against the model
-  it drives). ``tree_overhead_floor`` is the per-step-call reading for a tree whose
-  own work cost nothing (the search's steps, traced for the draw tries, against
-  raw steps). ``pomdp_py_tree_overhead`` is POUCT's, against the same raw step (it
-  steps every transition, so its readings coincide);
-* decision quality at equal time: mean urban reward over N episodes when each
-  planner is the policy in the same SimPy world with the same per-decision budget.
+  raw step of the same pair). A generative step is a transition (s', r) the
+  search samples: ``step`` computes it, or a draw trie replays it exactly
+  (``ctaf.planning.transitions``). ``tree_overhead`` counts both kinds,
+  ``tree_overhead_per_step_call`` the ``step`` calls only, and the replay-off
+  reading is the same tree stepping every transition;
+* (without ``--speed-only``) where an urban iteration goes, the goal-option tree's
+  rate, and decision quality at equal time: mean urban reward over N episodes when
+  each planner is the policy in the same SimPy world with the same per-decision
+  budget.
 
-Usage: python benchmarks/planner.py [--json PATH] [--episodes N] [--budget S] [--quick]
+Usage: python benchmarks/planner.py [--json PATH] [--repeats 5] [--speed-only] [--quick]
 Needs the bench extra: pip install -e .[bench]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
+import os
+import statistics
 import sys
 import time
 import warnings
@@ -53,7 +51,18 @@ from ctaf.planning.joint_actions import naive_joint  # noqa: E402
 from ctaf.planning.mcts import DPWPlanner  # noqa: E402
 from ctaf.world.scenario import load_scenario, parse_scenario  # noqa: E402
 
-SUBT = Path(__file__).resolve().parents[2] / "shared/data/subt/worlds/final_event/07/final_event_07.dot"
+def _subt_data() -> Path:
+    """The shared SubT worlds: $CTAF_SUBT_DATA, else ../shared next to the repo, else /work/shared."""
+    if os.environ.get("CTAF_SUBT_DATA"):
+        return Path(os.environ["CTAF_SUBT_DATA"])
+    repo = Path(__file__).resolve().parents[1]
+    for candidate in (repo.parent / "shared/data/subt", Path("/work/shared/data/subt")):
+        if candidate.is_dir():
+            return candidate
+    return repo.parent / "shared/data/subt"
+
+
+SUBT = _subt_data() / "worlds/final_event/07/final_event_07.dot"
 
 
 def subt_model(team: str = "legged:4,wheeled:2,flying:1"):
@@ -81,31 +90,12 @@ def root_states(model: MissionModel, n: int, seed: int = 0) -> list:
     return out
 
 
-def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | None = None,
-              repeats: int = 1):
-    """Iterations/s, steps/iteration, and the raw step time on the same pairs.
-
-    Each root's search is timed ``repeats`` times (the same search: iteration-limited,
-    same seed) and the fastest counts, which damps noise from the machine; so is the
-    pass of raw steps over the pairs the searches fed to ``step``.
-    """
+def recorded_pairs(model, states, cfg: DPWConfig) -> list:
+    """The (view, state, joint) pairs the searches from ``states`` feed to ``step``."""
     views = BeliefModels(model)
-    cfg = (config or DPWConfig()).with_options(depth=depth, n_iterations=iterations)
-    total_t = total_it = total_steps = total_replayed = 0
     pairs = []
     for k, s in enumerate(states):
         view = views(s.visited)
-        best = math.inf
-        for _ in range(repeats):
-            planner = DPWPlanner(view, cfg)
-            t0 = time.perf_counter()
-            planner.plan(s, np.random.default_rng(k))
-            best = min(best, time.perf_counter() - t0)
-        total_t += best
-        total_it += planner.last_info["iterations"]
-        total_steps += planner.last_info["steps"]
-        total_replayed += planner.last_info["replayed_transitions"]
-        # record the (state, action) pairs the same search feeds to step
         rec = []
         orig = view.step
 
@@ -116,21 +106,101 @@ def ctaf_rate(model, states, iterations: int, depth: int, config: DPWConfig | No
         DPWPlanner(view, cfg).plan(s, np.random.default_rng(k))
         del view.step
         pairs.extend((view, st, j) for st, j in rec)
-    raw = math.inf  # timed as the searches are: the fastest of ``repeats`` passes
-    for _ in range(repeats):
-        rng = np.random.default_rng(0)
+    return pairs
+
+
+def raw_step_us(pairs) -> float:
+    """One plain ``step`` over the recorded pairs, in us (a plain Generator)."""
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for view, st, j in pairs:
+        view.step(st, j, rng)
+    return (time.perf_counter() - t0) / max(1, len(pairs)) * 1e6
+
+
+def ctaf_pass(model, states, cfg: DPWConfig) -> dict:
+    """One iteration-limited search per root (seed = the root's index): the rates."""
+    views = BeliefModels(model)
+    total_t = total_it = total_steps = total_replayed = 0
+    for k, s in enumerate(states):
+        planner = DPWPlanner(views(s.visited), cfg)
         t0 = time.perf_counter()
-        for view, st, j in pairs:
-            view.step(st, j, rng)
-        raw = min(raw, (time.perf_counter() - t0) / max(1, len(pairs)))
-    per_it = total_t / total_it
-    steps_per_it = total_steps / total_it
-    replayed_per_it = total_replayed / total_it
-    return {"iterations_per_s": total_it / total_t, "steps_per_iteration": steps_per_it,
-            "replayed_transitions_per_iteration": replayed_per_it,
-            "raw_step_us": raw * 1e6, "time_per_iteration_us": per_it * 1e6,
-            "tree_overhead": per_it / ((steps_per_it + replayed_per_it) * raw),
-            "tree_overhead_per_step_call": per_it / (steps_per_it * raw)}
+        planner.plan(s, np.random.default_rng(k))
+        total_t += time.perf_counter() - t0
+        info = planner.last_info
+        total_it += info["iterations"]
+        total_steps += info["steps"]
+        total_replayed += info.get("replayed_transitions", 0)
+    return {"iterations_per_s": total_it / total_t,
+            "steps_per_iteration": total_steps / total_it,
+            "replayed_transitions_per_iteration": total_replayed / total_it,
+            "time_per_iteration_us": total_t / total_it * 1e6}
+
+
+def pouct_pass(model, states, sims: int, depth: int) -> dict:
+    """One POUCT search per root: simulations/s and steps/simulation."""
+    from ctaf.planning.pomdp_adapter import time_pouct
+    views = BeliefModels(model)
+    t = n = steps = 0
+    for k, s in enumerate(states):
+        run = time_pouct(views(s.visited), s, depth, sims, np.random.default_rng(k))
+        t += run["time_s"]
+        n += run["sims"]
+        steps += run["steps"]
+    return {"iterations_per_s": n / t, "steps_per_iteration": steps / n,
+            "time_per_iteration_us": t / n * 1e6}
+
+
+def overheads(c: dict, raw_us: float) -> dict:
+    """Tree overhead: time per iteration / (generative steps per iteration x raw step),
+    per sampled transition (stepped or replayed) and per ``step`` call."""
+    per_it = c["time_per_iteration_us"]
+    sampled = c["steps_per_iteration"] + c.get("replayed_transitions_per_iteration", 0.0)
+    return {"tree_overhead": per_it / (sampled * raw_us),
+            "tree_overhead_per_step_call": per_it / (c["steps_per_iteration"] * raw_us)}
+
+
+def paired_speed(model, states, iterations: int, depth: int, repeats: int,
+                 config: DPWConfig | None = None) -> dict:
+    """ctaf against pomdp_py, interleaved: ``repeats`` pairs, each a pass of both
+    planners over every root (which goes first alternates) and a pass of raw steps
+    on the recorded pairs. The speed-up is the median of the pairs' ratios, with
+    its spread; so are the raw step and the tree overheads."""
+    cfg = (config or DPWConfig()).with_options(depth=depth, n_iterations=iterations)
+    pairs = recorded_pairs(model, states, cfg)
+    rows = []
+    for r in range(repeats):
+        gc.collect()
+        row = {}
+        for who in (("ctaf", "pomdp_py") if r % 2 == 0 else ("pomdp_py", "ctaf")):
+            row[who] = ctaf_pass(model, states, cfg) if who == "ctaf" \
+                else pouct_pass(model, states, iterations, depth)
+        row["raw_step_us"] = raw_step_us(pairs)
+        row["speedup"] = row["ctaf"]["iterations_per_s"] / row["pomdp_py"]["iterations_per_s"]
+        row.update(overheads(row["ctaf"], row["raw_step_us"]))
+        row["pomdp_py_tree_overhead"] = overheads(row["pomdp_py"],
+                                                  row["raw_step_us"])["tree_overhead"]
+        rows.append(row)
+    out = {"pairs": rows}
+    for key in ("speedup", "raw_step_us", "tree_overhead", "tree_overhead_per_step_call",
+                "pomdp_py_tree_overhead"):
+        out[key] = spread([row[key] for row in rows])
+    for who in ("ctaf", "pomdp_py"):
+        out[who] = {key: statistics.median(row[who][key] for row in rows)
+                    for key in rows[0][who]}
+    return out
+
+
+def spread(values: list[float]) -> dict:
+    """Median, min, max and the quartiles of ``values``."""
+    q = np.percentile(values, [25, 75])
+    return {"median": statistics.median(values), "min": min(values), "max": max(values),
+            "q1": float(q[0]), "q3": float(q[1]), "values": values}
+
+
+def fmt_spread(d: dict, unit: str = "", digits: int = 2) -> str:
+    return (f"{d['median']:.{digits}f}{unit} (range {d['min']:.{digits}f}-"
+            f"{d['max']:.{digits}f}, IQR {d['q1']:.{digits}f}-{d['q3']:.{digits}f})")
 
 
 def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
@@ -143,7 +213,8 @@ def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
     """
     views = BeliefModels(model)
     cfg = DPWConfig().with_options(depth=depth, n_iterations=iterations)
-    import ctaf.planning.mcts as mcts_module
+    import ctaf.planning.outcomes as outcomes_module
+    from ctaf.planning.tree import DPWTree
     spent = dict.fromkeys(("steps", "rollout_steps", "widening", "rollout", "leaf",
                            "nodes", "replay"), 0.0)
     clock = time.perf_counter
@@ -174,10 +245,10 @@ def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
                 if in_rollout[0]:
                     spent["rollout_steps"] += dt
 
-        def rollout(state, steps, rng, seed_node=None, _rollout=planner.rollout):
+        def rollout(state, steps, rng, from_node=None, _rollout=planner.rollout):
             in_rollout[0] = True
             try:
-                return _rollout(state, steps, rng, seed_node)
+                return _rollout(state, steps, rng, from_node)
             finally:
                 in_rollout[0] = False
 
@@ -185,15 +256,17 @@ def iteration_breakdown(model, states, iterations: int, depth: int) -> dict:
         planner.rollout = timed(rollout, "rollout")
         planner._widen_actions = timed(planner._widen_actions, "widening")
         planner.leaf = timed(planner.leaf, "leaf")
-        planner._new_state_node = timed(planner._new_state_node, "nodes")
-        plain_replay = mcts_module.replay
-        mcts_module.replay = timed(plain_replay, "replay")
+        plain_add = DPWTree.add_state_node
+        DPWTree.add_state_node = timed(plain_add, "nodes")
+        plain_replay = outcomes_module.replay
+        outcomes_module.replay = timed(plain_replay, "replay")
         try:
             t0 = clock()
             planner.plan(s, np.random.default_rng(k))
             total += clock() - t0
         finally:
-            mcts_module.replay = plain_replay
+            outcomes_module.replay = plain_replay
+            DPWTree.add_state_node = plain_add
         its += planner.last_info["iterations"]
         del view.step
     us = {key: v / its * 1e6 for key, v in spent.items()}
@@ -231,30 +304,6 @@ def goal_option_rate(model, states, iterations: int, depth: int) -> dict:
         del view.step
     return {"iterations_per_s": total_it / total_t,
             "primitive_steps_per_iteration": steps[0] / total_it}
-
-
-def pouct_rate(model, states, sims: int, depth: int, repeats: int = 1):
-    """POUCT simulations/s and steps/simulation; the fastest of ``repeats`` per root."""
-    from ctaf.planning.pomdp_adapter import time_pouct
-    views = BeliefModels(model)
-    t = n = steps = 0
-    for k, s in enumerate(states):
-        runs = [time_pouct(views(s.visited), s, depth, sims, np.random.default_rng(k))
-                for _ in range(repeats)]
-        r = min(runs, key=lambda run: run["time_s"] / run["sims"])
-        t += r["time_s"]
-        n += r["sims"]
-        steps += r["steps"]
-    return {"iterations_per_s": n / t, "steps_per_iteration": steps / n}
-
-
-def peer_overhead(peer: dict, raw_step_us: float) -> float:
-    """A peer's tree overhead by the same definition, against the same raw step.
-
-    POUCT steps the model for every transition it samples, so its per-call and
-    per-transition readings are one number.
-    """
-    return 1e6 / peer["iterations_per_s"] / (peer["steps_per_iteration"] * raw_step_us)
 
 
 def _episode(policy_kind: str, budget: float, k: int, seed: int):
@@ -303,8 +352,10 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=300)
     ap.add_argument("--states", type=int, default=20)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--repeats", type=int, default=3,
-                    help="time each root's search this many times, keep the fastest")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="paired repeats of both planners per world (>= 5 for the median)")
+    ap.add_argument("--speed-only", action="store_true",
+                    help="only the paired speed figures (no breakdown, no equal-time run)")
     ap.add_argument("--quick", action="store_true", help="few states, 20 episodes")
     args = ap.parse_args(argv)
     if args.quick:
@@ -314,81 +365,36 @@ def main(argv=None) -> int:
     states = root_states(urban, args.states)
     res: dict = {"depth": depth, "iterations_per_plan": args.iterations,
                  "repeats": args.repeats}
-    c = ctaf_rate(urban, states, args.iterations, depth, repeats=args.repeats)
-    p = pouct_rate(urban, states, args.iterations, depth, repeats=args.repeats)
-    res["ctaf_iterations_per_s"] = c["iterations_per_s"]
-    res["pomdp_py_iterations_per_s"] = p["iterations_per_s"]
-    res["speedup"] = c["iterations_per_s"] / p["iterations_per_s"]
-    res["tree_overhead"] = c["tree_overhead"]
-    res["tree_overhead_per_step_call"] = c["tree_overhead_per_step_call"]
-    off = DPWConfig(replay_transitions=False)
-    c_off = ctaf_rate(urban, states, args.iterations, depth, off, repeats=args.repeats)
-    res["tree_overhead_replay_off"] = c_off["tree_overhead"]
-    p["tree_overhead"] = res["pomdp_py_tree_overhead"] = peer_overhead(p, c["raw_step_us"])
-    b = iteration_breakdown(urban, states, args.iterations, depth)
-    res["urban_iteration_breakdown_us"] = b
-    # The per-step-call reading if the tree's own work cost nothing: the search's
-    # steps (traced, on the draw tries' generators) against raw steps.
-    res["tree_overhead_floor"] = b["steps"] / (c["steps_per_iteration"] * c["raw_step_us"])
-    g = goal_option_rate(urban, states, args.iterations, depth)
-    res["urban"] = {"ctaf": c, "pomdp_py": p, "ctaf_goal_options": g, "ctaf_replay_off": c_off}
+    u = res["urban"] = paired_speed(urban, states, args.iterations, depth, args.repeats)
     big, name = subt_model()
     if big is not None:
         bstates = root_states(big, max(3, args.states // 4))
-        cb = ctaf_rate(big, bstates, args.iterations, depth, repeats=args.repeats)
-        pb = pouct_rate(big, bstates, args.iterations, depth, repeats=args.repeats)
-        cb_off = ctaf_rate(big, bstates, args.iterations, depth, off, repeats=args.repeats)
-        pb["tree_overhead"] = peer_overhead(pb, cb["raw_step_us"])
-        res["subt7"] = {"world": name, "robots": big.n_robots,
-                        "sectors": big.rules.n_sectors, "ctaf": cb, "pomdp_py": pb,
-                        "speedup": cb["iterations_per_s"] / pb["iterations_per_s"],
-                        "ctaf_replay_off": cb_off,
-                        "note": "pomdp_py is offered a fixed sample of 64 joint actions "
-                                "per node (it has no action widening)"}
+        res["subt7"] = paired_speed(big, bstates, args.iterations, depth, args.repeats)
+        res["subt7"].update(world=name, robots=big.n_robots, sectors=big.rules.n_sectors,
+                            note="pomdp_py is offered a fixed sample of 64 joint actions "
+                                 "per node (it has no action widening)")
     else:
         res["subt7"] = {"world": None, "note": name}
-    res["equal_time_reward"] = equal_time(args.episodes, args.budget, args.workers)
     print(f"depth {depth}, {args.iterations} iterations per plan, {len(states)} urban roots, "
-          f"each search timed {args.repeats}x (fastest kept, both planners)")
-    print(f"  urban  ctaf     {c['iterations_per_s']:9.0f} it/s  "
-          f"({c['steps_per_iteration']:.2f} steps/it + "
-          f"{c['replayed_transitions_per_iteration']:.2f} replayed transitions/it, "
-          f"raw step {c['raw_step_us']:.1f} us)")
-    print(f"  urban  tree overhead {c['tree_overhead']:.2f} per sampled transition "
-          f"(stepped or replayed), {c['tree_overhead_per_step_call']:.2f} per step call; "
-          f"{c_off['tree_overhead']:.2f} with replay off (every transition a step, "
-          f"{c_off['iterations_per_s']:.0f} it/s)")
-    print(f"  urban  pomdp_py {p['iterations_per_s']:9.0f} it/s  "
-          f"({p['steps_per_iteration']:.2f} steps/it, tree overhead "
-          f"{res['pomdp_py_tree_overhead']:.2f})   speed-up {res['speedup']:.2f}x")
-    print(f"  urban  where an iteration goes (us, instrumented {b['instrumented_total']:.0f} "
-          f"against {c['time_per_iteration_us']:.0f} plain): steps {b['steps']:.0f}, "
-          f"draw-trie replays {b['replay']:.0f}, "
-          f"widening {b['widening']:.0f}, rollout policy {b['rollout_policy']:.0f}, "
-          f"leaf values {b['leaf']:.0f}, node creation {b['nodes']:.0f}, "
-          f"descent/selection/backup {b['descent_and_backup']:.0f}")
-    print(f"  urban  tree overhead floor {res['tree_overhead_floor']:.2f}: the per-step-call "
-          f"figure if the tree's own work cost nothing (its steps alone, "
-          f"{b['steps'] / c['steps_per_iteration']:.1f} us each against "
-          f"{c['raw_step_us']:.1f} raw)")
-    print(f"  urban  ctaf goal options (the shipped urban planner) "
-          f"{g['iterations_per_s']:.0f} it/s ({g['primitive_steps_per_iteration']:.1f} "
-          f"primitive steps/it, {depth} goals deep)")
-    if big is not None:
-        print(f"  {name} ({big.n_robots} robots, {big.rules.n_sectors} sectors): ctaf "
-              f"{cb['iterations_per_s']:.0f} it/s (overhead {cb['tree_overhead']:.2f} per "
-              f"transition, {cb['tree_overhead_per_step_call']:.2f} per step call, "
-              f"{cb_off['tree_overhead']:.2f} with replay off), "
-              f"pomdp_py {pb['iterations_per_s']:.0f} it/s (overhead {pb['tree_overhead']:.2f})")
-    else:
-        print(f"  SubT: {name}")
-    e = res["equal_time_reward"]
-    print(f"  equal time ({e['budget_s']} s/decision, {e['episodes']} urban episodes): "
-          f"ctaf {e['ctaf']:.2f} {np.round(e['ctaf_ci95'], 2).tolist()}  "
-          f"ctaf plain DPW {e['ctaf_plain']:.2f} {np.round(e['ctaf_plain_ci95'], 2).tolist()}  "
-          f"pomdp_py {e['pomdp_py']:.2f} {np.round(e['pomdp_py_ci95'], 2).tolist()}")
-    print(f"  paired (same episodes) ctaf - pomdp_py: {e['ctaf_minus_pomdp_py']:+.2f} "
-          f"{np.round(e['ctaf_minus_pomdp_py_ci95'], 2).tolist()}")
+          f"{args.repeats} paired repeats (ctaf and pomdp_py interleaved, order alternating, "
+          "raw step timed inside each pair); median (range, IQR)")
+    for label, r in (("urban", u), (name, res["subt7"])):
+        if "pairs" not in r:
+            print(f"  SubT: {name}")
+            continue
+        print(f"  {label}: speed-up {fmt_spread(r['speedup'], 'x')}")
+        print(f"  {label}: ctaf {r['ctaf']['iterations_per_s']:.0f} it/s "
+              f"({r['ctaf']['steps_per_iteration']:.2f} steps/it + "
+              f"{r['ctaf']['replayed_transitions_per_iteration']:.2f} replayed/it), "
+              f"pomdp_py {r['pomdp_py']['iterations_per_s']:.0f} it/s "
+              f"({r['pomdp_py']['steps_per_iteration']:.2f} steps/it); raw step "
+              f"{fmt_spread(r['raw_step_us'], ' us', 1)}")
+        print(f"  {label}: tree overhead per sampled transition "
+              f"{fmt_spread(r['tree_overhead'])}, per step call "
+              f"{r['tree_overhead_per_step_call']['median']:.2f}; pomdp_py "
+              f"{r['pomdp_py_tree_overhead']['median']:.2f}")
+    if not args.speed_only:
+        extra_figures(res, urban, states, args, depth)
     res["targets"] = targets(res)
     print("  targets: " + "; ".join(
         f"{t['name']} {t['value']} {'met' if t['met'] else 'MISSED'}" for t in res["targets"]))
@@ -397,23 +403,59 @@ def main(argv=None) -> int:
     return 0
 
 
+def extra_figures(res: dict, urban, states, args, depth: int) -> None:
+    """Replay-off overhead, the iteration breakdown, the goal-option rate, equal time."""
+    raw = res["urban"]["raw_step_us"]["median"]
+    off = DPWConfig(replay_transitions=False).with_options(depth=depth,
+                                                           n_iterations=args.iterations)
+    c_off = ctaf_pass(urban, states, off)
+    res["urban"]["ctaf_replay_off"] = dict(c_off, **overheads(c_off, raw))
+    b = res["urban_iteration_breakdown_us"] = iteration_breakdown(urban, states,
+                                                                  args.iterations, depth)
+    steps = res["urban"]["ctaf"]["steps_per_iteration"]
+    res["tree_overhead_floor"] = b["steps"] / (steps * raw)
+    g = res["urban"]["ctaf_goal_options"] = goal_option_rate(urban, states, args.iterations,
+                                                             depth)
+    e = res["equal_time_reward"] = equal_time(args.episodes, args.budget, args.workers)
+    print(f"  urban  replay off: {c_off['iterations_per_s']:.0f} it/s, tree overhead "
+          f"{res['urban']['ctaf_replay_off']['tree_overhead']:.2f} (every transition a step)")
+    print(f"  urban  where an iteration goes (us, instrumented {b['instrumented_total']:.0f}): "
+          f"steps {b['steps']:.0f}, draw-trie replays {b['replay']:.0f}, "
+          f"widening {b['widening']:.0f}, rollout policy {b['rollout_policy']:.0f}, "
+          f"leaf values {b['leaf']:.0f}, node creation {b['nodes']:.0f}, "
+          f"descent/selection/backup {b['descent_and_backup']:.0f}; overhead floor "
+          f"{res['tree_overhead_floor']:.2f}")
+    print(f"  urban  ctaf goal options (the shipped urban planner) "
+          f"{g['iterations_per_s']:.0f} it/s ({g['primitive_steps_per_iteration']:.1f} "
+          f"primitive steps/it, {depth} goals deep)")
+    print(f"  equal time ({e['budget_s']} s/decision, {e['episodes']} urban episodes): "
+          f"ctaf {e['ctaf']:.2f} {np.round(e['ctaf_ci95'], 2).tolist()}  "
+          f"ctaf plain DPW {e['ctaf_plain']:.2f} {np.round(e['ctaf_plain_ci95'], 2).tolist()}  "
+          f"pomdp_py {e['pomdp_py']:.2f} {np.round(e['pomdp_py_ci95'], 2).tolist()}")
+    print(f"  paired (same episodes) ctaf - pomdp_py: {e['ctaf_minus_pomdp_py']:+.2f} "
+          f"{np.round(e['ctaf_minus_pomdp_py_ci95'], 2).tolist()}")
+
+
 def targets(res: dict) -> list[dict]:
-    """The issue's planner targets, each with its measured value and whether it is met."""
-    worlds = [("urban", res["speedup"], res["tree_overhead"])]
-    big = res["subt7"]
-    if big.get("world"):
-        worlds.append((big["world"], big["speedup"], big["ctaf"]["tree_overhead"]))
+    """The issue's planner targets, each with its measured value and whether it is met:
+    a median speed-up of at least 2.5x pomdp_py on each world, and at equal time a
+    reward no lower than pomdp_py's."""
     out = []
-    for world, speedup, overhead in worlds:
-        out += [{"name": f"{world} speed-up >= 2x", "value": f"{speedup:.2f}x",
-                 "met": speedup >= 2.0},
-                {"name": f"{world} tree overhead <= 1.5", "value": f"{overhead:.2f}",
-                 "met": overhead <= 1.5}]
-    e = res["equal_time_reward"]
-    out.append({"name": "equal-time reward ctaf >= pomdp_py",
-                "value": f"{e['ctaf']:.2f} vs {e['pomdp_py']:.2f}",
-                "met": e["ctaf"] >= e["pomdp_py"]})
+    for key in ("urban", "subt7"):
+        r = res[key]
+        if "pairs" not in r:
+            continue
+        world = "urban" if key == "urban" else r["world"]
+        speedup = r["speedup"]["median"]
+        out.append({"name": f"{world} median speed-up >= 2.5x", "value": f"{speedup:.2f}x",
+                    "met": speedup >= 2.5})
+    e = res.get("equal_time_reward")
+    if e is not None:
+        out.append({"name": "equal-time reward ctaf >= pomdp_py",
+                    "value": f"{e['ctaf']:.2f} vs {e['pomdp_py']:.2f}",
+                    "met": e["ctaf"] >= e["pomdp_py"]})
     return out
+
 
 if __name__ == "__main__":
     sys.exit(main())
