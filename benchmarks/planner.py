@@ -52,7 +52,8 @@ from ctaf.planning.mcts import DPWPlanner  # noqa: E402
 from ctaf.world.scenario import load_scenario, parse_scenario  # noqa: E402
 
 def _subt_data() -> Path:
-    """The shared SubT worlds: $CTAF_SUBT_DATA, else ../shared next to the repo, else /work/shared."""
+    """The shared SubT worlds: $CTAF_SUBT_DATA, else ../shared beside the repo, else
+    /work/shared (as tests/conftest.py)."""
     if os.environ.get("CTAF_SUBT_DATA"):
         return Path(os.environ["CTAF_SUBT_DATA"])
     repo = Path(__file__).resolve().parents[1]

@@ -10,7 +10,7 @@ states a few naive steps in) of one ``decide`` call of the shipped mcts policy w
 ``--iterations`` iterations, on a fresh policy. The fitted log-log slopes are printed
 against the goal: no worse than linear in robots (slope <= 1). Teams of up to two
 robots plan over goal options, larger ones over primitive joint actions
-(docs/planner.md), so the slope is also given over the large teams alone.
+(docs/planner-history.md), so the slope is also given over the large teams alone.
 """
 
 from __future__ import annotations

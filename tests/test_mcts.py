@@ -425,7 +425,7 @@ def test_mcts_matches_supervision_in_reward_in_much_less_time(urban):
     difference must reach -5% of supervision's mean reward, and the missions must be
     at least 20% shorter on average. Measured over 1000 paired episodes on each of five
     seeds, mcts earns about 1% less than supervision with the frontier prior (3% less
-    without it; docs/planner.md); "no significant difference at 200 episodes" held on
+    without it; docs/planner-history.md); "no significant difference at 200 episodes" held on
     these seeds by 0.004 only before the prior, and broke under a calibration change
     within its noise. The primitive tree (``goal_options="off"``)
     gives missions 19% shorter on these episodes and fails; goal options give ~35%.

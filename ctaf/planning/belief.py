@@ -79,7 +79,7 @@ class FrontierPrior(ModelWrapper):
     unknown to the belief; the prior values that at ``value`` per robot arriving in a
     sector no robot had visited, paid in the step of the arrival: each robot there
     can push on past it (two arriving together are paid twice; counting sectors
-    instead measured worse, docs/planner.md). With ``safe_entry`` it pays only a
+    instead measured worse, docs/planner-history.md). With ``safe_entry`` it pays only a
     robot that could have entered the sector on its own with at least that success
     (:meth:`safe_for`), so the prior never pays a robot to gamble on a risky
     crossing. The bonus depends on the step's outcome only, so draw-trie replay stays
@@ -145,7 +145,7 @@ def frontier_value_from_count(model: MissionModel, state: MissionState) -> float
 
     Late in a mission a sector first reached leads to little that can still be found
     and brought home; unfaded, the prior drew carriers out to the frontier instead
-    (final_event_07, docs/planner.md).
+    (final_event_07, docs/planner-history.md).
     """
     limit = model.rules.time_limit
     left = max(0.0, limit - state.time_s)

@@ -48,7 +48,7 @@ class DPWConfig:
             reused, drawn in proportion to its weight (see ``count_reuses``).
         count_reuses: a reuse adds to the weight of the outcome it drew (visit-weighted
             reuse, the default). False weighs outcomes by the fresh draws only, as
-            MCTS.jl draws from its list of generated transitions (docs/planner.md
+            MCTS.jl draws from its list of generated transitions (docs/planner-history.md
             has the measured comparison).
         keep_tree: reuse the subtree under the new root between decisions.
         check_repeat_state: merge identical states through one dictionary.

@@ -535,8 +535,8 @@ class MCTSPolicy(Policy):
     state, so the model frees them when the world will. A robot still waiting for
     the supervisor keeps its guided action at the root. Events drop the kept tree.
 
-    With goal options (``goal_options`` on for the team, :meth:`DPWConfig.for_team`) the tree chooses a
-    goal sector per robot; between plans an idle robot takes the next primitive
+    With goal options (``goal_options`` on for the team, :meth:`DPWConfig.for_team`)
+    the tree chooses a goal sector per robot; between plans an idle robot takes the next primitive
     action toward its goal, and the policy plans again when an idle robot's goal is
     done or gone, or after an event.
 

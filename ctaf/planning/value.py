@@ -20,7 +20,7 @@ over known, not yet searched sectors k and operational robots i, where:
   the scenario's autonomy homes, ``Rules.way_home``; else every hop guided, travel
   plus the supervisor's command time): 0 for cargo that cannot be brought home before
   the mission ends, falling to it linearly inside homing's window (measured on
-  tunnel_qual_ign, docs/planner.md).
+  tunnel_qual_ign, docs/planner-history.md).
 
 The product over robots gives a spare robot its insurance value (losing it lowers V
 even while another robot could still reach the same sectors). P_i comes from
@@ -127,7 +127,7 @@ def cargo_credit(model: MissionModel, state: MissionState) -> tuple[float, ...]:
     robot's own rule turns back once the time left is ``homing_margin`` x T; inside that
     window the credit falls linearly from 1 to 0 at a time left of T, so a carrier
     that dawdles there loses value and one that heads home keeps it (measured on
-    tunnel_qual_ign, docs/planner.md). 1 for a robot carrying nothing.
+    tunnel_qual_ign, docs/planner-history.md). 1 for a robot carrying nothing.
     """
     rules = model.rules
     margin = rules.homing_margin
