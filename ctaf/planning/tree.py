@@ -89,20 +89,21 @@ class DPWTree:
         self.s_children[snode].append(node)
         return node
 
-    def state_node(self, state, is_terminal: Callable) -> tuple[int, bool]:
-        """The node of ``state``: (node, whether it is new); a fresh one unless states
-        merge and ``state`` has one."""
-        if not self.merge_states:
-            return self.add_state_node(state, is_terminal(state)), True
-        fresh = len(self.s_state)
-        node = self.lookup.setdefault(state, fresh)  # one hash of state
-        if node == fresh:
-            self.add_state_node(state, is_terminal(state))
-            return node, True
-        return node, False
+    def record_outcome(self, a: int, sp, r: float, is_terminal: Callable) -> tuple[int, bool, int]:
+        """Count the sampled outcome ``sp`` (reward ``r``) of action node ``a``.
 
-    def add_outcome(self, a: int, spnode: int, r: float, new_node: bool) -> int:
-        """Count outcome ``spnode`` (reward ``r``) of action node ``a``: its position."""
+        Returns:
+            (its state node, whether that node is new, its position among ``a``'s
+            outcomes). A new node is made unless states merge and ``sp`` has one.
+        """
+        if self.merge_states:
+            fresh = len(self.s_state)
+            spnode = self.lookup.setdefault(sp, fresh)  # one hash of sp
+            new_node = spnode == fresh
+            if new_node:
+                self.add_state_node(sp, is_terminal(sp))
+        else:
+            spnode, new_node = self.add_state_node(sp, is_terminal(sp)), True
         index = self.a_out_index[a]
         pos = None if new_node else index.get(spnode)  # a new node is no outcome yet
         if pos is None:
@@ -113,7 +114,7 @@ class DPWTree:
             self.a_out_n[a].append(1)
         else:
             self.a_out_n[a][pos] += 1
-        return pos
+        return spnode, new_node, pos
 
     def reroot(self, new_root: int, keep_child: Callable[[object], bool]) -> "DPWTree":
         """The subtree under ``new_root`` as a new tree (renumbered, root 0).
