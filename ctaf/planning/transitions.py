@@ -22,7 +22,7 @@ internal node ``(kind, parameter, {result: child})``.
 
 from __future__ import annotations
 
-from ctaf.mission.rules import BINOMIAL, draw_result
+from ctaf.mission.rules import BELOW, CHOICE, draw_result
 
 
 class Replay:
@@ -62,9 +62,16 @@ def replay(trie, rng) -> tuple[object | None, list]:
     node = trie
     while type(node) is tuple:
         kind, parameter, children = node
-        value = int(rng.binomial(*parameter)) if kind == BINOMIAL else rng.random()
+        if kind == BELOW:  # draw_result, inlined: this loop is the search's hot path
+            value = rng.random()
+            result = value < parameter
+        elif kind == CHOICE:
+            value = rng.random()
+            result = int(value * parameter)
+        else:
+            value = result = int(rng.binomial(*parameter))
         drawn.append(value)
-        node = children.get(draw_result(kind, parameter, value))
+        node = children.get(result)
     return node, drawn
 
 
