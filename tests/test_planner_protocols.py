@@ -32,3 +32,19 @@ def test_a_restricted_view_has_its_own_map_memos(urban_model):
     truth_known = truth.known_mask(both)  # memoized by the truth map first
     own = both | view.neighbor_mask[base] | view.neighbor_mask[k]
     assert view.known_mask(both) == own != truth_known
+
+
+def test_memo_computes_once_per_key_keeps_none_and_forgets_past_its_limit():
+    from ctaf.memo import Memo
+    calls = []
+    memo = Memo(limit=2)
+
+    def compute(x):
+        calls.append(x)
+        return None if x == "none" else x * 2
+
+    assert memo.get(("a",), compute, 3) == 6 and memo.get(("a",), compute, 99) == 6
+    assert memo.get("n", compute, "none") is None and memo.get("n", compute, "none") is None
+    assert calls == [3, "none"]  # a None result is kept too
+    memo.get("c", compute, 1)  # past the limit: forgotten all at once, then stored
+    assert len(memo) == 1 and calls == [3, "none", 1]

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 
+from ctaf.memo import Memo
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, MissionState
 from ctaf.planning.protocols import ModelWrapper
@@ -61,15 +62,12 @@ class BeliefModels:
     def __init__(self, model: MissionModel, restrict: bool = True):
         self.model = model
         self.restrict = restrict
-        self._cache: dict[int, MissionModel] = {}
+        self._views = Memo()  # keyed by the visited mask
 
     def __call__(self, visited: int) -> MissionModel:
         if not self.restrict:
             return self.model
-        view = self._cache.get(visited)
-        if view is None:
-            view = self._cache[visited] = restricted_model(self.model, visited)
-        return view
+        return self._views.get(visited, restricted_model, self.model, visited)
 
 
 class FrontierPrior(ModelWrapper):
@@ -91,7 +89,7 @@ class FrontierPrior(ModelWrapper):
         super().__init__(model)
         self.value = value
         self.safe_entry = safe_entry
-        self._safe: dict = {}  # keyed (robot, sector); the map is the wrapped model's
+        self._safe = Memo()  # keyed (robot, sector): the map is the wrapped model's
 
     def __getattr__(self, name):
         if name == "unwrapped":  # not set yet (a copy being built)
@@ -111,13 +109,11 @@ class FrontierPrior(ModelWrapper):
     def safe_for(self, i: int, k: int) -> bool:
         """Whether robot ``i`` has a passage into sector ``k``, among those the wrapped
         model knows, at least ``safe_entry`` safe on its own."""
-        key = (i, k)
-        out = self._safe.get(key)
-        if out is None:
-            p = self.rules.p_cross[i]
-            out = self._safe[key] = any(p[e][0] >= self.safe_entry
-                                        for _, e in self.rules.adjacency[k])
-        return out
+        return self._safe.get((i, k), self._safe_entry, i, k)
+
+    def _safe_entry(self, i: int, k: int) -> bool:
+        p = self.rules.p_cross[i]
+        return any(p[e][0] >= self.safe_entry for _, e in self.rules.adjacency[k])
 
 
 def unlocated_per_frontier(model: MissionModel, state: MissionState) -> float:

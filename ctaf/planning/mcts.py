@@ -50,6 +50,7 @@ from typing import Mapping
 
 import numpy as np
 
+from ctaf.memo import Memo
 from ctaf.mission.actions import (ACTION_NAMES, GUIDED, SEARCH_ACTION, STAY_ACTION, Action,
                                   JointAction)
 from ctaf.mission.model import MissionModel
@@ -121,7 +122,7 @@ class DPWPlanner:
         self.root = -1
         self.root_fixed: dict[int, Action] = {}
         self.root_frontier = 0
-        self._leaf_values: dict[tuple, float] = {}
+        self._leaf_values = Memo()  # keyed by potential_key (what the leaf reads)
 
     @property
     def n_state_nodes(self) -> int:
@@ -244,7 +245,7 @@ class DPWPlanner:
                 1 << k for k in range(rules.n_sectors) if self.root_frontier >> k & 1
                 and any(safe_for(i, k) for i, r in enumerate(state.robots)
                         if r.status & MOBILE))
-        self._leaf_values = {}  # leaf values depend on the root's frontier
+        self._leaf_values = Memo()  # leaf values depend on the root's frontier
 
     def best_action_node(self) -> int:
         """The root child ``final_action`` picks (ties: the other count, then the
@@ -406,11 +407,7 @@ class DPWPlanner:
         Memoized per root on what it reads (``potential_key``: many leaves differ only
         in their clock, tasks or score).
         """
-        key = potential_key(self.model, state)
-        value = self._leaf_values.get(key)
-        if value is None:
-            value = self._leaf_values[key] = self._leaf_value(state)
-        return value
+        return self._leaf_values.get(potential_key(self.model, state), self._leaf_value, state)
 
     def _leaf_value(self, state: MissionState) -> float:
         cfg = self.config

@@ -4,28 +4,23 @@ from __future__ import annotations
 
 from bisect import bisect_right
 
+from ctaf.memo import Memo
 from ctaf.seeding import uniform_list
 
 
 class ModelMemo:
-    """Results memoized per model: the cache is dropped when the model changes or
-    when it grows past ``limit`` entries."""
+    """A :class:`ctaf.memo.Memo` per model: emptied when the model changes."""
 
     def __init__(self, limit: int = 50_000):
-        self.limit = limit
-        self._cache: dict = {}
+        self._memo = Memo(limit)
         self._model = None
 
     def get(self, model, key, compute, *args):
         """``compute(*args)`` for ``key``, computed once per model."""
-        cache = self._cache
-        if self._model is not model or len(cache) > self.limit:
-            cache.clear()
+        if self._model is not model:
+            self._memo.clear()
             self._model = model
-        hit = cache.get(key)
-        if hit is None:
-            hit = cache[key] = compute(*args)
-        return hit
+        return self._memo.get(key, compute, *args)
 
 
 def keep_weighted(items, cum, keep):
