@@ -70,7 +70,7 @@ class _CountingGenerator:
 
 @pytest.mark.parametrize("policy", ["random", "naive"])
 def test_rules_record_every_random_draw(urban_model, policy):
-    """``Rules.trace`` records each draw a step makes, and the record decides the step.
+    """``Rules.recorded`` records each draw a step makes, and the record decides the step.
 
     The planner replays transitions from these records, so an unrecorded draw would
     freeze or skew a random outcome: this fails if a draw bypasses the helpers, and
@@ -94,11 +94,7 @@ def test_rules_record_every_random_draw(urban_model, policy):
             joint = joint_action(pol, model, model.belief(s), rng)
             counting = _CountingGenerator(np.random.default_rng(int(rng.integers(2 ** 32))))
             before_state = counting.rng.bit_generator.state
-            trace = rules.trace = []
-            try:
-                s2, r, info = model.step(s, joint, counting)
-            finally:
-                rules.trace = None
+            (s2, r, info), trace = rules.recorded(model.step, s, joint, counting)
             assert len(trace) == counting.calls
             if not trace:
                 silent += 1

@@ -32,12 +32,8 @@ def _sample(model, trie, state, joint, rng):
     found, drawn = replay(trie, rng)
     if found is not None:
         return trie, found, False
-    rules = model.rules
-    trace = rules.trace = []
-    try:
-        sp, r, _ = model.step(state, joint, Replay(drawn, rng) if drawn else rng)
-    finally:
-        rules.trace = None
+    (sp, r, _), trace = model.rules.recorded(model.step, state, joint,
+                                             Replay(drawn, rng) if drawn else rng)
     return insert(trie, trace, [sp, r]), [sp, r], True
 
 

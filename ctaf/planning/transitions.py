@@ -1,7 +1,7 @@
 """Exact replay of sampled transitions from the random draws that decided them.
 
 The rules make every random draw through three helpers and can record them
-(``Rules.trace``), so one ``step`` of the mission model is a deterministic
+(``Rules.recorded``), so one ``step`` of the mission model is a deterministic
 function of its draws' discrete results (a crossing succeeds or not, which
 frontier neighbour, how many artifacts are found). A *draw trie* per (state,
 action) stores the steps sampled so far as paths of such results. To sample the
@@ -76,7 +76,7 @@ def replay(trie, rng) -> tuple[object | None, list]:
 
 
 def insert(trie, trace: list[tuple], outcome):
-    """``trie`` with the path of one recorded step (``Rules.trace``) ending at ``outcome``.
+    """``trie`` with the path of one recorded step (``Rules.recorded``) ending at ``outcome``.
 
     Raises:
         RuntimeError: the recorded draws disagree with the stored ones (a draw that
