@@ -57,9 +57,9 @@ def main(argv=None) -> int:
         if "pairs" not in runs["old"][0][world]:
             continue
         row = {}
-        for name in runs:
-            ratios = [r[world]["speedup"]["median"] for r in runs[name]]
-            rates = [r[world]["ctaf"]["iterations_per_s"] for r in runs[name]]
+        for name, done in runs.items():
+            ratios = [r[world]["speedup"]["median"] for r in done]
+            rates = [r[world]["ctaf"]["iterations_per_s"] for r in done]
             row[name] = {"speedup_median": statistics.median(ratios), "speedups": ratios,
                          "ctaf_iterations_per_s": rates}
         row["new_over_old_rate"] = statistics.median(

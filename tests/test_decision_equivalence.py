@@ -8,8 +8,8 @@ import importlib.util
 import json
 
 import pytest
-
 from conftest import REPO
+
 from ctaf.world.scenario import load_scenario
 
 DIGESTS = json.loads((REPO / "tests/data/decision_digests.json").read_text())

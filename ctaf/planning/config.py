@@ -217,7 +217,7 @@ class DPWConfig:
         """``max_time`` as a float (infinity when unset)."""
         return math.inf if self.max_time is None else float(self.max_time)
 
-    def for_team(self, n_robots: int, capacity: int) -> "DPWConfig":
+    def for_team(self, n_robots: int, capacity: int) -> DPWConfig:
         """This configuration for a team of ``n_robots`` with ``capacity`` supervisor
         slots: a large team's overrides moved into the plain fields, every override
         cleared, and ``goal_options`` decided (``on`` or ``off``). Resolving twice
@@ -241,7 +241,7 @@ class DPWConfig:
             return not self.is_large_team(n_robots, capacity)
         return self.goal_options == "on"
 
-    def with_options(self, **changes) -> "DPWConfig":
+    def with_options(self, **changes) -> DPWConfig:
         """A copy with some fields changed (``None`` values are ignored)."""
         return replace(self, **{k: v for k, v in changes.items() if v is not None})
 

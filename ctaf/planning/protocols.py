@@ -11,7 +11,8 @@ goal option. :class:`Sampler` is met by
 
 from __future__ import annotations
 
-from typing import Mapping, Protocol, Sequence, runtime_checkable
+from collections.abc import Mapping, Sequence
+from typing import Protocol, runtime_checkable
 
 
 @runtime_checkable

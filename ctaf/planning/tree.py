@@ -23,7 +23,7 @@ its sampled steps, :mod:`ctaf.planning.transitions`).
 
 from __future__ import annotations
 
-from typing import Callable, Hashable
+from collections.abc import Callable, Hashable
 
 STATE_FIELDS = ("s_state", "s_N", "s_children", "s_tried", "s_options", "s_space", "s_stage",
                 "s_open", "s_terminal", "s_first_step", "s_held")
@@ -116,7 +116,7 @@ class DPWTree:
             self.a_out_n[a][pos] += 1
         return spnode, new_node, pos
 
-    def reroot(self, new_root: int, keep_child: Callable[[object], bool]) -> "DPWTree":
+    def reroot(self, new_root: int, keep_child: Callable[[object], bool]) -> DPWTree:
         """The subtree under ``new_root`` as a new tree (renumbered, root 0).
 
         Root children whose joint action fails ``keep_child`` are pruned; the root's
