@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-_MISSING = object()
+MISSING = object()  # what ``Memo.table.get(key, MISSING)`` gives for a key not stored
 
 
 class Memo:
@@ -20,13 +20,18 @@ class Memo:
         self.table: dict = {}
 
     def get(self, key, compute, *args):
-        table = self.table
-        hit = table.get(key, _MISSING)
-        if hit is _MISSING:
-            if len(table) >= self.limit:
-                table.clear()
-            hit = table[key] = compute(*args)
+        hit = self.table.get(key, MISSING)
+        if hit is MISSING:
+            hit = self.store(key, compute(*args))
         return hit
+
+    def store(self, key, value):
+        """Keep ``value`` for ``key`` (after forgetting everything, past ``limit``)."""
+        table = self.table
+        if len(table) >= self.limit:
+            table.clear()
+        table[key] = value
+        return value
 
     def clear(self) -> None:
         self.table.clear()

@@ -50,7 +50,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ctaf.memo import Memo
+from ctaf.memo import MISSING, Memo
 from ctaf.mission.actions import (ACTION_NAMES, GUIDED, SEARCH_ACTION, STAY_ACTION, Action,
                                   JointAction)
 from ctaf.mission.model import MissionModel
@@ -407,7 +407,11 @@ class DPWPlanner:
         Memoized per root on what it reads (``potential_key``: many leaves differ only
         in their clock, tasks or score).
         """
-        return self._leaf_values.get(potential_key(self.model, state), self._leaf_value, state)
+        key = potential_key(self.model, state)
+        value = self._leaf_values.table.get(key, MISSING)  # Memo.get inlined: hot
+        if value is MISSING:
+            value = self._leaf_values.store(key, self._leaf_value(state))
+        return value
 
     def _leaf_value(self, state: MissionState) -> float:
         cfg = self.config

@@ -4,23 +4,28 @@ from __future__ import annotations
 
 from bisect import bisect_right
 
-from ctaf.memo import Memo
+from ctaf.memo import MISSING, Memo
 from ctaf.seeding import uniform_list
 
 
-class ModelMemo:
-    """A :class:`ctaf.memo.Memo` per model: emptied when the model changes."""
+class ModelMemo(Memo):
+    """A :class:`ctaf.memo.Memo` emptied when the model it is asked for changes."""
+
+    __slots__ = ("model",)
 
     def __init__(self, limit: int = 50_000):
-        self._memo = Memo(limit)
-        self._model = None
+        super().__init__(limit)
+        self.model = None
 
     def get(self, model, key, compute, *args):
         """``compute(*args)`` for ``key``, computed once per model."""
-        if self._model is not model:
-            self._memo.clear()
-            self._model = model
-        return self._memo.get(key, compute, *args)
+        if self.model is not model:
+            self.table.clear()
+            self.model = model
+        hit = self.table.get(key, MISSING)  # Memo.get inlined: the samplers' hot path
+        if hit is MISSING:
+            hit = self.store(key, compute(*args))
+        return hit
 
 
 def keep_weighted(items, cum, keep):
