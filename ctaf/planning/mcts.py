@@ -270,7 +270,8 @@ class DPWPlanner:
                                                tree.s_open)
         a_N, a_out = tree.a_N, tree.a_out
         wa, ws = self._wa, self._ws
-        fresh = self.outcomes.fresh
+        select_ucb, reuse_outcome, fresh = self._select_ucb, self._reuse_outcome, \
+            self.outcomes.fresh
         path: list[tuple[int, int, float]] = []  # (state node, action node, reward)
         while True:
             if s_terminal[snode]:
@@ -284,11 +285,11 @@ class DPWPlanner:
                 self._grow_tables(N)
             if len(s_children[snode]) <= wa[N] and s_open[snode]:
                 self._widen_actions(snode, rng)
-            a = self._select_ucb(s_children[snode], N)
+            a = select_ucb(s_children[snode], N)
             if len(a_out[a]) <= ws[a_N[a]]:
                 spnode, new_node, r = fresh(tree, snode, a, rng)
             else:
-                spnode, r = self._reuse_outcome(a, rng)
+                spnode, r = reuse_outcome(a, rng)
                 new_node = False
             path.append((snode, a, r))
             snode = spnode
@@ -471,6 +472,7 @@ class DPWPlanner:
         kind = cfg.rollout
         rollout_joint = self.sampler.rollout_joint
         outcomes = self.outcomes
+        step = outcomes.step
         total = 0.0
         disc = 1.0
         for _ in range(steps):
@@ -482,8 +484,7 @@ class DPWPlanner:
             elif model.is_terminal(state):
                 break
             else:  # the joint only goes to step
-                state, r = outcomes.step(state, rollout_joint(model, state, kind, rng, True),
-                                         rng)
+                state, r = step(state, rollout_joint(model, state, kind, rng, True), rng)
             if half_life is not None:
                 disc *= 0.5 ** ((state.time_s - before) / half_life)
             total += disc * r

@@ -44,6 +44,7 @@ class StepOutcomes:
 
     def __init__(self, model):
         self.model = model
+        self.is_terminal = model.is_terminal
         self.steps = 0
         self.replayed = 0
 
@@ -58,7 +59,7 @@ class StepOutcomes:
     def fresh(self, tree, snode, a, rng):
         sp, r, _ = self.model.step(tree.s_state[snode], tree.a_joint[a], rng)
         self.steps += 1
-        spnode, new_node, _ = tree.record_outcome(a, sp, r, self.model.is_terminal)
+        spnode, new_node, _ = tree.record_outcome(a, sp, r, self.is_terminal)
         return spnode, new_node, r
 
 
@@ -90,7 +91,7 @@ class ReplayOutcomes(StepOutcomes):
         found, drawn = replay(tree.a_trie[a], rng)
         if found is None:  # off the sampled paths: step, and add the path
             sp, r, trace = self._traced_step(tree.s_state[snode], tree.a_joint[a], drawn, rng)
-            spnode, new_node, pos = tree.record_outcome(a, sp, r, self.model.is_terminal)
+            spnode, new_node, pos = tree.record_outcome(a, sp, r, self.is_terminal)
             tree.a_trie[a] = insert(tree.a_trie[a], trace, [pos, r, sp])
             return spnode, new_node, r
         self.replayed += 1
@@ -99,7 +100,7 @@ class ReplayOutcomes(StepOutcomes):
             tree.a_out_n[a][pos] += 1
             return tree.a_out[a][pos], False, r
         # sampled by the leaf's rollout, not yet an outcome here
-        spnode, new_node, found[0] = tree.record_outcome(a, found[2], r, self.model.is_terminal)
+        spnode, new_node, found[0] = tree.record_outcome(a, found[2], r, self.is_terminal)
         return spnode, new_node, r
 
 
