@@ -123,15 +123,23 @@ def test_load_model_default_and_opt_in_prior(tmp_path):
         assert load_model().label == f"calibration {DEFAULT_CALIBRATION}"
 
 
+def _reference_only(doc):
+    """The shipped table without its robot-parameter axis entries."""
+    return {**doc, "entries": [e for e in doc["entries"] if not e.get("axis")]}
+
+
 def test_shipped_default_table_is_valid_and_complete():
     require(DEFAULT_CALIBRATION, "the shipped calibration table")
-    doc = cal.load(DEFAULT_CALIBRATION)
+    doc = _reference_only(cal.load(DEFAULT_CALIBRATION))
     pairs = {(e["proxy"], e["hazard"]) for e in doc["entries"]}
     proxies = {p for p, _ in pairs}
     assert {"wheeled", "flying"} <= proxies
+    from ctaf.physics.registry import proxy_class
     for proxy in proxies:
         for hazard in cal.HAZARD_NAMES:
-            assert (proxy, hazard) in pairs
+            unsupported = hazard in proxy_class(proxy).unsupported_hazards
+            assert ((proxy, hazard) in pairs) != unsupported
+            assert not unsupported or any(f"{proxy} x {hazard}" in n for n in doc["notes"])
     assert all(e["trials"] >= 40 for e in doc["entries"])
     for proxy in proxies:
         for hazard in ("stairs", "rubble", "shaft"):
@@ -151,7 +159,7 @@ def _shipped_entry(doc, proxy, hazard, x):
 
 def test_shipped_table_contrasts():
     require(DEFAULT_CALIBRATION, "the shipped calibration table")
-    doc = cal.load(DEFAULT_CALIBRATION)
+    doc = _reference_only(cal.load(DEFAULT_CALIBRATION))
     proxies = {e["proxy"] for e in doc["entries"]}
     stairs = sorted((e for e in doc["entries"] if e["proxy"] == "wheeled"
                      and e["hazard"] == "stairs"), key=lambda e: e["params"]["rise_m"])
@@ -169,7 +177,7 @@ def test_shipped_table_contrasts():
 
 def test_shipped_table_rubble_hurts_wheeled_more_than_legged():
     require(DEFAULT_CALIBRATION, "the shipped calibration table")
-    doc = cal.load(DEFAULT_CALIBRATION)
+    doc = _reference_only(cal.load(DEFAULT_CALIBRATION))
     rubble = {(e["proxy"], e["params"]["height_m"]): e["p"] for e in doc["entries"]
               if e["hazard"] == "rubble" and e["proxy"] in ("wheeled", "legged")}
     heights = sorted({h for _, h in rubble})
@@ -265,7 +273,8 @@ def test_killed_cli_run_resumes(tmp_path):
 
     out, log = tmp_path / "c.json", tmp_path / "c.trials.jsonl"
     cmd = [sys.executable, "-m", "ctaf.cli", "calibrate", "--proxies", "flying",
-           "--hazards", "passage", "--levels", "2", "--trials", "20", "--workers", "1",
+           "--hazards", "passage", "--levels", "2", "--trials", "20", "--axis-trials", "0",
+           "--workers", "1",
            "--out", str(out), "--log", str(log)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
@@ -304,3 +313,51 @@ def test_records_of_changed_proxy_code_are_not_reused(tmp_path):
         runner.run_entries(edited, tmp_path / "other.jsonl", workers=1)
     doc = {"provenance": {"proxy_sources": {"flying": "0" * 16}}}
     assert runner.source_changes(doc) and "flying" in runner.source_changes(doc)[0]
+
+
+def _abort_on_trial_one(entry, trial):
+    """A trial function whose worker dies on trial 1 of the first entry (os.abort)."""
+    import os
+    if trial == 1 and entry.params["width_m"] == 0.5:
+        os.abort()
+    return _REAL_RUN_ONE(entry, trial)
+
+
+_REAL_RUN_ONE = runner._run_one
+
+
+@pytest.mark.slow
+def test_a_dying_worker_errs_one_trial_the_rest_run_and_a_rerun_retries(tmp_path, monkeypatch):
+    entries = _small_entries(3)
+    # the workers import this module by name (sys.path is the parent's), so they abort too
+    monkeypatch.setattr(runner, "_run_one", _abort_on_trial_one)
+    log = tmp_path / "trials.jsonl"
+    st = runner.run_entries(entries, log, workers=2)
+    assert [(e["seed"], e["trial"]) for e in st.errors] == [(entries[0].seed, 1)]
+    assert "worker died" in st.errors[0]["error"]
+    assert st.ran == sum(e.trials for e in entries) - 1
+    with pytest.raises(runner.TrialErrors, match="a rerun retries them"):
+        st.raise_errors(log)
+    monkeypatch.setattr(runner, "_run_one", _REAL_RUN_ONE)
+    again = runner.run_entries(entries, log, workers=2)
+    assert (again.ran, again.errors) == (1, [])
+    fresh = tmp_path / "fresh.jsonl"
+    runner.run_entries(entries, fresh, workers=1)
+    assert runner.summarize(entries, log) == runner.summarize(entries, fresh)
+
+
+def test_a_trial_that_raises_is_logged_as_an_error_and_retried(tmp_path, monkeypatch):
+    from ctaf.physics import trial
+    entries = _small_entries(2)
+    real = trial.run_trial
+
+    def flaky(proxy, hazard, params, seed, i, **kw):
+        if i == 0 and params == entries[1].params:
+            raise RuntimeError("pybullet said no")
+        return real(proxy, hazard, params, seed, i, **kw)
+    monkeypatch.setattr(trial, "run_trial", flaky)
+    log = tmp_path / "t.jsonl"
+    st = runner.run_entries(entries, log, workers=1)
+    assert len(st.errors) == 1 and "pybullet said no" in st.errors[0]["traceback"]
+    monkeypatch.setattr(trial, "run_trial", real)
+    assert runner.run_entries(entries, log, workers=1).ran == 1

@@ -29,15 +29,17 @@ import time
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
 from ctaf.capability import calibration as cal
+from ctaf.errors import TrialErrors
 from ctaf.physics.registry import PROXIES, ProxyUnavailable, default_capability, proxy_class
 from ctaf.terrain.levels import HAZARDS, LEVEL_SPECS, levels
 
 LOG_FORMAT = 1
+ERROR = "error"  # the outcome of a trial that raised or whose worker died
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,7 @@ class Entry:
     seed: int
     trials: int
     source: str = ""
+    axis: str | None = None   # the robot parameter an axis entry varies
 
     @property
     def key(self) -> str:
@@ -87,8 +90,13 @@ def entry_seed(root_seed: int, key: str) -> int:
 
 
 def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
-         seed: int) -> list[Entry]:
-    """The entries of a calibration: every proxy x hazard x level.
+         seed: int, axis_trials: int = 0) -> list[Entry]:
+    """The entries of a calibration: every proxy x hazard x level, then the axes.
+
+    With ``axis_trials`` > 0, each robot parameter of a proxy (``Proxy.parameters``)
+    adds, for each of its hazards among ``hazards``, an entry of ``axis_trials``
+    trials per (parameter level, hazard value of that axis); the other capability
+    values stay the reference robot's.
 
     Raises:
         ProxyUnavailable: a proxy cannot be imported (e.g. legged not written yet).
@@ -98,26 +106,100 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
     for proxy in proxies:
         source = proxy_source(proxy)
         capability = default_capability(proxy)
+        skip = proxy_class(proxy).unsupported_hazards
         for hazard in hazards:
             if hazard not in LEVEL_SPECS:
                 raise ValueError(f"unknown hazard {hazard!r}")
+            if hazard in skip:
+                continue
             for params in levels(hazard, k):
                 key = entry_key(proxy, hazard, params, capability)
                 out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
                                  trials, source))
+        if axis_trials > 0:
+            out += _axis_entries(proxy, [h for h in hazards], axis_trials, seed, source)
     return out
 
 
+def _axis_entries(proxy: str, hazards: list[str], trials: int, seed: int,
+                  source: str) -> list[Entry]:
+    out = []
+    for name, spec in sorted(proxy_class(proxy).parameters.items()):
+        for hazard, values in sorted(spec.axes.items()):
+            if hazard not in hazards:
+                continue
+            level = LEVEL_SPECS[hazard]
+            for y in spec.levels:
+                capability = {**default_capability(proxy), name: float(y)}
+                for x in values:
+                    params = {**level.fixed, level.parameter: float(x)}
+                    key = entry_key(proxy, hazard, params, capability)
+                    out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
+                                     trials, source, name))
+    return out
+
+
+def _record(entry: Entry, trial: int, **result: Any) -> dict[str, Any]:
+    return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
+            "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
+            "seed": entry.seed, "trial": trial, "source": proxy_source(entry.proxy), **result}
+
+
 def _run_one(entry: Entry, trial: int) -> dict[str, Any]:
+    """One trial's log record; a trial that raises gives an ``error`` record."""
     from ctaf.physics.trial import run_trial
 
     t0 = time.perf_counter()
-    res = run_trial(entry.proxy, entry.hazard, entry.params, entry.seed, trial,
-                    capability=entry.capability)
-    return {"log_format": LOG_FORMAT, "key": entry.key, "proxy": entry.proxy,
-            "hazard": entry.hazard, "params": entry.params, "capability": entry.capability,
-            "seed": entry.seed, "trial": trial, "source": proxy_source(entry.proxy), **res,
-            "wall_s": round(time.perf_counter() - t0, 4)}
+    try:
+        res = run_trial(entry.proxy, entry.hazard, entry.params, entry.seed, trial,
+                        capability=entry.capability)
+    except Exception as exc:  # recorded with its seed; a rerun retries it
+        import traceback
+        return _record(entry, trial, outcome=ERROR, error=f"{type(exc).__name__}: {exc}",
+                       traceback=traceback.format_exc())
+    return _record(entry, trial, **res, wall_s=round(time.perf_counter() - t0, 4))
+
+
+def _run_isolated(entry: Entry, trial: int) -> dict[str, Any]:
+    """Run one trial in a fresh process of its own; if that process dies, an error record."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        try:
+            return pool.submit(_run_one, entry, trial).result()
+        except BrokenProcessPool as exc:
+            return _record(entry, trial, outcome=ERROR, error=f"worker died: {exc}")
+
+
+def _parallel_records(todo: list[tuple[Entry, int]], workers: int) -> Iterator[dict[str, Any]]:
+    """Records of ``todo`` from a loky pool, as they finish.
+
+    When a worker dies (a crash inside pybullet, ``os.abort``), the pool stops: the
+    trials that were in flight are among the first ``2 * workers`` unfinished ones
+    (the pool dispatches in order, two per worker ahead). Those are rerun one by one
+    in a process each, so the one that kills its process is recorded as an error,
+    and the pool resumes with the rest.
+    """
+    from joblib import Parallel, delayed
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+
+    remaining = list(todo)
+    while remaining:
+        finished: set[tuple[str, int]] = set()
+        try:
+            for rec in Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered",
+                                batch_size=1, pre_dispatch="2*n_jobs")(
+                    delayed(_run_one)(e, i) for e, i in remaining):
+                finished.add((rec["key"], rec["trial"]))
+                yield rec
+            return
+        except TerminatedWorkerError:
+            remaining = [(e, i) for e, i in remaining if (e.key, i) not in finished]
+            suspects, remaining = remaining[:2 * workers], remaining[2 * workers:]
+            for e, i in suspects:
+                yield _run_isolated(e, i)
 
 
 def read_log(path: str | Path) -> dict[tuple[str, int, int], dict[str, Any]]:
@@ -138,7 +220,8 @@ def read_log(path: str | Path) -> dict[tuple[str, int, int], dict[str, Any]]:
                 rec = json.loads(line)
                 k = (rec["key"] + "#" + rec.get("source", ""), int(rec["seed"]),
                      int(rec["trial"]))
-                rec["outcome"]
+                if rec["outcome"] == ERROR:
+                    continue  # errored: retried by a rerun
             except (json.JSONDecodeError, KeyError, TypeError, ValueError):
                 continue  # torn or foreign line
             done.setdefault(k, rec)
@@ -154,6 +237,12 @@ class RunStats:
     ran: int = 0
     wall_s: float = 0.0
     trial_wall_s: list[float] = field(default_factory=list)
+    errors: list[dict[str, Any]] = field(default_factory=list)  # errored trials' records
+
+    def raise_errors(self, log_path: str | Path) -> None:
+        """Raise :class:`TrialErrors` if any trial errored (after the others ran)."""
+        if self.errors:
+            raise TrialErrors(self.errors, str(log_path))
 
 
 def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
@@ -195,11 +284,7 @@ def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
         if workers <= 1 or len(todo) <= 1:
             results = (_run_one(e, i) for e, i in todo)
         else:
-            from joblib import Parallel, delayed
-
-            results = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered",
-                               batch_size=1, pre_dispatch="2*n_jobs")(
-                delayed(_run_one)(e, i) for e, i in todo)
+            results = _parallel_records(todo, workers)
         planned = {e.proxy: e.source for e in entries}
         for rec in results:
             fh.write(json.dumps(rec, sort_keys=True) + "\n")
@@ -207,8 +292,11 @@ def run_entries(entries: list[Entry], log_path: str | Path, workers: int = 1,
             if rec["source"] != planned[rec["proxy"]]:
                 raise RuntimeError(f"{rec['proxy']} proxy source changed during the run "
                                    f"({planned[rec['proxy']]} -> {rec['source']}); rerun")
-            st.ran += 1
-            st.trial_wall_s.append(rec["wall_s"])
+            if rec["outcome"] == ERROR:
+                st.errors.append(rec)
+            else:
+                st.ran += 1
+                st.trial_wall_s.append(rec["wall_s"])
             bar.update(1)
             if on_result is not None:
                 on_result(rec)
@@ -246,7 +334,7 @@ def summarize(entries: list[Entry], log_path: str | Path) -> list[dict[str, Any]
                                    f"from {log_path}")
             outcomes.append(rec["outcome"])
         out.append(cal.summarize_entry(e.proxy, e.hazard, e.params, e.capability, e.seed,
-                                       outcomes))
+                                       outcomes, e.axis))
     return out
 
 
@@ -270,21 +358,49 @@ def provenance(seed: int, command: str | None = None, **extra: Any) -> dict[str,
 def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed: int,
               out: str | Path, log_path: str | Path, workers: int = 1,
               progress: bool | None = None, record_dir: str | Path | None = None,
-              command: str | None = None) -> tuple[dict[str, Any], RunStats]:
-    """Run (or resume) a calibration and write the table to ``out``."""
-    entries = plan(proxies, hazards, k, trials, seed)
-    st = run_entries(entries, log_path, workers, progress)
-    summary = summarize(entries, log_path)
+              command: str | None = None, axis_trials: int = 0,
+              reuse: dict[str, Any] | None = None) -> tuple[dict[str, Any], RunStats]:
+    """Run (or resume) a calibration and write the table to ``out``.
+
+    ``reuse``: a validated calibration document; planned entries it holds (same
+    key, seed and trial count) are copied from it instead of run, and the table
+    notes how many and from which commit (``calibration verify`` reruns them).
+    """
+    entries = plan(proxies, hazards, k, trials, seed, axis_trials)
+    kept = _reusable(entries, reuse)
+    todo = [e for e in entries if (e.key, e.seed, e.trials) not in kept]
+    st = run_entries(todo, log_path, workers, progress)
+    st.raise_errors(log_path)
+    summary = summarize(todo, log_path) + [
+        {**kept[(e.key, e.seed, e.trials)]} for e in entries if (e.key, e.seed, e.trials) in kept]
     missing = [p for p in PROXIES if p not in proxies]
     notes = [f"proxy {p} not calibrated in this file" for p in missing]
+    notes += [f"{p} x {h} not calibrated: {why}" for p in proxies
+              for h, why in sorted(proxy_class(p).unsupported_hazards.items()) if h in hazards]
+    if kept:
+        notes.append(f"{len(kept)} entries copied from a table of commit "
+                     f"{reuse['provenance'].get('git_commit')} (its proxy sources "
+                     f"{reuse['provenance'].get('proxy_sources')}), not rerun")
     sources = {p: proxy_source(p) for p in proxies}
     doc = cal.make_table(summary, provenance(seed, command, levels=k, trials_per_entry=trials,
+                                             axis_trials_per_entry=axis_trials,
                                              trial_log=str(log_path), workers=workers,
                                              proxy_sources=sources), notes)
     cal.save(doc, out)
     if record_dir is not None:
         record(entries, record_dir)
     return doc, st
+
+
+def _reusable(entries: list[Entry], doc: dict[str, Any] | None
+              ) -> dict[tuple[str, int, int], dict[str, Any]]:
+    """Entries of ``doc`` matching a planned entry, by (key, seed, trials)."""
+    if not doc:
+        return {}
+    have = {(entry_key(e["proxy"], e["hazard"], e["params"], e["capability"]), e["seed"],
+             e["trials"]): e for e in doc["entries"]}
+    return {(e.key, e.seed, e.trials): have[(e.key, e.seed, e.trials)] for e in entries
+            if (e.key, e.seed, e.trials) in have}
 
 
 def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
@@ -296,6 +412,8 @@ def record(entries: list[Entry], out_dir: str | Path) -> list[Path]:
 
     groups: dict[tuple[str, str], list[Entry]] = {}
     for e in entries:
+        if e.axis:
+            continue
         groups.setdefault((e.proxy, e.hazard), []).append(e)
     paths = []
     for (proxy, hazard), group in groups.items():
@@ -355,10 +473,11 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
     for i in items:
         e = doc["entries"][i]
         chosen.append(Entry(e["proxy"], e["hazard"], dict(e["params"]), dict(e["capability"]),
-                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"])))
+                            int(e["seed"]), int(e["trials"]), proxy_source(e["proxy"]),
+                            e.get("axis")))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "verify.jsonl"
-        run_entries(chosen, log, workers, progress)
+        run_entries(chosen, log, workers, progress).raise_errors(log)
         got = summarize(chosen, log)
     rows = []
     for i, g in zip(items, got):
@@ -368,9 +487,10 @@ def verify(doc: dict[str, Any], sample: int | None = None, workers: int = 1,
         exp = {k: v for k, v in exp.items() if v}
         obs = {k: v for k, v in obs.items() if v}
         rows.append({"proxy": e["proxy"], "hazard": e["hazard"], "params": e["params"],
+                     "axis": {e["axis"]: e["capability"][e["axis"]]} if e.get("axis") else {},
                      "expected": exp, "got": obs, "match": exp == obs})
     return rows
 
 
-__all__ = ["Entry", "plan", "run_entries", "summarize", "calibrate", "verify", "record",
+__all__ = ["Entry", "TrialErrors", "plan", "run_entries", "summarize", "calibrate", "verify", "record",
            "read_log", "entry_key", "entry_seed", "provenance", "ProxyUnavailable", "HAZARDS"]
