@@ -1,6 +1,8 @@
 """The planner's decisions are unchanged by refactors: event-log digests of a few mcts
-episodes against digests recorded at the base revision (tests/data/decision_digests.json,
-written by benchmarks/decision_equivalence.py; that script compares 200 + 24 episodes)."""
+episodes against digests recorded at a revision before the refactor
+(tests/data/decision_digests.json, written by benchmarks/decision_equivalence.py, which
+compares 200 + 24 episodes). A change of the rules or of the calibration changes the
+decisions legitimately: then record the digests again from that revision."""
 
 from __future__ import annotations
 
