@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import copy
 
+from ctaf.memo import Memo
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import MOBILE, MissionState
+from ctaf.planning.protocols import ModelWrapper
 
 
 def known_adjacency(model: MissionModel, visited: int):
@@ -46,10 +48,7 @@ def restricted_model(model: MissionModel, visited: int) -> MissionModel:
     """
     adjacency = known_adjacency(model, visited)
     rules = copy.copy(model.rules)
-    rules.map = copy.copy(model.rules.map)
-    rules.map.adjacency = adjacency
-    rules.map.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in adjacency)
-    rules.map._known_cache = {}  # never share the truth map's memos
+    rules.map = model.rules.map.with_adjacency(adjacency)  # with memos of its own
     rules.fresh_memos()
     rules.adjacency = adjacency
     view = copy.copy(model)
@@ -63,25 +62,22 @@ class BeliefModels:
     def __init__(self, model: MissionModel, restrict: bool = True):
         self.model = model
         self.restrict = restrict
-        self._cache: dict[int, MissionModel] = {}
+        self._views = Memo()  # keyed by the visited mask
 
     def __call__(self, visited: int) -> MissionModel:
         if not self.restrict:
             return self.model
-        view = self._cache.get(visited)
-        if view is None:
-            view = self._cache[visited] = restricted_model(self.model, visited)
-        return view
+        return self._views.get(visited, restricted_model, self.model, visited)
 
 
-class FrontierPrior:
+class FrontierPrior(ModelWrapper):
     """A generative model that also pays ``value`` per robot reaching a new sector.
 
     Reaching a frontier sector reveals its passages, and what lies past them is
     unknown to the belief; the prior values that at ``value`` per robot arriving in a
     sector no robot had visited, paid in the step of the arrival: each robot there
     can push on past it (two arriving together are paid twice; counting sectors
-    instead measured worse, docs/planner.md). With ``safe_entry`` it pays only a
+    instead measured worse, docs/planner-history.md). With ``safe_entry`` it pays only a
     robot that could have entered the sector on its own with at least that success
     (:meth:`safe_for`), so the prior never pays a robot to gamble on a risky
     crossing. The bonus depends on the step's outcome only, so draw-trie replay stays
@@ -90,19 +86,18 @@ class FrontierPrior:
     """
 
     def __init__(self, model, value: float, safe_entry: float = 0.0):
-        self.model = model
+        super().__init__(model)
         self.value = value
-        self.rules = model.rules
-        self.n_robots = model.n_robots
-        self.capacity = model.capacity
         self.safe_entry = safe_entry
-        self._safe: dict = {}
+        self._safe = Memo()  # keyed (robot, sector): the map is the wrapped model's
 
     def __getattr__(self, name):
-        return getattr(self.model, name)
+        if name == "unwrapped":  # not set yet (a copy being built)
+            raise AttributeError(name)
+        return getattr(self.unwrapped, name)
 
     def step(self, state, action, rng):
-        sp, r, info = self.model.step(state, action, rng)
+        sp, r, info = self.unwrapped.step(state, action, rng)
         new = sp.visited & ~state.visited
         if new:  # per robot arriving where no robot had been (and entering it safely)
             safe = self.safe_for if self.safe_entry else None
@@ -114,13 +109,11 @@ class FrontierPrior:
     def safe_for(self, i: int, k: int) -> bool:
         """Whether robot ``i`` has a passage into sector ``k``, among those the wrapped
         model knows, at least ``safe_entry`` safe on its own."""
-        key = (i, k)
-        out = self._safe.get(key)
-        if out is None:
-            p = self.rules.p_cross[i]
-            out = self._safe[key] = any(p[e][0] >= self.safe_entry
-                                        for _, e in self.rules.adjacency[k])
-        return out
+        return self._safe.get((i, k), self._safe_entry, i, k)
+
+    def _safe_entry(self, i: int, k: int) -> bool:
+        p = self.rules.p_cross[i]
+        return any(p[e][0] >= self.safe_entry for _, e in self.rules.adjacency[k])
 
 
 def unlocated_per_frontier(model: MissionModel, state: MissionState) -> float:
@@ -148,7 +141,7 @@ def frontier_value_from_count(model: MissionModel, state: MissionState) -> float
 
     Late in a mission a sector first reached leads to little that can still be found
     and brought home; unfaded, the prior drew carriers out to the frontier instead
-    (final_event_07, docs/planner.md).
+    (final_event_07, docs/planner-history.md).
     """
     limit = model.rules.time_limit
     left = max(0.0, limit - state.time_s)
