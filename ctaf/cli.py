@@ -36,15 +36,21 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_terrain_build)
 
     p = sub.add_parser("calibrate", help="run physics trials and write a calibration table")
-    p.add_argument("--proxies", default="wheeled,legged,flying")
+    p.add_argument("--proxies", help="built-in proxies (default wheeled,legged,flying)")
+    p.add_argument("--robot", metavar="FILE", help="calibrate the robot of a robot file "
+                   "(docs/calibration.md) instead of the built-in proxies")
+    p.add_argument("--base", metavar="PATH", help="with --robot: the table whose other robot "
+                   "types are copied (default: the shipped calibration)")
     p.add_argument("--hazards", default="stairs,rubble,shaft,passage,slope")
     p.add_argument("--levels", type=_phys_int(2), default=5, help="levels per hazard")
     p.add_argument("--trials", type=_phys_int(1), default=40, help="trials per entry")
-    p.add_argument("--axis-trials", type=_phys_int(0), default=20,
-                   help="trials per robot-parameter axis cell (0: reference robots only)")
+    p.add_argument("--axis-trials", type=_phys_int(0),
+                   help="trials per robot-parameter axis cell (default 20; 0: reference "
+                        "robots only)")
     p.add_argument("--workers", type=_phys_int(1), default=2)
     p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--out", default="calibration/default.json")
+    p.add_argument("--out", help="table to write (default calibration/default.json, "
+                   "with --robot calibration/NAME.json)")
     p.add_argument("--log", help="trial log JSONL (default: OUT with .trials.jsonl)")
     p.add_argument("--record", metavar="DIR", help="save a GIF of one trial per proxy x hazard")
     p.add_argument("--reuse", metavar="FILE",
@@ -101,7 +107,14 @@ def _calibrate(args) -> int:
     from ctaf.physics.registry import PROXIES, ProxyUnavailable
     from ctaf.physics.runner import calibrate
     from ctaf.terrain.levels import HAZARDS
-    proxies = _phys_list(args.proxies, PROXIES, "--proxies")
+    if args.robot:
+        from ctaf.robot_command import calibrate_robot_command
+        return calibrate_robot_command(args, _phys_list(args.hazards, HAZARDS, "--hazards"))
+    if args.base:
+        raise InputError("argument", "--base", "only with --robot")
+    args.out = args.out or "calibration/default.json"
+    args.axis_trials = 20 if args.axis_trials is None else args.axis_trials
+    proxies = _phys_list(args.proxies or ",".join(PROXIES), PROXIES, "--proxies")
     hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
     log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
     reuse = load(args.reuse) if args.reuse else None
@@ -398,8 +411,7 @@ def _mcts_options(args) -> dict:
     Every key is a :class:`ctaf.planning.config.DPWConfig` field; it is checked by
     building the policy once, so a bad key or value is one line and exit code 2.
     """
-    from ctaf.planning.config import DPWConfig
-    from ctaf.planning.registry import make_policy
+    from ctaf.planning.registry import make_policy, parse_mcts_option
     options = {}
     for key in ("iterations", "depth", "max_time"):
         if getattr(args, key, None) is not None:
@@ -408,33 +420,13 @@ def _mcts_options(args) -> dict:
         key, sep, text = item.partition("=")
         if not sep or not key:
             raise InputError("argument", "--mcts", f"expected KEY=VALUE, got {item!r}")
-        value: object = text
-        if text.lower() in ("true", "false"):
-            value = text.lower() == "true"
-        else:
-            for kind in (int, float):
-                try:
-                    value = kind(text)
-                    break
-                except ValueError:
-                    pass
         key = key.strip().replace("-", "_")
-        field = DPWConfig.__dataclass_fields__.get(key)
-        kind = str(field.type) if field is not None else ""  # e.g. "float | None"
-        if "None" in kind and text.lower() == "none":
-            value = None
-        elif "bool" in kind:
-            if not isinstance(value, bool):
-                raise InputError("argument", "--mcts", f"{key} must be true or false, "
-                                 f"got {text!r}")
-        elif "int" in kind or "float" in kind:
-            if not isinstance(value, (int, float)) or isinstance(value, bool):
-                raise InputError("argument", "--mcts", f"{key} must be a number, got {text!r}")
-            if "float" not in kind and not isinstance(value, int):
-                raise InputError("argument", "--mcts", f"{key} must be an integer, "
-                                 f"got {text!r}")
-            if isinstance(value, float) and not math.isfinite(value):
-                raise InputError("argument", "--mcts", f"{key} must be finite, got {text!r}")
+        try:
+            value = parse_mcts_option(key, text)
+        except ValueError as exc:
+            raise InputError("argument", "--mcts", str(exc)) from None
+        if isinstance(value, float) and not math.isfinite(value):
+            raise InputError("argument", "--mcts", f"{key} must be finite, got {text!r}")
         options[key] = value
     try:
         make_policy("mcts", **options)
@@ -523,6 +515,9 @@ def _scenario_check(args) -> int:
     print(f"base       {s.sectors[s.base_sector].id}; comms model {s.comms.model}")
     shown = ", ".join(vo) if len(vo) <= 30 else ", ".join(vo[:30]) + ", ..."
     print(f"in comms   {len(vo)}/{len(s.sectors)} sectors (V_o): {shown}")
+    if s.comms.relays:
+        print(f"relays     {len(s.comms.relays)} fixed: "
+              + ", ".join(s.sectors[i].id for i in s.comms.relays))
     homing = f"{s.homing_margin:g} x the way home" if s.homing_margin else "off"
     print(f"events     {len(s.events)}; time limit {s.time_limit_s:g} s; "
           f"supervisor capacity {s.supervisor_capacity}; homing {homing}")

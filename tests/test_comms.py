@@ -78,13 +78,14 @@ def test_outage_shrinks_coverage(urban):
 
 def _all_pairs_tables(model: CommsModel, condition: int):
     """The reference: every pair tested, as the link tables were first computed."""
-    factor, cut = model.conditions[condition]
+    factor, cut, _relays = model.conditions[condition]
     masks = [0] * model.n
     for i in range(model.n):
         if i in cut:
             continue
         for j in range(i + 1, model.n):
-            if j not in cut and model._linked(i, model._positions[i], j, model._positions[j], factor):
+            if j not in cut and model._geometric_link(model._positions[i], model._positions[j],
+                                                      factor):
                 masks[i] |= 1 << j
                 masks[j] |= 1 << i
         masks[i] |= 1 << i

@@ -14,7 +14,11 @@ count and seed, and a ``[grid]`` of parameters to vary::
     "comms.range_m" = [20.0, 40.0, 60.0]
     "robots.perception" = [0.6, 0.9]
 
-Grid keys: ``team`` (a --team spec), ``comms.range_m``, ``supervisor.capacity``,
+Grid keys: ``team`` (a --team spec), ``comms.range_m`` (geometric comms only),
+``comms.fading_exponent`` and ``comms.max_visibility_cost`` (SubT comms only),
+``comms.coverage`` (a target share of sectors in radio range, in (0, 1], reached by
+placing fixed relays: :mod:`ctaf.world.coverage`; the share reached is reported in
+the ``comms_coverage`` column of every sweep), ``supervisor.capacity``,
 ``supervisor.command_time_s``,
 ``mission.time_limit_s``, ``detection.search_probability``,
 ``detection.pass_probability`` and ``robots.<capability>`` (set on every robot;
@@ -38,6 +42,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -47,11 +52,24 @@ from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
 from ctaf.physics.parameters import override_problem
 from ctaf.validation import check_limit, read_toml, safe_name
-from ctaf.world.scenario import FIELD_RULES, Scenario, check_field, load_scenario, with_events
+from ctaf.world.coverage import coverage_share, with_coverage
+from ctaf.world.scenario import (
+    FIELD_RULES,
+    Scenario,
+    check_field,
+    comms_field_unused,
+    load_scenario,
+    with_events,
+)
 
 FORMAT = "ctaf-sweep/1"
 POLICIES = ("naive", "supervision", "random", "mcts")
-SCALAR_KEYS = {key: kind for key, (kind, _) in FIELD_RULES.items()}
+# the scenario's rules, plus the comms keys only a sweep sets (a coverage target in (0, 1])
+GRID_RULES = {**FIELD_RULES,
+              "comms.coverage": (float, {"positive": True, "unit_interval": True}),
+              "comms.fading_exponent": (float, {"nonnegative": True}),
+              "comms.max_visibility_cost": (float, {"nonnegative": True})}
+SCALAR_KEYS = {key: kind for key, (kind, _) in GRID_RULES.items()}
 CAPABILITY_KEYS = sorted({k for caps in DEFAULT_CAPABILITIES.values() for k in caps})
 
 
@@ -96,7 +114,7 @@ def load_sweep(path: str | Path) -> dict:
         elif key in SCALAR_KEYS or (key.startswith("robots.")
                                     and key[7:] in CAPABILITY_KEYS):
             for i, v in enumerate(values):  # the scenario's own rule for this field
-                check_field(src, f"{field}[{i}]", key, v)
+                check_field(src, f"{field}[{i}]", key, v, GRID_RULES)
         else:
             raise InputError(src, field, "unknown grid parameter (known: team, "
                              + ", ".join(SCALAR_KEYS) + ", robots.<capability>)")
@@ -124,8 +142,13 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
     if "team" in point:
         scenario = team_scenario(scenario, point["team"])
     for key, value in point.items():
-        if key == "comms.range_m":
-            scenario = replace(scenario, comms=replace(scenario.comms, range_m=float(value)))
+        if key.startswith("comms."):
+            unused = comms_field_unused(scenario.comms.model, key[6:])
+            if unused:
+                raise InputError(source, f"grid.{key}", unused)
+        if key in ("comms.range_m", "comms.fading_exponent", "comms.max_visibility_cost"):
+            scenario = replace(scenario, comms=replace(scenario.comms,
+                                                       **{key[6:]: float(value)}))
         elif key == "supervisor.capacity":
             scenario = replace(scenario, supervisor_capacity=int(value))
         elif key == "supervisor.command_time_s":
@@ -145,7 +168,26 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
             robots = tuple(replace(r, capability=r.capability.with_params(**{name: value}))
                            for r in scenario.robots)
             scenario = replace(scenario, robots=robots)
+    if "comms.coverage" in point:  # after the other comms settings it builds on
+        scenario = _placed_for_coverage(scenario, float(point["comms.coverage"]))
     return scenario
+
+
+def _placed_for_coverage(scenario: Scenario, target: float) -> Scenario:
+    """The scenario with relays placed for a coverage target; one line if it is missed."""
+    key = (scenario.comms, scenario.sectors, scenario.passages, scenario.base_sector,
+           scenario.base_position, target)  # all the placement depends on
+    if key not in _PLACEMENTS:
+        placed, reached = with_coverage(scenario, target)
+        _PLACEMENTS[key] = (placed.comms, reached)
+    comms, reached = _PLACEMENTS[key]
+    if abs(reached - target) > 1.0 / len(scenario.sectors) + 1e-9:
+        warnings.warn(f"comms.coverage = {target:g}: reached {reached:.3f} "
+                      f"({len(comms.relays)} relays)")
+    return replace(scenario, comms=comms)
+
+
+_PLACEMENTS: dict[tuple, tuple] = {}  # relay placements already made in this process
 
 
 def point_id(point: dict) -> str:
@@ -188,14 +230,15 @@ def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
                                 store=out / "points" / f"{pid}.jsonl", progress=progress,
                                 backend=backend)
             stats = summarize(rows)
-            summary_rows.append({"point": pid, **point, "policy": policy, **{
+            summary_rows.append({"point": pid, **point, "policy": policy,
+                                 "comms_coverage": round(coverage_share(scenario), 4), **{
                 f"{m}_{k}": (v["mean"] if k == "mean" else v["ci95"][0 if k == "lo" else 1])
                 for m, v in stats.items() for k in ("mean", "lo", "hi")}, "_stats": stats})
     keys = list(spec["grid"])
-    headers = keys + ["policy", "reward", "robot_failures", "mission_time_s",
-                      "explored_fraction"]
-    body = [[r.get(k, "") for k in keys] + [r["policy"]] +
-            [fmt_ci(r["_stats"][m]) for m in headers[len(keys) + 1:]] for r in summary_rows]
+    metrics = ["reward", "robot_failures", "mission_time_s", "explored_fraction"]
+    headers = keys + ["policy", "comms_coverage"] + metrics
+    body = [[r.get(k, "") for k in keys] + [r["policy"], f"{r['comms_coverage']:.3f}"] +
+            [fmt_ci(r["_stats"][m]) for m in metrics] for r in summary_rows]
     table = format_table(headers, body)
     (out / "summary.md").write_text(format_table(headers, body, markdown=True) + "\n")
     flat_keys = [k for k in summary_rows[0] if k != "_stats"]
@@ -204,6 +247,10 @@ def run_sweep(spec: dict, out_dir: str | Path, workers: int = 1,
         {**spec, "events": list(spec.get("events") or []) + list(events)}, indent=2))
     if keys:
         plot_sweep(summary_rows, keys, out / "summary.png", spec["name"])
+    if "comms.coverage" in keys:
+        from ctaf.experiments.coverage_figure import write_coverage_outputs
+        table += "\n\n" + write_coverage_outputs(summary_rows, keys, out, spec["name"],
+                                                 scenarios[0][1].total_artifacts_expected)
     for r in summary_rows:
         r.pop("_stats")
     return table, summary_rows

@@ -4,27 +4,27 @@ from __future__ import annotations
 
 from bisect import bisect_right
 
+from ctaf.memo import MISSING, Memo
 from ctaf.seeding import uniform_list
 
 
-class ModelMemo:
-    """Results memoized per model: the cache is dropped when the model changes or
-    when it grows past ``limit`` entries."""
+class ModelMemo(Memo):
+    """A :class:`ctaf.memo.Memo` emptied when the model it is asked for changes."""
+
+    __slots__ = ("model",)
 
     def __init__(self, limit: int = 50_000):
-        self.limit = limit
-        self._cache: dict = {}
-        self._model = None
+        super().__init__(limit)
+        self.model = None
 
     def get(self, model, key, compute, *args):
         """``compute(*args)`` for ``key``, computed once per model."""
-        cache = self._cache
-        if self._model is not model or len(cache) > self.limit:
-            cache.clear()
-            self._model = model
-        hit = cache.get(key)
-        if hit is None:
-            hit = cache[key] = compute(*args)
+        if self.model is not model:
+            self.table.clear()
+            self.model = model
+        hit = self.table.get(key, MISSING)  # Memo.get inlined: the samplers' hot path
+        if hit is MISSING:
+            hit = self.store(key, compute(*args))
         return hit
 
 
