@@ -143,14 +143,18 @@ def read_text(path: str | Path, what: str = "file") -> str:
 
 def read_toml(path: str | Path, what: str = "file") -> dict:
     """Parse a TOML file (see :func:`read_text`); nesting is bounded."""
-    text = read_text(path, what)
+    return loads_toml(read_text(path, what), str(path))
+
+
+def loads_toml(text: str, source: str) -> dict:
+    """Parse TOML ``text`` read from ``source``; nesting is bounded."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(path), "toml", f"not valid TOML ({_one_line(exc)})") from None
+        raise InputError(source, "toml", f"not valid TOML ({_one_line(exc)})") from None
     except RecursionError:
-        raise InputError(str(path), "toml", "nested too deeply") from None
-    check_depth(data, str(path))
+        raise InputError(source, "toml", "nested too deeply") from None
+    check_depth(data, source)
     return data
 
 

@@ -116,7 +116,7 @@ def test_a_urdf_pybullet_cannot_load_exits_2(tmp_path, capsys):
 
 def test_missing_robot_file_and_flag_conflicts_exit_2(tmp_path, capsys):
     assert cli.main(["calibrate", "--robot", str(tmp_path / "none.toml")]) == 2
-    assert capsys.readouterr().err.strip() == f"{tmp_path / 'none.toml'}: (file): no such file"
+    assert capsys.readouterr().err.strip() == f"{tmp_path / 'none.toml'}: file: no such file (robot file)"
     assert cli.main(["calibrate", "--robot", str(RACECAR), "--proxies", "wheeled"]) == 2
     assert capsys.readouterr().err.strip().startswith("argument: --proxies: not with --robot")
     assert cli.main(["calibrate", "--base", "calibration/default.json"]) == 2

@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,11 +28,7 @@ from ctaf.physics.legged import LEGS, LeggedBody, LeggedProxy
 from ctaf.physics.pb import p, pybullet_data
 from ctaf.physics.quiet import quiet
 from ctaf.physics.wheeled import WheeledBody, WheeledProxy
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ctaf.validation import loads_toml, read_text
 
 CONTROLLERS = {"wheeled": WheeledProxy, "legged": LeggedProxy}
 PYBULLET_DATA = "pybullet_data:"
@@ -75,16 +70,8 @@ class RobotFile:
 def load_robot(path: str | Path) -> RobotFile:
     """Read, check and measure the robot file at ``path``."""
     src = str(path)
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise InputError(src, "(file)", "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(src, "(file)", f"cannot read ({exc})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(src, "toml", f"not valid TOML ({exc})") from None
+    text = read_text(path, "robot file")
+    data = loads_toml(text, src)
     for key in data:
         if key not in _TOP_FIELDS:
             raise InputError(src, key, f"unknown field (expected {', '.join(_TOP_FIELDS)})")
