@@ -27,6 +27,7 @@ from typing import Any, Iterable
 
 from joblib import Parallel, delayed, parallel_config
 
+from ctaf.capability.calibration import CalibrationFallbackWarning
 from ctaf.capability.defaults import load_model
 from ctaf.errors import EpisodeErrors, InputError
 from ctaf.mission.model import MissionModel
@@ -84,13 +85,19 @@ def run_spec(scenario: Scenario, spec: EpisodeSpec, model: MissionModel | None =
     return row
 
 
-def _run_chunk(scenario: Scenario, specs: list[EpisodeSpec], log_dir: str | None) -> list[dict]:
+def _run_chunk(scenario: Scenario, specs: list[EpisodeSpec], log_dir: str | None,
+               quiet: bool = False) -> list[dict]:
+    """Run ``specs`` in order (``quiet``: in a worker, whose parent has already given the
+    calibration's fallback warnings once)."""
     models: dict[int | None, MissionModel] = {}  # by posterior draw; specs come in order,
     rows = []                                    # so only the current draw is kept
-    for s in specs:
-        if s.draw not in models:
-            models = {s.draw: _model_for(scenario, s.calibration, s.prior, s.seed, s.draw)}
-        rows.append(run_spec(scenario, s, models[s.draw], log_dir))
+    with warnings.catch_warnings():
+        if quiet:
+            warnings.simplefilter("ignore", CalibrationFallbackWarning)
+        for s in specs:
+            if s.draw not in models:
+                models = {s.draw: _model_for(scenario, s.calibration, s.prior, s.seed, s.draw)}
+            rows.append(run_spec(scenario, s, models[s.draw], log_dir))
     return rows
 
 
@@ -252,8 +259,9 @@ def run_episodes(scenario: Scenario, policy: str, episodes: int, seed: int, work
             if workers <= 1 and backend == "loky":
                 outputs = (_run_chunk(scenario, c, log_dir) for c in chunks)
             else:
+                _model_for(scenario, calibration, prior)  # its warnings, once, from here
                 outputs = Parallel(return_as="generator")(
-                    delayed(_run_chunk)(scenario, c, log_dir) for c in chunks)
+                    delayed(_run_chunk)(scenario, c, log_dir, quiet=True) for c in chunks)
             for rows in outputs:
                 for row in rows:
                     row["run"] = run
