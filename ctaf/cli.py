@@ -293,6 +293,30 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="out/subt")
     _add_mcts_option(p)
     p.set_defaults(func=_subt_survey)
+    _register_design(esub)
+
+
+def _register_design(esub) -> None:
+    """``experiment design``: which capability to improve first (docs/design.md)."""
+    p = esub.add_parser("design", help="which capability to improve first: the reward's "
+                                       "response to mobility, perception, comms, autonomy")
+    p.add_argument("scenario")
+    p.add_argument("--policy", default="mcts", choices=POLICY_NAMES)
+    p.add_argument("--episodes", type=_positive_int, default=200,
+                   help="episodes per point of the one-at-a-time curves")
+    p.add_argument("--sobol", type=int, default=64, metavar="N",
+                   help="Sobol' base samples, a power of 2 (0: no Sobol' design)")
+    p.add_argument("--sobol-episodes", type=_positive_int, default=20,
+                   help="episodes per point of the Sobol' design")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    p.add_argument("--team", help="the team to design (a --team spec; default: the scenario's)")
+    _add_events_option(p)
+    p.add_argument("--calibration")
+    p.add_argument("--prior", action="store_true")
+    p.add_argument("--out", default="out/design")
+    _add_mcts_option(p)
+    p.set_defaults(func=_design)
 
 
 def _add_events_option(parser: argparse.ArgumentParser, what: str = "") -> None:
@@ -461,7 +485,8 @@ def _scenario_check(args) -> int:
     print(f"in comms   {len(vo)}/{len(s.sectors)} sectors (V_o): {shown}")
     homing = f"{s.homing_margin:g} x the way home" if s.homing_margin else "off"
     print(f"events     {len(s.events)}; time limit {s.time_limit_s:g} s; "
-          f"supervisor capacity {s.supervisor_capacity}; homing {homing}")
+          f"supervisor capacity {s.supervisor_capacity}; homing {homing}"
+          + (f"; autonomy gap {s.autonomy_gap:g}" if s.autonomy_gap != 1.0 else ""))
     for e in s.events:
         print(f"  {_describe_event(s, e)}")
     from ctaf.capability.model import FAILURE_RATES
@@ -716,6 +741,42 @@ def _subt_survey(args) -> int:
           f"episodes per world and policy, seed {args.seed}, capability {capability.label}")
     print(text)
     print(f"wrote {args.out}/survey.csv, survey.md, survey.png (rows in {args.out}/rows.jsonl)")
+    return 0
+
+
+def _design(args) -> int:
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.design import RunSettings, claims_table, ranking_table, run_design
+    from ctaf.experiments.design import sobol_tables
+    from ctaf.experiments.formations import check_writable
+    if args.sobol < 0 or (args.sobol and args.sobol & (args.sobol - 1)) or args.sobol == 1:
+        raise InputError("argument", "--sobol", f"must be 0 or a power of 2 >= 2, "
+                         f"got {args.sobol}")
+    if args.mcts and args.policy != "mcts":
+        raise InputError("argument", "--mcts", f"only for --policy mcts, not {args.policy}")
+    options = _mcts_options(args) if args.policy == "mcts" else {}
+    scenario = _load(args.scenario, args.team, args.events)
+    capability = load_model(args.calibration, args.prior)
+    check_writable(args.out)
+    _provenance(args, args.out, policy_options=options)
+    settings = RunSettings(args.policy, args.episodes, args.seed, tuple(sorted(options.items())),
+                           args.calibration, args.prior)
+    result = run_design(scenario, capability, settings, args.out, args.workers, args.sobol,
+                        args.sobol_episodes)
+    print(f"{scenario.name}: policy {args.policy}, {args.episodes} paired episodes per point, "
+          f"seed {args.seed}, capability {capability.label}")
+    for note in result["notes"]:
+        print(f"note: {note}")
+    print(ranking_table(result["ranking"]))
+    print(claims_table(result["claims"]))
+    if result["sobol"] is not None:
+        main, pairs = sobol_tables(result["factors"], result["sobol"])
+        print(f"Sobol' indices ({args.sobol} base samples x {args.sobol_episodes} episodes):")
+        print(main)
+        print(pairs)
+    print(f"wrote {args.out}/response.png, ranking.csv, ranking.md, oat.csv, claims.md"
+          + (", sobol.csv, sobol.md, sobol_pairs.csv, sobol.png" if args.sobol else "")
+          + f" (rows in {args.out}/rows/)")
     return 0
 
 

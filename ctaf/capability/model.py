@@ -137,14 +137,25 @@ AUTONOMY_RELIABILITY = {"none": 1.0, "stairs": 0.85, "rubble": 0.9, "shaft": 0.9
                         "passage": 0.92, "slope": 0.95}
 TERRAIN_RELIABILITY = {"tunnel": 0.995, "urban": 0.99, "cave": 0.97}
 SUPERVISED_MISTAKE_REDUCTION = 0.8
+# A scenario's ``[autonomy] gap``: the share of the supervisor's advantage that the
+# robots' own autonomy still lacks on an unsupervised approach. 1 is the calibrated
+# autonomy above, 0 autonomy as safe as supervision, above 1 worse autonomy.
+AUTONOMY_GAP_RANGE = (0.0, 5.0)
 
 
-def operational_factor(hazard: Hazard, supervised: bool, terrain: str = "tunnel") -> float:
-    """Probability the approach itself goes right (see module docstring)."""
+def operational_factor(hazard: Hazard, supervised: bool, terrain: str = "tunnel",
+                       autonomy_gap: float = 1.0) -> float:
+    """Probability the approach itself goes right (see module docstring).
+
+    Unsupervised, the autonomy makes ``(1 - reliability) * (s + gap * (1 - s))`` of
+    mistakes, ``s`` the share supervision leaves; ``autonomy_gap`` 1 gives the
+    calibrated autonomy, 0 the supervised figure. Supervised crossings ignore it.
+    """
     reliability = AUTONOMY_RELIABILITY[hazard.type] * TERRAIN_RELIABILITY.get(terrain, 0.99)
+    left = 1.0 - SUPERVISED_MISTAKE_REDUCTION
     if supervised:
-        return 1.0 - (1.0 - reliability) * (1.0 - SUPERVISED_MISTAKE_REDUCTION)
-    return reliability
+        return 1.0 - (1.0 - reliability) * left
+    return max(0.0, 1.0 - (1.0 - reliability) * (left + autonomy_gap * (1.0 - left)))
 
 
 class CapabilityModel:
@@ -158,7 +169,8 @@ class CapabilityModel:
         return self.source.label
 
     def success_probability(self, capability: RobotCapability, hazard: Hazard,
-                            supervised: bool, terrain: str = "tunnel") -> float:
+                            supervised: bool, terrain: str = "tunnel",
+                            autonomy_gap: float = 1.0) -> float:
         """Probability that a robot of ``capability`` crosses ``hazard``.
 
         Args:
@@ -166,6 +178,8 @@ class CapabilityModel:
             hazard: the hazard tau on the passage (type "none" for a plain passage).
             supervised: whether the human supervisor guides the crossing.
             terrain: terrain of the passage, for the plain-passage risk.
+            autonomy_gap: the scenario's ``[autonomy] gap`` (:func:`operational_factor`).
         """
         p = self.source.physical_success(capability, hazard)
-        return float(min(1.0, max(0.0, p * operational_factor(hazard, supervised, terrain))))
+        factor = operational_factor(hazard, supervised, terrain, autonomy_gap)
+        return float(min(1.0, max(0.0, p * factor)))

@@ -9,7 +9,7 @@ same world it is judged in. ``sim`` decides *when* a rule fires; the rule decide
 Rules in brief:
 
 * **Traversal.** Crossing passage e succeeds with p(t | tau_e, xi, supervised) from
-  the capability model. A failure loses the robot for good (FAILED), with its
+  the capability model (unsupervised under the scenario's ``[autonomy] gap``). A failure loses the robot for good (FAILED), with its
   unreported artifacts.
 * **Coverage** Gamma: arriving with working perception lifts a sector to level 1
   (passed through); a local search lifts it to level 2 (searched). Levels never
@@ -115,7 +115,8 @@ class Rules:
             for p in scenario.passages:
                 ta, tb = (scenario.sectors[p.a].terrain, scenario.sectors[p.b].terrain)
                 terrain = max(ta, tb, key=_TERRAIN_RISK_ORDER.__getitem__)
-                row.append((capability.success_probability(cap, p.hazard, False, terrain),
+                row.append((capability.success_probability(cap, p.hazard, False, terrain,
+                                                           scenario.autonomy_gap),
                             capability.success_probability(cap, p.hazard, True, terrain)))
                 times.append(p.length_m / cap.speed_mps)
             self.p_cross.append(row)

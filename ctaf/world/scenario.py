@@ -14,8 +14,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ctaf.capability.model import (DEFAULT_CAPABILITIES, FAILURE_RATES, HAZARD_PARAMETERS,
-                                   HAZARD_TYPES, ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
+from ctaf.capability.model import (AUTONOMY_GAP_RANGE, DEFAULT_CAPABILITIES, FAILURE_RATES,
+                                   HAZARD_PARAMETERS, HAZARD_TYPES, ROBOT_TYPES, TERRAINS,
+                                   Hazard, RobotCapability)
 from ctaf.errors import InputError
 
 if sys.version_info >= (3, 11):
@@ -140,6 +141,7 @@ class Scenario:
     events: tuple[Event, ...] = field(default=())
     supervisor_command_s: float = 0.0
     homing_margin: float = 0.0
+    autonomy_gap: float = 1.0  # [autonomy] gap (ctaf.capability.model.operational_factor)
 
     def sector_index(self, sector_id: str) -> int:
         for s in self.sectors:
@@ -644,6 +646,13 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     command_s = sup.get("command_time_s", float, 0.0, nonnegative=True)
     sup.finish()
 
+    autonomy = _Reader(source, top.get("autonomy", dict, {}), "autonomy")
+    gap = autonomy.get("gap", float, 1.0)
+    if not AUTONOMY_GAP_RANGE[0] <= gap <= AUTONOMY_GAP_RANGE[1]:
+        autonomy.fail("gap", "must be within [{:g}, {:g}], got {:g}".format(
+            *AUTONOMY_GAP_RANGE, gap))
+    autonomy.finish()
+
     det = _Reader(source, top.get("detection", dict, {}), "detection")
     pass_p = det.get("pass_probability", float, 0.3, unit_interval=True)
     search_p = det.get("search_probability", float, 0.9, unit_interval=True)
@@ -665,5 +674,6 @@ def parse_scenario(data: dict, source: str) -> Scenario:
                         search_detection=search_p, robots=tuple(robots),
                         time_limit_s=time_limit, planning_horizon=horizon,
                         stay_time_s=stay_time, events=(),
-                        supervisor_command_s=command_s, homing_margin=homing_margin)
+                        supervisor_command_s=command_s, homing_margin=homing_margin,
+                        autonomy_gap=gap)
     return replace(scenario, events=parse_events(source, event_tables, scenario))
