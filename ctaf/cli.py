@@ -761,7 +761,7 @@ def _design(args) -> int:
     _provenance(args, args.out, policy_options=options)
     settings = RunSettings(args.policy, args.episodes, args.seed, tuple(sorted(options.items())),
                            args.calibration, args.prior)
-    result = run_design(scenario, capability, settings, args.out, args.workers, args.sobol,
+    result = run_design(scenario, settings, args.out, args.workers, args.sobol,
                         args.sobol_episodes)
     print(f"{scenario.name}: policy {args.policy}, {args.episodes} paired episodes per point, "
           f"seed {args.seed}, capability {capability.label}")

@@ -155,6 +155,8 @@ def operational_factor(hazard: Hazard, supervised: bool, terrain: str = "tunnel"
     left = 1.0 - SUPERVISED_MISTAKE_REDUCTION
     if supervised:
         return 1.0 - (1.0 - reliability) * left
+    if autonomy_gap == 1.0:  # the calibrated autonomy, bit for bit
+        return reliability
     return max(0.0, 1.0 - (1.0 - reliability) * (left + autonomy_gap * (1.0 - left)))
 
 

@@ -35,6 +35,7 @@ from typing import Callable, Sequence
 import numpy as np
 from joblib import Parallel, delayed
 
+from ctaf.capability.defaults import load_model
 from ctaf.capability.model import CapabilityModel
 from ctaf.experiments.metrics import fmt_ci, format_table, mean_ci, paired_diff, write_csv
 from ctaf.experiments.runner import run_episodes
@@ -43,6 +44,7 @@ from ctaf.world.scenario import Scenario
 
 LEVELS = 5  # OAT points per factor, evenly spaced from the worst to the best end
 SOBOL_KEY = 0x50B01  # spawn key of the Sobol' design's own random stream
+CHUNK = 50  # episodes of a point stored at once (a kill loses at most these)
 
 # Mobility: the physical parameter of each robot type and its range (worst, best).
 MOBILITY_PARAMETERS = {"wheeled": ("wheel_radius_m", 0.10, 0.30),
@@ -164,7 +166,7 @@ def _point_rewards(scenario: Scenario, settings: RunSettings, episodes: int,
                    store: Path) -> list[dict]:
     rows = run_episodes(scenario, settings.policy, episodes, settings.seed, 1,
                         dict(settings.policy_options), settings.calibration, settings.prior,
-                        store=store, progress=False)
+                        store=store, progress=False, chunk_size=min(episodes, CHUNK))
     return [{"seed": r["seed"], "index": r["index"], "reward": r["reward"]} for r in rows]
 
 
@@ -434,15 +436,16 @@ def plot_sobol(names: list[str], si: dict, path: Path) -> None:
 # ---------------------------------------------------------------------------
 # The experiment
 # ---------------------------------------------------------------------------
-def run_design(scenario: Scenario, capability: CapabilityModel, settings: RunSettings,
-               out_dir: str | Path, workers: int = 1, sobol_samples: int = 64,
-               sobol_episodes: int = 20, progress: bool | None = None) -> dict:
+def run_design(scenario: Scenario, settings: RunSettings, out_dir: str | Path,
+               workers: int = 1, sobol_samples: int = 64, sobol_episodes: int = 20,
+               progress: bool | None = None) -> dict:
     """Run the OAT design and (``sobol_samples`` > 0) the Sobol' design; write every file.
 
     Returns ``{"factors", "notes", "ranking", "claims", "sobol"}`` (``sobol`` None when
     skipped).
     """
     out = Path(out_dir)
+    capability = load_model(settings.calibration, settings.prior)
     factors, notes = design_factors(scenario, capability)
     points = oat_points(scenario, factors)
     rows = run_points([(p["id"], p["scenario"]) for p in points], settings, settings.episodes,
