@@ -98,8 +98,8 @@ def test_the_mobility_factor_is_on_only_where_the_model_uses_the_parameters(urba
         "mobility", "perception", "perception", "communication", "autonomy"]
     small, large = mobility_scenario(urban, 0.0), mobility_scenario(urban, 1.0)
     by_type = {r.type: r.capability for r in large.robots}
-    assert by_type["wheeled"].param("wheel_radius_m") == 0.30
-    assert {r.type: r.capability for r in small.robots}["legged"].param("leg_length_m") == 0.35
+    assert by_type["wheeled"].param("wheel_radius_m") == 0.21
+    assert {r.type: r.capability for r in small.robots}["legged"].param("leg_length_m") == 0.40
 
 
 def test_the_sobol_design_is_seeded_and_every_point_is_its_own_scenario(urban, prior_model):

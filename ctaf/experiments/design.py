@@ -46,10 +46,11 @@ LEVELS = 5  # OAT points per factor, evenly spaced from the worst to the best en
 SOBOL_KEY = 0x50B01  # spawn key of the Sobol' design's own random stream
 CHUNK = 50  # episodes of a point stored at once (a kill loses at most these)
 
-# Mobility: the physical parameter of each robot type and its range (worst, best).
-MOBILITY_PARAMETERS = {"wheeled": ("wheel_radius_m", 0.10, 0.30),
-                       "legged": ("leg_length_m", 0.35, 0.65),
-                       "flying": ("thrust_to_weight", 1.5, 3.0)}
+# Mobility: the physical parameter of each robot type and its range (worst, best),
+# the range the physics calibration's robot-parameter axes cover (issue 23 part 1).
+MOBILITY_PARAMETERS = {"wheeled": ("wheel_radius_m", 0.12, 0.21),
+                       "legged": ("leg_length_m", 0.40, 0.60),
+                       "flying": ("thrust_to_weight", 1.2, 3.0)}
 
 
 @dataclass(frozen=True)
