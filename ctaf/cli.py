@@ -776,7 +776,7 @@ def _design(args) -> int:
         print(pairs)
     print(f"wrote {args.out}/response.png, ranking.csv, ranking.md, oat.csv, claims.md"
           + (", sobol.csv, sobol.md, sobol_pairs.csv, sobol.png" if args.sobol else "")
-          + f" (rows in {args.out}/rows/)")
+          + f" (rows in {args.out}/points/)")
     return 0
 
 

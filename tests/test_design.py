@@ -61,7 +61,7 @@ def test_bad_design_arguments_are_one_line_and_exit_2(tmp_path, capsys, args, fl
     assert main(["experiment", "design", "urban", "--out", str(tmp_path / "out"), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and flag in err[0]
-    assert not (tmp_path / "out" / "rows" / "oat").exists()  # nothing ran
+    assert not (tmp_path / "out" / "points").exists()  # nothing ran
 
 
 def test_an_unwritable_out_is_refused_before_any_episode(tmp_path, capsys):
@@ -121,7 +121,7 @@ def _run(scenario, out, workers=1, episodes=6, sobol=0):
 def test_a_killed_design_resumes_without_losing_or_duplicating_rows(tmp_path, urban):
     first = _run(urban, tmp_path / "a", workers=2)
     oat = (tmp_path / "a" / "oat.csv").read_text()
-    stores = sorted((tmp_path / "a" / "rows" / "oat").glob("*.jsonl"))
+    stores = sorted((tmp_path / "a" / "points").glob("oat-*.jsonl"))
     assert len(stores) == 1 + 4 * 5
     # a kill: one store cut short mid-line, another lost
     lines = stores[3].read_text().splitlines(keepends=True)

@@ -22,7 +22,8 @@ Two designs run over the same ranges, on the same episode seeds at every point
 * a Sobol' design (SALib: Saltelli sampling, Sobol' indices) over all factors at
   once; first-order, total and second-order indices give the interactions.
 
-Every point's rows go to its own JSONL store under ``rows/``; a rerun resumes.
+Every point's rows go to its own JSONL store, ``points/oat-<id>.jsonl`` and
+``points/sobol-<id>.jsonl``; a rerun resumes.
 """
 
 from __future__ import annotations
@@ -172,9 +173,10 @@ def _point_rewards(scenario: Scenario, settings: RunSettings, episodes: int,
 
 
 def run_points(points: Sequence[tuple[str, Scenario]], settings: RunSettings, episodes: int,
-               store_dir: Path, workers: int = 1, desc: str = "design",
+               store_dir: Path, prefix: str, workers: int = 1, desc: str = "design",
                progress: bool | None = None) -> dict[str, list[dict]]:
-    """Each ``(point id, scenario)``'s rows (seed, index, reward), a store per point.
+    """Each ``(point id, scenario)``'s rows (seed, index, reward), a store per point
+    (``store_dir/<prefix>-<point id>.jsonl``).
 
     Points run in parallel, each one's episodes in order in one worker, so the rows
     do not depend on the worker count.
@@ -184,10 +186,11 @@ def run_points(points: Sequence[tuple[str, Scenario]], settings: RunSettings, ep
     store_dir.mkdir(parents=True, exist_ok=True)
     points = list(dict(points).items())  # a point listed twice runs once
     show = sys.stderr.isatty() if progress is None else progress
-    jobs = (delayed(_point_rewards)(s, settings, episodes, store_dir / f"{pid}.jsonl")
-            for pid, s in points)
+    stores = [store_dir / f"{prefix}-{pid}.jsonl" for pid, _ in points]
+    jobs = (delayed(_point_rewards)(s, settings, episodes, store)
+            for (_, s), store in zip(points, stores))
     outputs = Parallel(n_jobs=workers, return_as="generator")(jobs) if workers > 1 else \
-        (_point_rewards(s, settings, episodes, store_dir / f"{pid}.jsonl") for pid, s in points)
+        (_point_rewards(s, settings, episodes, store) for (_, s), store in zip(points, stores))
     out = {}
     with tqdm(total=len(points), desc=desc, unit="point", disable=not show) as bar:
         for (pid, _), rows in zip(points, outputs):
@@ -450,7 +453,7 @@ def run_design(scenario: Scenario, settings: RunSettings, out_dir: str | Path,
     factors, notes = design_factors(scenario, capability)
     points = oat_points(scenario, factors)
     rows = run_points([(p["id"], p["scenario"]) for p in points], settings, settings.episodes,
-                      out / "rows" / "oat", workers, "one at a time", progress)
+                      out / "points", "oat", workers, "one at a time", progress)
     ranking = rank_factors(factors, rows, points)
     claims = paper_claims(ranking)
     write_oat(points, rows, out)
@@ -462,8 +465,8 @@ def run_design(scenario: Scenario, settings: RunSettings, out_dir: str | Path,
     si = None
     if sobol_samples:
         u, spoints = sobol_points(scenario, factors, sobol_samples, settings.seed)
-        srows = run_points(spoints, settings, sobol_episodes, out / "rows" / "sobol", workers,
-                           "Sobol'", progress)
+        srows = run_points(spoints, settings, sobol_episodes, out / "points", "sobol",
+                           workers, "Sobol'", progress)
         rewards = np.array([np.mean([r["reward"] for r in srows[pid]]) for pid, _ in spoints])
         si = sobol_indices(factors, rewards, settings.seed)
         write_sobol(factors, si, u, rewards, out)

@@ -28,11 +28,13 @@ from ctaf.experiments.provenance import read_provenance
 
 # The file that marks each kind of output folder, and the command that writes it.
 KINDS = {"table1.csv": "table1", "compare.csv": "compare", "formations.csv": "formations",
-         "sweep.json": "sweep", "survey.csv": "subt", "search.csv": "formation-search"}
+         "sweep.json": "sweep", "survey.csv": "subt", "search.csv": "formation-search",
+         "design.json": "design"}
 COMMANDS = {"table1": "ctaf experiment table1", "compare": "ctaf compare --out",
             "formations": "ctaf experiment formations", "sweep": "ctaf sweep",
             "subt": "ctaf experiment subt",
-            "formation-search": "ctaf experiment formation-search"}
+            "formation-search": "ctaf experiment formation-search",
+            "design": "ctaf experiment design"}
 STORE_DIRS = ("rows", "points")  # DIR/rows.jsonl, DIR/rows/*.jsonl, DIR/points/*.jsonl
 
 
