@@ -404,7 +404,7 @@ def _pm(value: float, conf: float) -> str:
 
 
 def write_sobol(factors: Sequence[Factor], si: dict, u: np.ndarray, rewards: np.ndarray,
-                out: Path) -> None:
+                out: Path, title: str) -> None:
     names = [f.name for f in factors]
     write_csv(out / "sobol.csv", ["factor", "S1", "S1_conf", "ST", "ST_conf"],
               [[n, si["S1"][k], si["S1_conf"][k], si["ST"][k], si["ST_conf"][k]]
@@ -416,10 +416,11 @@ def write_sobol(factors: Sequence[Factor], si: dict, u: np.ndarray, rewards: np.
               [list(row) + [y] for row, y in zip(u, rewards)])
     main, pairs = sobol_tables(factors, si, markdown=True)
     (out / "sobol.md").write_text(main + "\n\n" + pairs + "\n")
-    plot_sobol(names, si, out / "sobol.png")
+    plot_sobol(names, si, out / "sobol.png", title)
 
 
-def plot_sobol(names: list[str], si: dict, path: Path) -> None:
+def plot_sobol(names: list[str], si: dict, path: Path, title: str) -> None:
+    """First-order and total Sobol' indices with their 95% CIs, one pair of bars each."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -431,6 +432,7 @@ def plot_sobol(names: list[str], si: dict, path: Path) -> None:
     ax.set_xticks(x)
     ax.set_xticklabels(names, rotation=15, fontsize=8)
     ax.set_ylabel("share of the reward's variance")
+    ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -469,7 +471,9 @@ def run_design(scenario: Scenario, settings: RunSettings, out_dir: str | Path,
                            workers, "Sobol'", progress)
         rewards = np.array([np.mean([r["reward"] for r in srows[pid]]) for pid, _ in spoints])
         si = sobol_indices(factors, rewards, settings.seed)
-        write_sobol(factors, si, u, rewards, out)
+        write_sobol(factors, si, u, rewards, out,
+                    f"{scenario.name}: Sobol' indices ({settings.policy}, {sobol_samples} "
+                    f"base samples, {len(spoints)} points x {sobol_episodes} episodes)")
     (out / "design.json").write_text(json.dumps({
         "scenario": scenario.name, "policy": settings.policy, "episodes": settings.episodes,
         "seed": settings.seed, "levels": LEVELS, "sobol_samples": sobol_samples,
