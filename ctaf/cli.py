@@ -308,6 +308,8 @@ def _register_design(esub) -> None:
                    help="Sobol' base samples, a power of 2 (0: no Sobol' design)")
     p.add_argument("--sobol-episodes", type=_positive_int, default=20,
                    help="episodes per point of the Sobol' design")
+    p.add_argument("--factors", help="comma-separated factors to vary (default: all the "
+                                     "scenario supports; docs/design.md)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=_positive_int, default=1)
     p.add_argument("--team", help="the team to design (a --team spec; default: the scenario's)")
@@ -746,8 +748,8 @@ def _subt_survey(args) -> int:
 
 def _design(args) -> int:
     from ctaf.capability.defaults import load_model
-    from ctaf.experiments.design import RunSettings, claims_table, ranking_table, run_design
-    from ctaf.experiments.design import sobol_tables
+    from ctaf.experiments.design import (RunSettings, claims_table, plan_design, ranking_table,
+                                         run_design, sobol_tables)
     from ctaf.experiments.formations import check_writable
     if args.sobol < 0 or (args.sobol and args.sobol & (args.sobol - 1)) or args.sobol == 1:
         raise InputError("argument", "--sobol", f"must be 0 or a power of 2 >= 2, "
@@ -757,12 +759,14 @@ def _design(args) -> int:
     options = _mcts_options(args) if args.policy == "mcts" else {}
     scenario = _load(args.scenario, args.team, args.events)
     capability = load_model(args.calibration, args.prior)
-    check_writable(args.out)
-    _provenance(args, args.out, policy_options=options)
     settings = RunSettings(args.policy, args.episodes, args.seed, tuple(sorted(options.items())),
                            args.calibration, args.prior)
+    names = [n.strip() for n in args.factors.split(",") if n.strip()] if args.factors else None
+    plan_design(scenario, settings, names)  # a bad factor name: one line, now
+    check_writable(args.out)
+    _provenance(args, args.out, policy_options=options)
     result = run_design(scenario, settings, args.out, args.workers, args.sobol,
-                        args.sobol_episodes)
+                        args.sobol_episodes, names=names)
     print(f"{scenario.name}: policy {args.policy}, {args.episodes} paired episodes per point, "
           f"seed {args.seed}, capability {capability.label}")
     for note in result["notes"]:

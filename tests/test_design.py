@@ -56,6 +56,7 @@ def test_an_autonomy_gap_out_of_range_is_one_line_and_exit_2(tmp_path, capsys):
     (["--team", "legged:0"], "--team"),
     (["--events", "no_such_events.toml"], "no_such_events.toml"),
     (["--calibration", "no_such_table.json"], "no_such_table.json"),
+    (["--factors", "perception,mobility"], "--factors"),  # mobility is left out today
 ])
 def test_bad_design_arguments_are_one_line_and_exit_2(tmp_path, capsys, args, flag):
     assert main(["experiment", "design", "urban", "--out", str(tmp_path / "out"), *args]) == 2

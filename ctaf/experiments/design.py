@@ -38,6 +38,7 @@ from joblib import Parallel, delayed
 
 from ctaf.capability.defaults import load_model
 from ctaf.capability.model import CapabilityModel
+from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, mean_ci, paired_diff, write_csv
 from ctaf.experiments.runner import run_episodes
 from ctaf.experiments.sweep import point_id
@@ -150,6 +151,18 @@ def design_factors(scenario: Scenario, capability: CapabilityModel) -> tuple[lis
                           "0 = as safe as supervised)", 2.0, 0.0, _set_autonomy, "0.1 less",
                           0.1))
     return factors, notes
+
+
+def select_factors(factors: list[Factor], names: Sequence[str] | None) -> list[Factor]:
+    """The factors named (all when ``names`` is None); an unknown name is bad input."""
+    if names is None:
+        return factors
+    known = {f.name: f for f in factors}
+    for name in names:
+        if name not in known:
+            raise InputError("argument", "--factors", f"unknown or left-out factor {name!r} "
+                             f"(this run has: {', '.join(known)})")
+    return [f for f in factors if f.name in set(names)]
 
 
 @dataclass(frozen=True)
@@ -442,17 +455,24 @@ def plot_sobol(names: list[str], si: dict, path: Path, title: str) -> None:
 # ---------------------------------------------------------------------------
 # The experiment
 # ---------------------------------------------------------------------------
+def plan_design(scenario: Scenario, settings: RunSettings,
+                names: Sequence[str] | None = None) -> tuple[list[Factor], list[str]]:
+    """The factors a run will vary (``names``: a subset) and the notes on the rest."""
+    factors, notes = design_factors(scenario, load_model(settings.calibration, settings.prior))
+    return select_factors(factors, names), notes
+
+
 def run_design(scenario: Scenario, settings: RunSettings, out_dir: str | Path,
                workers: int = 1, sobol_samples: int = 64, sobol_episodes: int = 20,
-               progress: bool | None = None) -> dict:
+               progress: bool | None = None, names: Sequence[str] | None = None) -> dict:
     """Run the OAT design and (``sobol_samples`` > 0) the Sobol' design; write every file.
 
+    ``names``: only these factors (default: every factor the scenario supports).
     Returns ``{"factors", "notes", "ranking", "claims", "sobol"}`` (``sobol`` None when
     skipped).
     """
     out = Path(out_dir)
-    capability = load_model(settings.calibration, settings.prior)
-    factors, notes = design_factors(scenario, capability)
+    factors, notes = plan_design(scenario, settings, names)
     points = oat_points(scenario, factors)
     rows = run_points([(p["id"], p["scenario"]) for p in points], settings, settings.episodes,
                       out / "points", "oat", workers, "one at a time", progress)
