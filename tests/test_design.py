@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from dataclasses import replace
 from pathlib import Path
 
@@ -103,6 +104,17 @@ def test_the_mobility_factor_is_on_only_where_the_model_uses_the_parameters(urba
     assert {r.type: r.capability for r in small.robots}["legged"].param("leg_length_m") == 0.40
 
 
+def test_each_factor_knows_where_the_scenario_sits_on_its_range(urban, prior_model):
+    factors = {f.name: f for f in design_factors(urban, prior_model)[0]}
+    assert factors["perception"].own_u(urban) == pytest.approx(0.75)        # 0.9 in 0.6..1
+    assert factors["perception_failure_rate_per_h"].own_u(urban) == 1.0      # none: the best
+    assert factors["comms.range_m"].own_u(urban) == pytest.approx(30 / 80)  # 40 m in 10..90
+    assert factors["autonomy.gap"].own_u(urban) == pytest.approx(0.5)
+    mixed = replace(urban, robots=(urban.robots[0], replace(
+        urban.robots[1], capability=urban.robots[1].capability.with_params(perception=0.7))))
+    assert factors["perception"].own_u(mixed) is None
+
+
 def test_the_sobol_design_is_seeded_and_every_point_is_its_own_scenario(urban, prior_model):
     factors, _ = design_factors(urban, prior_model)
     u1, p1 = sobol_points(urban, factors, 4, seed=3)
@@ -154,6 +166,10 @@ def test_the_design_reproduces_the_papers_claims_on_urban(tmp_path, capsys):
                  "sobol.md", "sobol_pairs.csv", "sobol.png", "provenance.json"):
         assert (out / name).stat().st_size > 0, name
     assert "note: mobility: left out" in printed
-    rows = (out / "ranking.csv").read_text().splitlines()[1:]
-    gains = [float(r.split(",")[5]) for r in rows]
-    assert gains == sorted(gains, reverse=True) and gains[-1] > 0
+    with open(out / "ranking.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    keys = [float(r["reward_per_10pct_range"]) for r in rows]
+    assert keys == sorted(keys, reverse=True)
+    by_name = {r["factor"]: r for r in rows}  # urban has no perception failures already
+    assert by_name["perception_failure_rate_per_h"]["measured"] == "at the best end already"
+    assert float(by_name["perception"]["reward_per_10pct_range"]) > 0

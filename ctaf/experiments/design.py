@@ -60,6 +60,7 @@ class Factor:
     """One design factor: a capability varied from ``worst`` to ``best``.
 
     ``apply(scenario, value)`` returns the scenario with the factor at ``value``;
+    ``read(scenario)`` the values the scenario has (one per robot, or one);
     ``unit`` and ``per`` name the native step the ranking's slope is given per.
     """
 
@@ -69,8 +70,18 @@ class Factor:
     worst: float
     best: float
     apply: Callable[[Scenario, float], Scenario]
+    read: Callable[[Scenario], list[float]]
     unit: str
     per: float
+
+    def own_u(self, scenario: Scenario) -> float | None:
+        """Where the scenario sits on the range (0..1), or None when its robots
+        differ or it lies outside the range."""
+        values = {round(v, 9) for v in self.read(scenario)}
+        if len(values) != 1:
+            return None
+        u = (values.pop() - self.worst) / (self.best - self.worst)
+        return min(1.0, max(0.0, u)) if -1e-9 <= u <= 1 + 1e-9 else None
 
     def value(self, u: float) -> float:
         """The native value at ``u`` (0 = the worst end, 1 = the best end)."""
@@ -92,6 +103,19 @@ def _set_range(scenario: Scenario, value: float) -> Scenario:
 
 def _set_autonomy(scenario: Scenario, value: float) -> Scenario:
     return replace(scenario, autonomy_gap=float(value))
+
+
+def _robot_values(name: str) -> Callable[[Scenario], list[float]]:
+    return lambda s: [r.capability.param(name) for r in s.robots]
+
+
+def _mobility_u(scenario: Scenario) -> list[float]:
+    """Each robot's mobility parameter as its share of its type's range."""
+    out = []
+    for r in scenario.robots:
+        name, worst, best = MOBILITY_PARAMETERS[r.type]
+        out.append((r.capability.param(name) - worst) / (best - worst))
+    return out
 
 
 def mobility_scenario(scenario: Scenario, u: float) -> Scenario:
@@ -129,7 +153,7 @@ def design_factors(scenario: Scenario, capability: CapabilityModel) -> tuple[lis
     if mobility_acts(scenario, capability):
         factors.append(Factor("mobility", "mobility", "robot parameters (0 = smallest, "
                               "1 = largest of the range)", 0.0, 1.0, mobility_scenario,
-                              "10% of the range", 0.1))
+                              _mobility_u, "10% of the range", 0.1))
     else:
         notes.append(f"mobility: left out: capability {capability.label} gives the same "
                      "crossing probabilities over the robot parameters' range "
@@ -137,19 +161,19 @@ def design_factors(scenario: Scenario, capability: CapabilityModel) -> tuple[lis
     factors.append(Factor("perception_failure_rate_per_h", "perception",
                           "perception failures per hour", 4.0, 0.0,
                           lambda s, v: _set_on_robots(s, "perception_failure_rate_per_h", v),
-                          "1/h fewer", 1.0))
+                          _robot_values("perception_failure_rate_per_h"), "1/h fewer", 1.0))
     factors.append(Factor("perception", "perception", "detection quality (perception)",
                           0.6, 1.0, lambda s, v: _set_on_robots(s, "perception", v),
-                          "0.1", 0.1))
+                          _robot_values("perception"), "0.1", 0.1))
     if scenario.comms.model == "geometric":
         factors.append(Factor("comms.range_m", "communication", "radio range (m)", 10.0, 90.0,
-                              _set_range, "10 m", 10.0))
+                              _set_range, lambda s: [s.comms.range_m], "10 m", 10.0))
     else:
         notes.append("communication: left out: the SubT comms model takes no coverage "
                      "setting in this version (comms.range_m does not act on it)")
     factors.append(Factor("autonomy.gap", "autonomy", "autonomy gap (1 = today, "
-                          "0 = as safe as supervised)", 2.0, 0.0, _set_autonomy, "0.1 less",
-                          0.1))
+                          "0 = as safe as supervised)", 2.0, 0.0, _set_autonomy,
+                          lambda s: [s.autonomy_gap], "0.1 less", 0.1))
     return factors, notes
 
 
@@ -241,48 +265,64 @@ def _half_gains(curve: list[list[dict]]) -> tuple[dict, dict, dict]:
     return first, second, bend
 
 
+def _priority(f: Factor, scenario: Scenario, span: dict, to_best: dict) -> tuple[float, str]:
+    """The ranking key, reward per 10% of the range, and what it is measured over.
+
+    From the scenario's own setting to the best end when the scenario sits on the
+    range (0 at the best end already); over the whole range when its robots differ.
+    """
+    u0 = f.own_u(scenario)
+    if u0 is None:
+        return span["mean"] / 10.0, "whole range (the team's values differ)"
+    if u0 >= 1.0 - 1e-9:
+        return 0.0, "at the best end already"
+    return to_best["mean"] / (10.0 * (1.0 - u0)), f"from the scenario's {f.value(u0):g}"
+
+
 def rank_factors(factors: Sequence[Factor], rows: dict[str, list[dict]],
-                 points: list[dict]) -> list[dict]:
-    """One row per factor, best first: what moving it over its range buys."""
+                 points: list[dict], scenario: Scenario) -> list[dict]:
+    """One row per factor, best first: the reward one more 10% of its range buys."""
     baseline = rows["baseline"]
     out = []
     for f in factors:
         curve = [rows[p["id"]] for p in points if p["factor"] == f.name]
-        span = _gain(curve[-1], curve[0])
+        span, to_best = _gain(curve[-1], curve[0]), _gain(curve[-1], baseline)
         first, second, bend = _half_gains(curve)
+        key, basis = _priority(f, scenario, span, to_best)
         out.append({"factor": f.name, "area": f.area, "worst": f.worst, "best": f.best,
-                    "gain": span, "per_step": span["mean"] / 10.0,
+                    "priority": key, "basis": basis, "gain": span,
                     "slope": span["mean"] / abs(f.best - f.worst) * f.per, "unit": f.unit,
                     "first_half": first, "second_half": second, "bend": bend,
-                    "to_best": _gain(curve[-1], baseline)})
-    out.sort(key=lambda r: -r["gain"]["mean"])
+                    "to_best": to_best})
+    out.sort(key=lambda r: (-r["priority"], -r["gain"]["mean"]))
     for rank, r in enumerate(out, 1):
         r["rank"] = rank
     return out
 
 
-RANK_HEADERS = ["rank", "factor", "area", "range (worst -> best)", "reward gain over the range",
-                "per 10% of the range", "per native step", "first half", "second half",
-                "baseline -> best"]
+RANK_HEADERS = ["rank", "factor", "area", "range (worst -> best)",
+                "reward per 10% of the range", "measured", "scenario -> best",
+                "whole range", "per native step", "first half", "second half"]
 
 
 def ranking_table(ranking: list[dict], markdown: bool = False) -> str:
     body = [[r["rank"], r["factor"], r["area"], f"{r['worst']:g} -> {r['best']:g}",
-             fmt_ci(r["gain"]), f"{r['per_step']:.3f}", f"{r['slope']:.3f} per {r['unit']}",
-             fmt_ci(r["first_half"]), fmt_ci(r["second_half"]), fmt_ci(r["to_best"])]
-            for r in ranking]
+             f"{r['priority']:.3f}", r["basis"], fmt_ci(r["to_best"]), fmt_ci(r["gain"]),
+             f"{r['slope']:.3f} per {r['unit']}", fmt_ci(r["first_half"]),
+             fmt_ci(r["second_half"])] for r in ranking]
     return format_table(RANK_HEADERS, body, markdown=markdown)
 
 
 def write_ranking(ranking: list[dict], out: Path) -> None:
     (out / "ranking.md").write_text(ranking_table(ranking, markdown=True) + "\n")
-    headers = ["rank", "factor", "area", "worst", "best", "gain", "gain_lo", "gain_hi",
-               "gain_per_10pct_range", "slope", "slope_unit", "first_half", "first_half_lo",
-               "first_half_hi", "second_half", "second_half_lo", "second_half_hi",
-               "baseline_to_best", "baseline_to_best_lo", "baseline_to_best_hi"]
-    body = [[r["rank"], r["factor"], r["area"], r["worst"], r["best"], *_ci3(r["gain"]),
-             r["per_step"], r["slope"], r["unit"], *_ci3(r["first_half"]),
-             *_ci3(r["second_half"]), *_ci3(r["to_best"])] for r in ranking]
+    headers = ["rank", "factor", "area", "worst", "best", "reward_per_10pct_range",
+               "measured", "scenario_to_best", "scenario_to_best_lo", "scenario_to_best_hi",
+               "gain", "gain_lo", "gain_hi", "slope", "slope_unit", "first_half",
+               "first_half_lo", "first_half_hi", "second_half", "second_half_lo",
+               "second_half_hi"]
+    body = [[r["rank"], r["factor"], r["area"], r["worst"], r["best"], r["priority"],
+             r["basis"], *_ci3(r["to_best"]), *_ci3(r["gain"]), r["slope"], r["unit"],
+             *_ci3(r["first_half"]), *_ci3(r["second_half"])] for r in ranking]
     write_csv(out / "ranking.csv", headers, body)
 
 
@@ -476,7 +516,7 @@ def run_design(scenario: Scenario, settings: RunSettings, out_dir: str | Path,
     points = oat_points(scenario, factors)
     rows = run_points([(p["id"], p["scenario"]) for p in points], settings, settings.episodes,
                       out / "points", "oat", workers, "one at a time", progress)
-    ranking = rank_factors(factors, rows, points)
+    ranking = rank_factors(factors, rows, points, scenario)
     claims = paper_claims(ranking)
     write_oat(points, rows, out)
     write_ranking(ranking, out)
