@@ -18,6 +18,7 @@ from ctaf.capability.model import (AUTONOMY_GAP_RANGE, DEFAULT_CAPABILITIES, FAI
                                    HAZARD_PARAMETERS, HAZARD_TYPES, ROBOT_TYPES, TERRAINS,
                                    Hazard, RobotCapability)
 from ctaf.errors import InputError
+from ctaf.physics.parameters import override_problem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -337,6 +338,9 @@ def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
                 c.fail(key, f"unknown capability for a {rtype} robot (known: "
                        f"{', '.join(sorted(DEFAULT_CAPABILITIES[rtype]))})")
             overrides[key] = c.get(key, float, **capability_rule(key))
+            problem = override_problem(rtype, key, overrides[key])
+            if problem:
+                c.fail(key, problem)
         c.finish()
     r.finish()
     return RobotSpec(rid, RobotCapability.make(rtype, **overrides), start)
