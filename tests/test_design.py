@@ -57,7 +57,7 @@ def test_an_autonomy_gap_out_of_range_is_one_line_and_exit_2(tmp_path, capsys):
     (["--team", "legged:0"], "--team"),
     (["--events", "no_such_events.toml"], "no_such_events.toml"),
     (["--calibration", "no_such_table.json"], "no_such_table.json"),
-    (["--factors", "perception,mobility"], "--factors"),  # mobility is left out today
+    (["--prior", "--factors", "perception,mobility"], "--factors"),  # the prior: no mobility
 ])
 def test_bad_design_arguments_are_one_line_and_exit_2(tmp_path, capsys, args, flag):
     assert main(["experiment", "design", "urban", "--out", str(tmp_path / "out"), *args]) == 2
@@ -90,10 +90,11 @@ class _WheelSource:
 
 
 def test_the_mobility_factor_is_on_only_where_the_model_uses_the_parameters(urban):
-    calibrated = load_model(None, False)
-    assert not mobility_acts(urban, calibrated)
-    factors, notes = design_factors(urban, calibrated)
+    prior = load_model(None, True)  # the labelled prior knows no robot parameters
+    assert not mobility_acts(urban, prior)
+    factors, notes = design_factors(urban, prior)
     assert "mobility" not in [f.name for f in factors] and notes[0].startswith("mobility")
+    assert mobility_acts(urban, load_model(None, False))  # the shipped axes
     acting = CapabilityModel(_WheelSource())
     assert mobility_acts(urban, acting)
     assert [f.area for f in design_factors(urban, acting)[0]] == [
@@ -165,7 +166,7 @@ def test_the_design_reproduces_the_papers_claims_on_urban(tmp_path, capsys):
     for name in ("response.png", "ranking.csv", "ranking.md", "oat.csv", "sobol.csv",
                  "sobol.md", "sobol_pairs.csv", "sobol.png", "provenance.json"):
         assert (out / name).stat().st_size > 0, name
-    assert "note: mobility: left out" in printed
+    assert "mobility" in printed and "note: mobility" not in printed  # the shipped axes
     with open(out / "ranking.csv") as fh:
         rows = list(csv.DictReader(fh))
     keys = [float(r["reward_per_10pct_range"]) for r in rows]

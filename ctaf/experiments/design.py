@@ -42,17 +42,20 @@ from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, mean_ci, paired_diff, write_csv
 from ctaf.experiments.runner import run_episodes
 from ctaf.experiments.sweep import point_id
+from ctaf.physics.parameters import ROBOT_PARAMETERS
 from ctaf.world.scenario import Scenario
 
 LEVELS = 5  # OAT points per factor, evenly spaced from the worst to the best end
 SOBOL_KEY = 0x50B01  # spawn key of the Sobol' design's own random stream
 CHUNK = 50  # episodes of a point stored at once (a kill loses at most these)
 
-# Mobility: the physical parameter of each robot type and its range (worst, best),
-# the range the physics calibration's robot-parameter axes cover (issue 23 part 1).
-MOBILITY_PARAMETERS = {"wheeled": ("wheel_radius_m", 0.12, 0.21),
-                       "legged": ("leg_length_m", 0.40, 0.60),
-                       "flying": ("thrust_to_weight", 1.2, 3.0)}
+# Mobility: the physical parameter of each robot type, over the range the physics
+# calibration's robot-parameter axes cover (smallest first).
+MOBILITY_PARAMETERS = {rtype: (name, ROBOT_PARAMETERS[rtype][name].lo,
+                               ROBOT_PARAMETERS[rtype][name].hi)
+                       for rtype, name in (("wheeled", "wheel_radius_m"),
+                                           ("legged", "leg_length_m"),
+                                           ("flying", "thrust_to_weight"))}
 
 
 @dataclass(frozen=True)
