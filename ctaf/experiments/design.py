@@ -268,18 +268,24 @@ def _half_gains(curve: list[list[dict]]) -> tuple[dict, dict, dict]:
     return first, second, bend
 
 
-def _priority(f: Factor, scenario: Scenario, span: dict, to_best: dict) -> tuple[float, str]:
+def _priority(f: Factor, scenario: Scenario, span: dict, curve: list[list[dict]],
+              baseline: list[dict]) -> tuple[float, str]:
     """The ranking key, reward per 10% of the range, and what it is measured over.
 
-    From the scenario's own setting to the best end when the scenario sits on the
-    range (0 at the best end already); over the whole range when its robots differ.
+    From the scenario's own setting to the level ahead of it (toward the best end)
+    that buys the most per step, so a curve that peaks inside the range is judged by
+    its peak; 0 at the best end already; over the whole range when the team's
+    robots differ in this capability.
     """
     u0 = f.own_u(scenario)
     if u0 is None:
         return span["mean"] / 10.0, "whole range (the team's values differ)"
-    if u0 >= 1.0 - 1e-9:
+    ahead = [(k / (LEVELS - 1), rows) for k, rows in enumerate(curve)
+             if k / (LEVELS - 1) > u0 + 1e-9]
+    if not ahead:
         return 0.0, "at the best end already"
-    return to_best["mean"] / (10.0 * (1.0 - u0)), f"from the scenario's {f.value(u0):g}"
+    rate, u = max((_gain(rows, baseline)["mean"] / (10.0 * (u - u0)), u) for u, rows in ahead)
+    return rate, f"from the scenario's {f.value(u0):g} to {f.value(u):g}"
 
 
 def rank_factors(factors: Sequence[Factor], rows: dict[str, list[dict]],
@@ -291,7 +297,7 @@ def rank_factors(factors: Sequence[Factor], rows: dict[str, list[dict]],
         curve = [rows[p["id"]] for p in points if p["factor"] == f.name]
         span, to_best = _gain(curve[-1], curve[0]), _gain(curve[-1], baseline)
         first, second, bend = _half_gains(curve)
-        key, basis = _priority(f, scenario, span, to_best)
+        key, basis = _priority(f, scenario, span, curve, baseline)
         out.append({"factor": f.name, "area": f.area, "worst": f.worst, "best": f.best,
                     "priority": key, "basis": basis, "gain": span,
                     "slope": span["mean"] / abs(f.best - f.worst) * f.per, "unit": f.unit,
