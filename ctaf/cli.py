@@ -34,15 +34,21 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_terrain_build)
 
     p = sub.add_parser("calibrate", help="run physics trials and write a calibration table")
-    p.add_argument("--proxies", default="wheeled,legged,flying")
+    p.add_argument("--proxies", help="built-in proxies (default wheeled,legged,flying)")
+    p.add_argument("--robot", metavar="FILE", help="calibrate the robot of a robot file "
+                   "(docs/calibration.md) instead of the built-in proxies")
+    p.add_argument("--base", metavar="PATH", help="with --robot: the table whose other robot "
+                   "types are copied (default: the shipped calibration)")
     p.add_argument("--hazards", default="stairs,rubble,shaft,passage,slope")
     p.add_argument("--levels", type=_phys_int(2), default=5, help="levels per hazard")
     p.add_argument("--trials", type=_phys_int(1), default=40, help="trials per entry")
-    p.add_argument("--axis-trials", type=_phys_int(0), default=20,
-                   help="trials per robot-parameter axis cell (0: reference robots only)")
+    p.add_argument("--axis-trials", type=_phys_int(0),
+                   help="trials per robot-parameter axis cell (default 20; 0: reference "
+                        "robots only)")
     p.add_argument("--workers", type=_phys_int(1), default=2)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="calibration/default.json")
+    p.add_argument("--out", help="table to write (default calibration/default.json, "
+                   "with --robot calibration/NAME.json)")
     p.add_argument("--log", help="trial log JSONL (default: OUT with .trials.jsonl)")
     p.add_argument("--record", metavar="DIR", help="save a GIF of one trial per proxy x hazard")
     p.add_argument("--reuse", metavar="FILE",
@@ -99,7 +105,14 @@ def _calibrate(args) -> int:
     from ctaf.physics.registry import PROXIES, ProxyUnavailable
     from ctaf.physics.runner import calibrate
     from ctaf.terrain.levels import HAZARDS
-    proxies = _phys_list(args.proxies, PROXIES, "--proxies")
+    if args.robot:
+        from ctaf.robot_command import calibrate_robot_command
+        return calibrate_robot_command(args, _phys_list(args.hazards, HAZARDS, "--hazards"))
+    if args.base:
+        raise InputError("argument", "--base", "only with --robot")
+    args.out = args.out or "calibration/default.json"
+    args.axis_trials = 20 if args.axis_trials is None else args.axis_trials
+    proxies = _phys_list(args.proxies or ",".join(PROXIES), PROXIES, "--proxies")
     hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
     log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
     reuse = load(args.reuse) if args.reuse else None
@@ -258,7 +271,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     pl.set_defaults(func=_plan)
 
     exp = sub.add_parser("experiment",
-                         help="the paper's experiments (table1, formations) and a SubT survey")
+                         help="the paper's experiments (table1, formations, the case study) "
+                              "and a SubT survey")
     esub = exp.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     p = esub.add_parser("table1", help="the paper's Table I on urban (4 policies)")
     p.add_argument("--episodes", type=_positive_int, default=1000)
@@ -309,6 +323,18 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="out/subt")
     _add_mcts_option(p)
     p.set_defaults(func=_subt_survey)
+    p = esub.add_parser("case-study", help="the paper's SubT Final case study on one world")
+    p.add_argument("world", help="scenario (an imported SubT world's TOML, or a built-in name)")
+    p.add_argument("--team", help="replace the team (default: the scenario's own)")
+    p.add_argument("--policies", default="mcts,naive,supervision")
+    p.add_argument("--episodes", type=_positive_int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    p.add_argument("--calibration")
+    p.add_argument("--prior", action="store_true")
+    p.add_argument("--out", default="out/case_study")
+    _add_mcts_option(p)
+    p.set_defaults(func=_case_study)
     _register_design(esub)
 
 
@@ -779,7 +805,7 @@ def _design(args) -> int:
                            args.calibration, args.prior)
     names = [n.strip() for n in args.factors.split(",") if n.strip()] if args.factors else None
     plan_design(scenario, settings, names)  # a bad factor name: one line, now
-    check_writable(args.out)
+    check_writable(args.out, stores="points")
     _provenance(args, args.out, policy_options=options)
     result = run_design(scenario, settings, args.out, args.workers, args.sobol,
                         args.sobol_episodes, names=names)
@@ -797,6 +823,31 @@ def _design(args) -> int:
     print(f"wrote {args.out}/response.png, ranking.csv, ranking.md, oat.csv, claims.md"
           + (", sobol.csv, sobol.md, sobol_pairs.csv, sobol.png" if args.sobol else "")
           + f" (rows in {args.out}/points/)")
+    return 0
+
+
+def _case_study(args) -> int:
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.case_study import run_case_study
+    from ctaf.experiments.formations import check_writable
+    policies = list(dict.fromkeys(_policy_list(args.policies)))
+    if not policies:
+        raise InputError("argument", "--policies", "empty list")
+    if args.mcts and "mcts" not in policies:
+        raise InputError("argument", "--mcts", "given but mcts is not in --policies")
+    scenario = _load(args.world, args.team)
+    options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
+    capability = load_model(args.calibration, args.prior)  # a bad file: one line, now
+    check_writable(args.out, stores=None)  # the rows go to OUT/rows.jsonl
+    _provenance(args, args.out, policy_options=options)
+    result = run_case_study(scenario, policies, args.episodes, args.seed, args.out,
+                            args.workers, options, args.calibration, args.prior)
+    print(f"{scenario.name}: {args.episodes} episodes per policy, seed {args.seed}, "
+          f"capability {capability.label}")
+    print(result["text"])
+    print(f"wrote {args.out}/case_study.csv, case_study.md, terrain.csv, deployment.csv, "
+          f"returns.csv and explored/terrain/timeline/returns.png (rows in "
+          f"{args.out}/rows.jsonl, event logs in {args.out}/logs/)")
     return 0
 
 
@@ -850,7 +901,7 @@ def _register_report(sub: argparse._SubParsersAction) -> None:
     """Register ``report`` and ``results`` (issue 25)."""
     p = sub.add_parser("report", help="one HTML page of an experiment's output folder")
     p.add_argument("folder", help="output folder of experiment table1/formations/subt/"
-                                  "formation-search, compare --out or sweep")
+                                  "formation-search/case-study, compare --out or sweep")
     p.add_argument("-o", "--out", help="HTML file to write (default FOLDER/report.html)")
     p.add_argument("--replays", action="store_true",
                    help="re-run the best, the worst and one lost-robot episode with a log "

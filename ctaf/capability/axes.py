@@ -15,7 +15,9 @@ offset and the fit's ``pseudo`` counts per cell; ``cov`` is the inverse Hessian 
 the optimum (Laplace), from which :meth:`AxisFit.interval` gives a 95% band.
 x is clamped to the reference fit's range and y to the axis's calibrated range.
 Several overridden parameters add their logit shifts (each axis was run with the
-others at the reference).
+others at the reference). y enters through the parameter's ``transform``: itself
+("linear"), or ``log(y - 1)`` ("log_excess", for thrust-to-weight, whose margin over
+hover is what rejects disturbances).
 """
 
 from __future__ import annotations
@@ -46,15 +48,21 @@ class AxisFit:
     y_max: float
     cov: tuple[tuple[float, ...], ...]   # 3 x 3, of (c, d, e)
     pseudo: float = 0.1
+    transform: str = "linear"
+
+    def delta(self, y: float) -> float:
+        """The transformed distance of ``y`` (clamped) from the reference."""
+        y = min(self.y_max, max(self.y_min, float(y)))
+        return TRANSFORMS[self.transform](y) - TRANSFORMS[self.transform](self.reference)
 
     def shift(self, x: float, y: float) -> float:
         """Logit shift at hazard value ``x`` (already clamped) and robot value ``y``."""
-        dy = min(self.y_max, max(self.y_min, float(y))) - self.reference
+        dy = self.delta(y)
         return (self.coef + self.interaction * x) * dy + self.curvature * dy * dy
 
     def shift_sd(self, x: float, y: float) -> float:
         """Standard error of :meth:`shift` (Laplace)."""
-        dy = min(self.y_max, max(self.y_min, float(y))) - self.reference
+        dy = self.delta(y)
         g = np.array([dy, x * dy, dy * dy])
         return float(math.sqrt(max(0.0, g @ np.array(self.cov) @ g)))
 
@@ -67,16 +75,21 @@ class AxisFit:
                 "coef": self.coef, "interaction": self.interaction,
                 "curvature": self.curvature, "y_min": self.y_min, "y_max": self.y_max,
                 "cov": [list(r) for r in self.cov], "pseudo": self.pseudo,
+                "transform": self.transform,
                 "coef_ci95": ci[0], "interaction_ci95": ci[1], "curvature_ci95": ci[2]}
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "AxisFit":
+    def from_dict(d: dict[str, Any]) -> AxisFit:
         cov = tuple(tuple(float(v) for v in row) for row in d["cov"])
         return AxisFit(str(d["proxy"]), str(d["hazard"]), str(d["parameter"]),
                        str(d["robot_parameter"]), float(d["reference"]), float(d["coef"]),
                        float(d["interaction"]), float(d["curvature"]), float(d["y_min"]),
                        float(d["y_max"]),
-                       cov, float(d.get("pseudo", 0.1)))  # type: ignore[arg-type]
+                       cov, float(d.get("pseudo", 0.1)),  # type: ignore[arg-type]
+                       str(d.get("transform", "linear")))
+
+
+TRANSFORMS = {"linear": lambda y: y, "log_excess": lambda y: math.log(y - 1.0)}
 
 
 def _clamp(fit: LogisticFit, x: float) -> float:
@@ -101,15 +114,20 @@ def interval(ref: LogisticFit, axis: AxisFit, x: float, y: float,
     xc = _clamp(ref, x)
     z = ref.intercept + ref.slope * xc + axis.shift(xc, y)
     half = float(stats.norm.ppf(0.5 + level / 2)) * axis.shift_sd(xc, y)
-    sig = lambda v: 1.0 / (1.0 + math.exp(-max(-60.0, min(60.0, v))))  # noqa: E731
-    return sig(z - half), sig(z + half)
+    return _sigmoid(z - half), _sigmoid(z + half)
+
+
+def _sigmoid(z: float) -> float:
+    return 1.0 / (1.0 + math.exp(-max(-60.0, min(60.0, z))))
 
 
 def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
-             reference: float, cells: list[tuple[float, float, int, int]]) -> AxisFit:
+             reference: float, cells: list[tuple[float, float, int, int]],
+             transform: str = "linear") -> AxisFit:
     """Fit (c, d, e) on cells ``(x, y, successes, trials)`` with the reference as offset."""
+    u = TRANSFORMS[transform]
     x = np.array([_clamp(ref, c[0]) for c in cells])
-    dy = np.array([c[1] for c in cells]) - reference
+    dy = np.array([u(c[1]) - u(reference) for c in cells])
     k = np.array([c[2] for c in cells], dtype=float) + ref.pseudo
     n = np.array([c[3] for c in cells], dtype=float) + 2 * ref.pseudo
     offset = ref.intercept + ref.slope * x
@@ -138,7 +156,7 @@ def fit_axis(ref: LogisticFit, proxy: str, hazard: str, robot_parameter: str,
     ys = [cell[1] for cell in cells] + [reference]
     return AxisFit(proxy, hazard, ref.parameter, robot_parameter, float(reference), float(c),
                    float(d), float(e), float(min(ys)), float(max(ys)),
-                   tuple(tuple(float(v) for v in row) for row in cov), ref.pseudo)
+                   tuple(tuple(float(v) for v in row) for row in cov), ref.pseudo, transform)
 
 
 def _x_name(hazard: str) -> str:
@@ -155,7 +173,7 @@ def _axis_entries(doc: dict[str, Any], fit: dict[str, Any]) -> list[dict[str, An
 
 def x50(ref: LogisticFit, axis: AxisFit, y: float) -> float | None:
     """Hazard value where p(x, y) = 0.5 (None if outside the calibrated x range)."""
-    dy = min(axis.y_max, max(axis.y_min, y)) - axis.reference
+    dy = axis.delta(y)
     slope = ref.slope + axis.interaction * dy
     if abs(slope) < 1e-12:
         return None
@@ -163,21 +181,25 @@ def x50(ref: LogisticFit, axis: AxisFit, y: float) -> float | None:
     return x if ref.x_min <= x <= ref.x_max else None
 
 
+def _x50_text(ref: LogisticFit, axis: AxisFit, y: float) -> str:
+    value = x50(ref, axis, y)
+    return f"x50({axis.robot_parameter}={y:g}) = " + ("-" if value is None else f"{value:.3f}")
+
+
 def format_axes(doc: dict[str, Any]) -> list[str]:
     """The axis entries and fits as text lines (empty without axes)."""
     if not doc.get("axis_fits"):
         return []
     refs = {(f["proxy"], f["hazard"]): LogisticFit.from_dict(f) for f in doc["fits"]}
-    lines = ["", "robot-parameter axes: logit shift (c + d x)(y - y0) + e (y - y0)^2 on the "
-             "reference fit (95% CIs):"]
+    head = ("robot-parameter axes: logit shift (c + d x)(y - y0) + e (y - y0)^2 on the "
+            "reference fit (95% CIs):")
+    lines = ["", head]
     for f in doc["axis_fits"]:
         axis, ref = AxisFit.from_dict(f), refs[(f["proxy"], f["hazard"])]
         c_lo, c_hi = f["coef_ci95"]
         d_lo, d_hi = f["interaction_ci95"]
         e_lo, e_hi = f["curvature_ci95"]
-        ends = ", ".join(f"x50({axis.robot_parameter}={y:g}) = "
-                         + ("-" if x50(ref, axis, y) is None else f"{x50(ref, axis, y):.3f}")
-                         for y in (axis.y_min, axis.reference, axis.y_max))
+        ends = ", ".join(_x50_text(ref, axis, y) for y in (axis.y_min, axis.reference, axis.y_max))
         lines.append(f"  {f['proxy']:8s} {f['hazard']:8s} {f['robot_parameter']:16s} "
                      f"c={f['coef']:9.2f} [{c_lo:.2f}, {c_hi:.2f}]  d={f['interaction']:9.2f} "
                      f"[{d_lo:.2f}, {d_hi:.2f}]  e={f['curvature']:9.1f} [{e_lo:.1f}, {e_hi:.1f}]"

@@ -9,6 +9,10 @@ a step or over debris is decided by the contact dynamics alone.
 reference loads a copy of husky.urdf with the wheels' cylinders (and visual
 meshes) scaled to the radius and the wheel joints moved sideways to the width
 (:func:`husky_variant`); the reference robot loads husky.urdf itself.
+
+Another skid-steer URDF is driven the same way through a :class:`WheeledBody` (a
+robot file, :mod:`ctaf.physics.robot_file`); its wheel radius and width are
+measured from its URDF and recorded, not varied.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import math
 import os
 import re
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +31,30 @@ from ctaf.physics.pb import p, pybullet_data
 from ctaf.physics.proxy import Course, Proxy
 from ctaf.physics.quiet import quiet
 
-WHEELS = (2, 3, 4, 5)
-LEFT = (2, 4)
-RIGHT = (3, 5)
+
+@dataclass(frozen=True)
+class WheeledBody:
+    """The URDF a skid-steer controller drives and its joint indices.
+
+    ``hold`` joints (e.g. a car's steering hinges) are held at angle 0; a wheel's
+    sign is -1 where a positive joint speed turns it backwards; ``mass_link`` is the
+    link whose mass the trial randomizes.
+    """
+
+    urdf: str
+    left: tuple[int, ...]
+    right: tuple[int, ...]
+    hold: tuple[int, ...] = ()
+    left_signs: tuple[float, ...] = (1.0, 1.0)
+    right_signs: tuple[float, ...] = (1.0, 1.0)
+    mass_link: int = 0
+
+    @property
+    def wheels(self) -> tuple[int, ...]:
+        return self.left + self.right
+
+
+HUSKY = WheeledBody("husky/husky.urdf", left=(2, 4), right=(3, 5))
 
 
 # husky.urdf's own geometry: wheel collision radius, wheel width, wheel joint y.
@@ -84,6 +110,11 @@ class WheeledProxy(Proxy):
     ground = True
     control_every = 4  # steps between controller updates (60 Hz at 240 Hz)
 
+    def __init__(self, capability: dict[str, float] | None = None,
+                 model: WheeledBody = HUSKY):
+        super().__init__(capability)
+        self.model = model
+
     def spawn(self, client: int, course: Course, rng: np.random.Generator) -> int:
         self.course = course
         self._goal = (np.asarray(course.goal_min) + np.asarray(course.goal_max)) / 2
@@ -92,8 +123,9 @@ class WheeledProxy(Proxy):
         yaw = float(jitter[2])
         orn = p.getQuaternionFromEuler((0.0, 0.0, yaw))
         cap, ref = self.capability, self.default_capability
-        urdf, self._speed = "husky/husky.urdf", cap["wheel_speed_rad_s"]
-        if (cap["wheel_radius_m"], cap["width_m"]) != (ref["wheel_radius_m"], ref["width_m"]):
+        urdf, self._speed = self.model.urdf, cap["wheel_speed_rad_s"]
+        if self.model is HUSKY and (cap["wheel_radius_m"], cap["width_m"]) != (
+                ref["wheel_radius_m"], ref["width_m"]):
             urdf = husky_variant(cap["wheel_radius_m"], cap["width_m"])
             self._speed *= ref["wheel_radius_m"] / cap["wheel_radius_m"]
             # Larger wheels reach lower under the axles: spawn that much higher.
@@ -104,11 +136,16 @@ class WheeledProxy(Proxy):
                               physicsClientId=client)
         self.body = body
         mass_scale = float(rng.uniform(0.9, 1.1))
-        base_mass = p.getDynamicsInfo(body, 0, physicsClientId=client)[0]
-        p.changeDynamics(body, 0, mass=base_mass * mass_scale, physicsClientId=client)
+        heavy = self.model.mass_link
+        base_mass = p.getDynamicsInfo(body, heavy, physicsClientId=client)[0]
+        p.changeDynamics(body, heavy, mass=base_mass * mass_scale, physicsClientId=client)
         friction = float(rng.uniform(0.6, 1.2))
-        for j in WHEELS:
+        for j in self.model.wheels:
             p.changeDynamics(body, j, lateralFriction=friction, physicsClientId=client)
+        if self.model.hold:
+            p.setJointMotorControlArray(body, self.model.hold, p.POSITION_CONTROL,
+                                        targetPositions=[0.0] * len(self.model.hold),
+                                        physicsClientId=client)
         self.randomized = {"mass_scale": mass_scale, "wheel_friction": friction,
                            "jitter_x": float(jitter[0]), "jitter_y": float(jitter[1]),
                            "jitter_yaw": yaw}
@@ -136,10 +173,12 @@ class WheeledProxy(Proxy):
         else:
             v = w = 0.0
         force = self.capability["wheel_torque_nm"]
-        p.setJointMotorControlArray(self.body, LEFT, p.VELOCITY_CONTROL,
-                                    targetVelocities=[v - w] * 2, forces=[force] * 2,
+        p.setJointMotorControlArray(self.body, self.model.left, p.VELOCITY_CONTROL,
+                                    targetVelocities=[(v - w) * s for s in self.model.left_signs],
+                                    forces=[force] * len(self.model.left),
                                     physicsClientId=client)
-        p.setJointMotorControlArray(self.body, RIGHT, p.VELOCITY_CONTROL,
-                                    targetVelocities=[v + w] * 2, forces=[force] * 2,
+        p.setJointMotorControlArray(self.body, self.model.right, p.VELOCITY_CONTROL,
+                                    targetVelocities=[(v + w) * s for s in self.model.right_signs],
+                                    forces=[force] * len(self.model.right),
                                     physicsClientId=client)
 
