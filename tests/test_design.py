@@ -11,8 +11,14 @@ import pytest
 from ctaf.capability.defaults import load_model
 from ctaf.capability.model import CapabilityModel, Hazard, operational_factor
 from ctaf.cli import main
-from ctaf.experiments.design import (RunSettings, design_factors, mobility_acts,
-                                     mobility_scenario, run_design, sobol_points)
+from ctaf.experiments.design import (
+    RunSettings,
+    design_factors,
+    mobility_acts,
+    mobility_scenario,
+    run_design,
+    sobol_points,
+)
 from ctaf.mission.rules import Rules
 from ctaf.world.scenario import load_scenario
 

@@ -29,9 +29,9 @@ Every point's rows go to its own JSONL store, ``points/oat-<id>.jsonl`` and
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 from joblib import Parallel, delayed
@@ -222,6 +222,7 @@ def run_points(points: Sequence[tuple[str, Scenario]], settings: RunSettings, ep
     do not depend on the worker count.
     """
     import sys
+
     from tqdm import tqdm
     store_dir.mkdir(parents=True, exist_ok=True)
     points = list(dict(points).items())  # a point listed twice runs once
