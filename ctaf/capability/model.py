@@ -77,6 +77,21 @@ DEFAULT_CAPABILITIES: dict[str, dict[str, float]] = {
                "width_m": 0.32, "height_m": 0.15,
                "perception_failure_rate_per_h": 0.0, "mobility_failure_rate_per_h": 0.0},
 }
+# Capabilities any robot type may carry, recorded only when set away from their
+# default (so a team without them is the same value, and fingerprint, as before):
+# ``relays``, the radio relays (breadcrumbs) a robot can drop (ctaf.mission.rules).
+OPTIONAL_CAPABILITIES: dict[str, float] = {"relays": 0.0}
+
+
+def capability_names(type: str) -> list[str]:
+    """Every capability a robot of ``type`` may set, sorted."""
+    return sorted(set(DEFAULT_CAPABILITIES[type]) | set(OPTIONAL_CAPABILITIES))
+
+
+def _canonical(merged: dict[str, float]) -> tuple[tuple[str, float], ...]:
+    """Sorted params, without optional capabilities left at their default."""
+    return tuple(sorted((k, v) for k, v in merged.items()
+                        if OPTIONAL_CAPABILITIES.get(k) != v))
 
 
 @dataclass(frozen=True)
@@ -95,12 +110,14 @@ class RobotCapability:
     def make(type: str, **overrides: float) -> "RobotCapability":
         merged = dict(DEFAULT_CAPABILITIES[type])
         merged.update({k: float(v) for k, v in overrides.items()})
-        return RobotCapability(type, tuple(sorted(merged.items())))
+        return RobotCapability(type, _canonical(merged))
 
     def param(self, name: str) -> float:
         for key, value in self.params:
             if key == name:
                 return value
+        if name in OPTIONAL_CAPABILITIES:
+            return OPTIONAL_CAPABILITIES[name]
         return float(DEFAULT_CAPABILITIES[self.type][name])
 
     def as_dict(self) -> dict[str, float]:
@@ -109,7 +126,7 @@ class RobotCapability:
     def with_params(self, **overrides: float) -> "RobotCapability":
         merged = self.as_dict()
         merged.update({k: float(v) for k, v in overrides.items()})
-        return replace(self, params=tuple(sorted(merged.items())))
+        return replace(self, params=_canonical(merged))
 
     @property
     def speed_mps(self) -> float:

@@ -8,8 +8,9 @@ FRONTIER = 0   # frontier-seeking: the robot's own coverage policy picks the nex
 GUIDED = 1     # guided-exploration: the supervisor picks the next sector (safer)
 SEARCH = 2     # local-search: stay and search intensively
 STAY = 3       # hold position (e.g. as a radio relay)
+DROP = 4       # drop-relay: leave one of the robot's radio relays in its sector
 
-ACTION_NAMES = ("frontier-seeking", "guided-exploration", "local-search", "stay")
+ACTION_NAMES = ("frontier-seeking", "guided-exploration", "local-search", "stay", "drop-relay")
 
 
 class Action(NamedTuple):
@@ -26,6 +27,7 @@ class Action(NamedTuple):
 STAY_ACTION = Action(STAY)
 SEARCH_ACTION = Action(SEARCH)
 FRONTIER_ACTION = Action(FRONTIER)
+DROP_ACTION = Action(DROP)
 
 JointAction = tuple[Action, ...]
 

@@ -91,7 +91,7 @@ class MissionModel:
         now = rules.next_epoch(state)
         state = MissionState(now, state.robots, state.visited, state.coverage,
                              state.remaining, state.reported, state.lost, state.collapsed,
-                             state.comms, state.tasks)
+                             state.comms, state.tasks, state.relays, state.relays_left)
         if rules.rate_robots:
             state = rules.random_failures(state, start_s, now, rng)
         if now >= rules.first_deadline:

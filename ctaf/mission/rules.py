@@ -21,6 +21,13 @@ Rules in brief:
 * **Reporting.** After every action the radio network is recomputed: a robot whose
   sector reaches the base (directly or through operational robots) hands over its
   artifacts; each reported artifact earns +1.
+* **Relays (breadcrumbs).** A robot whose capability ``relays`` is k > 0 starts
+  with k radio relays. ``drop-relay`` (one stay's time) leaves one in its sector,
+  unless the sector is the base's or already holds one; from then on the sector
+  holds a radio that links like a standing robot, for good (``state.relays``, a
+  bitmask of sector ids, is what the comms model reads). Routes "toward radio
+  coverage" count the base's range extended through the dropped relays
+  (:meth:`Rules.home_mask`). With k = 0 for every robot nothing changes.
 * **Frontier-seeking.** The robot's own coverage policy: an unvisited neighbour at
   random; else the first step toward the nearest unvisited or unsearched known
   sector; else, if it carries unreported artifacts, toward radio coverage. It does
@@ -54,8 +61,8 @@ import math
 import numpy as np
 
 from ctaf.capability.model import FAILURE_RATES, CapabilityModel
-from ctaf.mission.actions import (FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH,
-                                  SEARCH_ACTION, STAY, STAY_ACTION, Action)
+from ctaf.mission.actions import (DROP, DROP_ACTION, FRONTIER, FRONTIER_ACTION, GUIDED,
+                                  SEARCH, SEARCH_ACTION, STAY, STAY_ACTION, Action)
 from ctaf.mission.state import (DOCKED, FAILED, MOBILE, PERCEIVING, UNKNOWN,
                                 MissionState, RobotState, Task)
 from ctaf.world.comms import CommsModel, connected_sectors
@@ -238,7 +245,7 @@ class Rules:
         perceiving = robot.status & PERCEIVING
         carrying = robot.unreported > 0
         key = (loc, state.visited, collapsed, state.coverage if perceiving else None,
-               state.comms if carrying else -1)
+               (state.comms, state.relays) if carrying else -1)
         routes = self._frontier_routes
         moves = routes.get(key)
         if moves is None:
@@ -262,23 +269,23 @@ class Rules:
         goal &= ~(1 << loc)
         step = self.map.first_step_toward(loc, goal, state.visited, collapsed) if goal else None
         if step is None and carrying:
-            link_masks, base_mask = self.comms.tables(state.comms)
-            step = self.map.first_step_toward(loc, base_mask, state.visited, collapsed)
+            step = self.map.first_step_toward(loc, self.home_mask(state), state.visited,
+                                              collapsed)
         return step
 
     def way_home(self, state: MissionState, i: int) -> tuple[list, float] | None:
         """``([first (sector, passage)], seconds)`` of robot i's shortest known route into
-        the base's radio range (autonomous travel time), or None (in range, or no
-        route). Memoized; do not modify the list."""
+        the base's radio range, dropped relays included (autonomous travel time), or
+        None (in range, or no route). Memoized; do not modify the list."""
         loc = state.robots[i].location
-        key = (i, loc, state.visited, state.collapsed, state.comms)
+        key = (i, loc, state.visited, state.collapsed, state.comms, state.relays)
         ways = self._ways_home
         if key in ways:
             return ways[key]
         if len(ways) > 200_000:
             ways.clear()
-        base_mask = self.comms.tables(state.comms)[1]
-        route = self.map.route_toward(loc, base_mask, state.visited, state.collapsed)
+        route = self.map.route_toward(loc, self.home_mask(state), state.visited,
+                                      state.collapsed)
         home = None
         if route:
             times = self.travel_time[i]
@@ -320,12 +327,13 @@ class Rules:
             return MissionState(state.time_s, robots, state.visited, state.coverage,
                                 state.remaining, state.reported,
                                 state.lost + robot.unreported, state.collapsed, state.comms,
-                                state.tasks)
+                                state.tasks, state.relays, state.relays_left)
         robots = robots[:i] + (RobotState(target, robot.status, robot.unreported),) \
             + robots[i + 1:]
         state = MissionState(state.time_s, robots, state.visited | (1 << target),
                              state.coverage, state.remaining, state.reported, state.lost,
-                             state.collapsed, state.comms, state.tasks)
+                             state.collapsed, state.comms, state.tasks, state.relays,
+                             state.relays_left)
         return self.raise_coverage(state, i, target, 1, rng)
 
     def search(self, state: MissionState, i: int, rng: np.random.Generator) -> MissionState:
@@ -355,7 +363,7 @@ class Rules:
             state.remaining[sector + 1:]
         return MissionState(state.time_s, robots, state.visited, coverage, remaining_all,
                             state.reported, state.lost, state.collapsed, state.comms,
-                            state.tasks)
+                            state.tasks, state.relays, state.relays_left)
 
     def draw_prior_artifacts(self, coverage: int, sector: int,
                              rng: np.random.Generator) -> int:
@@ -405,12 +413,15 @@ class Rules:
                             now + self.move_time(i, move[1], kind == GUIDED))
         elif kind == SEARCH:
             task = Task(SEARCH, -1, -1, now + self.search_time[i][robot.location])
+        elif kind == DROP and self.can_drop(state, i):
+            task = Task(DROP, -1, -1, now + self.stay_time)
         else:
             task = Task(STAY, -1, -1, now + self.stay_time)
         tasks = state.tasks
         return MissionState(now, state.robots, state.visited, state.coverage, state.remaining,
                             state.reported, state.lost, state.collapsed, state.comms,
-                            tasks[:i] + (task,) + tasks[i + 1:])
+                            tasks[:i] + (task,) + tasks[i + 1:], state.relays,
+                            state.relays_left)
 
     def finish(self, state: MissionState, i: int, rng: np.random.Generator) -> MissionState:
         """Robot i's task ends: the crossing or the search takes effect (if it still can)."""
@@ -418,13 +429,16 @@ class Rules:
         task = tasks[i]
         state = MissionState(state.time_s, state.robots, state.visited, state.coverage,
                              state.remaining, state.reported, state.lost, state.collapsed,
-                             state.comms, tasks[:i] + (None,) + tasks[i + 1:])
+                             state.comms, tasks[:i] + (None,) + tasks[i + 1:],
+                             state.relays, state.relays_left)
         if task is None or not state.robots[i].status & MOBILE:
             return state
         if task.kind == FRONTIER or task.kind == GUIDED:
             return self.cross(state, i, task.target, task.passage, task.kind == GUIDED, rng)
         if task.kind == SEARCH:
             return self.search(state, i, rng)
+        if task.kind == DROP:
+            return self.drop_relay(state, i)
         return state
 
     def next_epoch(self, state: MissionState) -> float:
@@ -472,7 +486,8 @@ class Rules:
             return state, 0
         return MissionState(state.time_s, tuple(robots), state.visited, state.coverage,
                             state.remaining, state.reported + gained, state.lost,
-                            state.collapsed, state.comms, state.tasks), gained
+                            state.collapsed, state.comms, state.tasks, state.relays,
+                            state.relays_left), gained
 
     def apply_battery(self, state: MissionState) -> MissionState:
         """Land every flyer whose flight endurance has run out."""
@@ -582,7 +597,34 @@ class Rules:
         for i, r in enumerate(state.robots):
             if r.status & MOBILE and now >= start[i]:
                 relays |= 1 << r.location
-        return connected_sectors(link_masks, base_mask, relays)
+        return connected_sectors(link_masks, base_mask, relays | state.relays)
+
+    def home_mask(self, state: MissionState) -> int:
+        """Sectors in radio contact with the base whatever the robots do: linked to it
+        directly or through dropped relays (the base's range when none is dropped)."""
+        link_masks, base_mask = self.comms.tables(state.comms)
+        if not state.relays:
+            return base_mask
+        return connected_sectors(link_masks, base_mask, state.relays)
+
+    # -- relays (breadcrumbs) --------------------------------------------------
+    def can_drop(self, state: MissionState, i: int) -> bool:
+        """Robot i carries a relay and stands where none is: not the base's sector (the
+        base is a radio already) nor one holding a relay."""
+        left = state.relays_left
+        if not left or not left[i]:
+            return False
+        loc = state.robots[i].location
+        return loc != self.base and not state.relays >> loc & 1
+
+    def drop_relay(self, state: MissionState, i: int) -> MissionState:
+        """Robot i leaves a relay in its sector (if it still can): from now on the
+        sector holds a radio that links like a standing robot."""
+        if not self.can_drop(state, i):
+            return state
+        left = state.relays_left
+        return state._replace(relays=state.relays | 1 << state.robots[i].location,
+                              relays_left=left[:i] + (left[i] - 1,) + left[i + 1:])
 
     def in_comms(self, state: MissionState, sector: int) -> bool:
         """Whether a radio in ``sector`` reaches the base (relays included)."""
@@ -598,7 +640,8 @@ class Rules:
         """All actions of robot i in ``state``.
 
         A robot with a task in progress has just that one (it carries on); a robot
-        that cannot act has a single stay.
+        that cannot act has a single stay. Drop-relay comes last, and only where
+        :meth:`can_drop` allows it.
         """
         task = state.tasks[i]
         if task is not None:
@@ -608,7 +651,8 @@ class Rules:
         # An idle robot's actions depend on its sector and the collapsed passages only
         # (memoized; a view with another map must start with an empty memo, see
         # planning.belief). The list may be shared: do not modify it.
-        key = (i, state.robots[i].location, state.collapsed)
+        droppable = self.can_drop(state, i)
+        key = (i, state.robots[i].location, state.collapsed, droppable)
         actions = self._actions.get(key)
         if actions is None:
             if len(self._actions) > 100_000:
@@ -616,11 +660,14 @@ class Rules:
             actions = [FRONTIER_ACTION]
             actions += [Action(GUIDED, j) for j in self.guided_targets(state, i)]
             actions += [SEARCH_ACTION, STAY_ACTION]
+            if droppable:
+                actions.append(DROP_ACTION)
             self._actions[key] = actions
         return actions
 
 
-_KIND_ACTIONS = (FRONTIER_ACTION, None, SEARCH_ACTION, STAY_ACTION)  # by kind, but guided
+_KIND_ACTIONS = (FRONTIER_ACTION, None, SEARCH_ACTION, STAY_ACTION,  # by kind, but guided
+                 DROP_ACTION)
 _GUIDED_ACTIONS: dict[int, Action] = {}  # target -> Action(GUIDED, target), made once
 
 
@@ -655,9 +702,11 @@ def initial_state(rules: Rules, rng: np.random.Generator | None = None) -> Missi
     robots = tuple(RobotState(rules.base, MOBILE | PERCEIVING, 0) for _ in scenario.robots)
     coverage = [0] * rules.n_sectors
     coverage[rules.base] = 1
+    relays = tuple(int(r.capability.param("relays")) for r in scenario.robots)
     return MissionState(time_s=0.0, robots=robots, visited=1 << rules.base,
                         coverage=tuple(coverage), remaining=tuple(remaining), reported=0,
-                        lost=0, collapsed=0, comms=0, tasks=(None,) * rules.n_robots)
+                        lost=0, collapsed=0, comms=0, tasks=(None,) * rules.n_robots,
+                        relays_left=relays if any(relays) else ())
 
 
 def belief_view(rules: Rules, state: MissionState) -> MissionState:

@@ -58,6 +58,10 @@ class MissionState(NamedTuple):
         collapsed: bitmask of passages that collapsed.
         comms: index of the active comms condition (0 = nominal).
         tasks: per robot, its Task in progress or None (idle, or not yet deployed).
+        relays: bitmask of the sectors holding a dropped radio relay (a breadcrumb:
+            a radio that links like a standing robot, for the rest of the mission).
+        relays_left: per robot, the relays it still carries; ``()`` when the team
+            carries none (then the state is the same value as without relays).
     """
 
     time_s: float
@@ -70,6 +74,8 @@ class MissionState(NamedTuple):
     collapsed: int
     comms: int
     tasks: tuple[Task | None, ...]
+    relays: int = 0
+    relays_left: tuple[int, ...] = ()
 
     @property
     def failures(self) -> int:

@@ -6,15 +6,17 @@ from collections import deque
 
 import numpy as np
 
-from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH_ACTION, STAY_ACTION,
-                                  Action)
+from ctaf.mission.actions import (DROP_ACTION, FRONTIER_ACTION, GUIDED, SEARCH_ACTION,
+                                  STAY_ACTION, Action)
 from ctaf.mission.state import PERCEIVING, UNKNOWN, MissionState
 from ctaf.planning.assignment import assign
 from ctaf.planning.policy import Policy
+from ctaf.planning.relays import wants_relay
 
 
 class NaiveAutonomy(Policy):
-    """A = {frontier-seeking, stay, local-search}: search here, else seek a frontier."""
+    """A = {frontier-seeking, stay, local-search, drop-relay}: drop a relay at the edge
+    of radio range (:mod:`ctaf.planning.relays`), else search here, else seek a frontier."""
 
     name = "naive"
 
@@ -22,7 +24,9 @@ class NaiveAutonomy(Policy):
         actions = {}
         for i in idle:
             robot = state.robots[i]
-            if robot.status & PERCEIVING and state.coverage[robot.location] < 2:
+            if wants_relay(self.model.rules, state, i):
+                actions[i] = DROP_ACTION
+            elif robot.status & PERCEIVING and state.coverage[robot.location] < 2:
                 actions[i] = SEARCH_ACTION
             elif self._has_work(state, i, rng):
                 actions[i] = FRONTIER_ACTION
@@ -36,7 +40,8 @@ class NaiveAutonomy(Policy):
 
     def _wants_to_act(self, state, i) -> bool:
         robot = state.robots[i]
-        if robot.status & PERCEIVING and state.coverage[robot.location] < 2:
+        if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
+                or wants_relay(self.model.rules, state, i):
             return True
         return self._has_work(state, i, None)
 
@@ -54,7 +59,9 @@ class FullSupervision(Policy):
     a robot standing where coverage can still rise searches there (one robot per
     sector), the others head for distinct sectors so that the total value is
     highest; exact ties between robots are broken at random. A robot carrying unreported artifacts outside radio coverage is
-    brought back. Robots queue for the supervisor by the value of their target.
+    brought back; one at the edge of radio range with a relay drops it first
+    (:mod:`ctaf.planning.relays`). Robots queue for the supervisor by the value of
+    their target.
     """
 
     name = "supervision"
@@ -83,7 +90,8 @@ class FullSupervision(Policy):
             if not rules.is_active(state, i):
                 continue
             robot = state.robots[i]
-            if robot.status & PERCEIVING and state.coverage[robot.location] < 2:
+            if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
+                    or wants_relay(rules, state, i):
                 return False
             home, targets = self.targets(state, i)
             if home is not None or any(score > 0 for score, _ in targets.values()):
@@ -121,6 +129,9 @@ class FullSupervision(Policy):
             home, targets = self.targets(state, i)
             if home is not None:  # bring the artifacts back (not exclusive)
                 out[i] = (Action(GUIDED, home[0]), home[1], float(robot.unreported))
+                continue
+            if wants_relay(self.model.rules, state, i):  # a breadcrumb before leaving
+                out[i] = (DROP_ACTION, -1, 0.0)
                 continue
             table = {goal: score for goal, (score, _) in targets.items() if goal not in claimed}
             if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
@@ -180,7 +191,7 @@ class FullSupervision(Policy):
                 queue.append(v)
         carrying = state.robots[i].unreported > 0
         if carrying and not rules.in_comms(state, start):
-            _, base_mask = rules.comms.tables(state.comms)
+            base_mask = rules.home_mask(state)
             home = [v for v in prob if base_mask >> v & 1 and v != start]
             if home:
                 goal = min(home, key=lambda v: (hops[v], v))

@@ -13,13 +13,14 @@ from typing import Mapping
 
 import numpy as np
 
-from ctaf.mission.actions import (FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION,
-                                  STAY, STAY_ACTION, Action, JointAction)
+from ctaf.mission.actions import (DROP_ACTION, FRONTIER, FRONTIER_ACTION, GUIDED, SEARCH,
+                                  SEARCH_ACTION, STAY, STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK
+from ctaf.planning.relays import wants_relay
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
 from ctaf.seeding import uniform_list
 
@@ -29,7 +30,8 @@ _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in
 def naive_joint(model: MissionModel, state: MissionState,
                 fixed: Mapping[int, Action] | None = None,
                 carrying_on: Action | None = None) -> JointAction:
-    """The naive-autonomy joint action: search an unsearched sector, else seek a frontier.
+    """The naive-autonomy joint action: drop a relay at the edge of radio range
+    (:mod:`ctaf.planning.relays`), else search an unsearched sector, else seek a frontier.
 
     A frontier-seeking robot with nowhere to go stays (the model's ``step`` does
     that), so this matches :class:`NaiveAutonomy` inside the MDP. A robot with a
@@ -50,6 +52,8 @@ def naive_joint(model: MissionModel, state: MissionState,
             joint.append(fixed[i])
         elif not r.status & MOBILE or now < start[i]:
             joint.append(STAY_ACTION)
+        elif wants_relay(rules, state, i):
+            joint.append(DROP_ACTION)
         elif r.status & PERCEIVING and coverage[r.location] < 2:
             joint.append(SEARCH_ACTION)
         else:
@@ -195,6 +199,8 @@ class JointActionSampler:
     def _supervision_choice(self, model: MissionModel, state: MissionState, i: int,
                             claimed: int) -> tuple[Action, int]:
         robot = state.robots[i]
+        if wants_relay(model.rules, state, i):  # as the baseline: a breadcrumb first
+            return DROP_ACTION, -1
         if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
                 and not claimed >> robot.location & 1:
             return SEARCH_ACTION, robot.location

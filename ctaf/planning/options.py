@@ -23,13 +23,14 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from ctaf.mission.actions import (FRONTIER_ACTION, GUIDED, SEARCH, SEARCH_ACTION,
-                                  STAY_ACTION, Action, JointAction)
+from ctaf.mission.actions import (DROP_ACTION, FRONTIER_ACTION, GUIDED, SEARCH,
+                                  SEARCH_ACTION, STAY_ACTION, Action, JointAction)
 from ctaf.mission.model import MissionModel, StepInfo
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.assignment import assign
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK, DPWConfig
+from ctaf.planning.relays import wants_relay
 from ctaf.planning.routes import routes
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
 
@@ -116,7 +117,7 @@ class OptionModel:
     def report_goal(self, state: MissionState, i: int, table=None) -> int | None:
         """The radio-covered sector robot i reaches in the fewest hops (best p on ties)."""
         table = table if table is not None else self.routes(state, i)
-        base_mask = self.rules.comms.tables(state.comms)[1]
+        base_mask = self.rules.home_mask(state)
         home = [(v[1], -v[0], k) for k, v in table.items() if base_mask >> k & 1]
         return min(home)[2] if home else None
 
@@ -143,6 +144,8 @@ class OptionModel:
         loc = robot.location
         if goal.kind == HOLD or not robot.status & MOBILE:
             return STAY_ACTION
+        if wants_relay(self.rules, state, i):  # a breadcrumb first (ctaf.planning.relays)
+            return DROP_ACTION
         if robot.status & PERCEIVING and state.coverage[loc] < 2 and not searching >> loc & 1:
             return SEARCH_ACTION
         if loc == goal.target:

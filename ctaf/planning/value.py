@@ -143,7 +143,7 @@ def cargo_credit(model: MissionModel, state: MissionState) -> tuple[float, ...]:
             seconds = math.inf if home is None else home[1]
         else:
             if base_mask is None:
-                base_mask = rules.comms.tables(state.comms)[1]
+                base_mask = rules.home_mask(state)
             seconds = guided_time_to(rules, i, r.location, state.visited,
                                      state.collapsed, base_mask)
         if seconds > left:

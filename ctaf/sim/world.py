@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import simpy
 
-from ctaf.mission.actions import FRONTIER, GUIDED, SEARCH, STAY, Action
+from ctaf.mission.actions import DROP, FRONTIER, GUIDED, SEARCH, STAY, Action
 from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import (MOBILITY_FAILURE, PERCEPTION_FAILURE, collapse,
                                 event_robot, event_time)
@@ -222,8 +222,8 @@ class MissionWorld:
         if self.record:
             sectors = self.model.scenario.sectors
             here = sectors[self.state.robots[i].location].id
-            self._note(i, "begin", ("stay", "frontier", "guided", "search")[
-                (STAY, FRONTIER, GUIDED, SEARCH).index(task.kind)], at=here,
+            self._note(i, "begin", ("stay", "frontier", "guided", "search", "drop-relay")[
+                (STAY, FRONTIER, GUIDED, SEARCH, DROP).index(task.kind)], at=here,
                 to=sectors[task.target].id if task.target >= 0 else here,
                 until=round(task.finish_s, 3))
         if task.kind == STAY:
@@ -234,11 +234,14 @@ class MissionWorld:
         self.committed[i] = action
         yield self.env.timeout(task.finish_s - self.env.now)
         del self.committed[i]
-        before = self.state.robots[i]
+        before, before_relays = self.state.robots[i], self.state.relays
         self.state = self.rules.finish(self._sync(), i, rng)
         after = self.state.robots[i]
         if task.kind == SEARCH:
             self._note(i, "search", f"found {after.unreported - before.unreported}")
+        elif task.kind == DROP:
+            self._note(i, "drop-relay", "placed" if self.state.relays != before_relays
+                       else "not placed", at=self.model.scenario.sectors[after.location].id)
         else:
             target_id = self.model.scenario.sectors[task.target].id
             name = "guided" if task.kind == GUIDED else "frontier"

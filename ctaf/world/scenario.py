@@ -14,8 +14,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ctaf.capability.model import (DEFAULT_CAPABILITIES, FAILURE_RATES, HAZARD_PARAMETERS,
-                                   HAZARD_TYPES, ROBOT_TYPES, TERRAINS, Hazard, RobotCapability)
+from ctaf.capability.model import (FAILURE_RATES, HAZARD_PARAMETERS, HAZARD_TYPES,
+                                   ROBOT_TYPES, TERRAINS, Hazard, RobotCapability,
+                                   capability_names)
 from ctaf.errors import InputError
 
 if sys.version_info >= (3, 11):
@@ -307,14 +308,19 @@ def _table_list(top: _Reader, key: str, required: bool) -> list[_Reader]:
 def capability_rule(key: str) -> dict:
     """The bound a capability value must meet, as keyword flags of ``_Reader.get``.
 
-    ``perception`` is within [0, 1]; the failure rates (per hour) are >= 0; every
-    other capability is > 0. Sweep grid values go through the same rule.
+    ``perception`` is within [0, 1]; the failure rates (per hour) and ``relays`` are
+    >= 0; every other capability is > 0. Sweep grid values go through the same rule.
     """
     if key == "perception":
         return {"unit_interval": True}
-    if key in FAILURE_RATES:
+    if key in FAILURE_RATES or key == "relays":
         return {"nonnegative": True}
     return {"positive": True}
+
+
+def capability_kind(key: str) -> type:
+    """The TOML type of a capability: ``relays`` counts (an integer), the rest are numbers."""
+    return int if key == "relays" else float
 
 
 def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
@@ -331,10 +337,10 @@ def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
     if "capability" in r.table:
         c = _Reader(source, r.get("capability", dict), r.path("capability"))
         for key in list(c.table):
-            if key not in DEFAULT_CAPABILITIES[rtype]:
+            if key not in capability_names(rtype):
                 c.fail(key, f"unknown capability for a {rtype} robot (known: "
-                       f"{', '.join(sorted(DEFAULT_CAPABILITIES[rtype]))})")
-            overrides[key] = c.get(key, float, **capability_rule(key))
+                       f"{', '.join(capability_names(rtype))})")
+            overrides[key] = c.get(key, capability_kind(key), **capability_rule(key))
         c.finish()
     r.finish()
     return RobotSpec(rid, RobotCapability.make(rtype, **overrides), start)
