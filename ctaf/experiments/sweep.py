@@ -17,9 +17,11 @@ count and seed, and a ``[grid]`` of parameters to vary::
 Grid keys: ``team`` (a --team spec), ``comms.range_m``, ``supervisor.capacity``,
 ``supervisor.command_time_s``,
 ``mission.time_limit_s``, ``detection.search_probability``,
-``detection.pass_probability`` and ``robots.<capability>`` (set on every robot;
+``detection.pass_probability``, ``robots.<capability>`` (set on every robot;
 values obey the scenario's rule for that capability, e.g. perception in [0, 1],
-``robots.mobility_failure_rate_per_h`` >= 0). A ``team`` value replaces the team
+``robots.mobility_failure_rate_per_h`` >= 0, ``robots.relays`` a count) and
+``robots.<type>.<capability>`` (set on the robots of that type only, e.g.
+``robots.wheeled.relays``). A ``team`` value replaces the team
 as ``--team`` does, so robot events are kept, turned into type events or refused
 (:meth:`Scenario.with_team`).
 
@@ -42,11 +44,12 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ctaf.capability.model import DEFAULT_CAPABILITIES
+from ctaf.capability.model import DEFAULT_CAPABILITIES, ROBOT_TYPES, capability_names
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
-from ctaf.world.scenario import Scenario, _Reader, capability_rule, load_scenario, with_events
+from ctaf.world.scenario import (Scenario, _Reader, capability_kind, capability_rule,
+                                 load_scenario, with_events)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -59,7 +62,20 @@ SCALAR_KEYS = {"comms.range_m": float, "supervisor.capacity": int,
                "supervisor.command_time_s": float,
                "mission.time_limit_s": float, "detection.search_probability": float,
                "detection.pass_probability": float}
-CAPABILITY_KEYS = sorted({k for caps in DEFAULT_CAPABILITIES.values() for k in caps})
+CAPABILITY_KEYS = sorted({k for t in DEFAULT_CAPABILITIES for k in capability_names(t)})
+
+
+def capability_key(key: str) -> tuple[str | None, str] | None:
+    """``(robot type or None for every robot, capability)`` of a ``robots.`` grid key,
+    or None when ``key`` names none."""
+    parts = key.split(".")
+    if parts[0] != "robots" or len(parts) not in (2, 3):
+        return None
+    if len(parts) == 2:
+        return (None, parts[1]) if parts[1] in CAPABILITY_KEYS else None
+    if parts[1] in ROBOT_TYPES and parts[2] in capability_names(parts[1]):
+        return parts[1], parts[2]
+    return None
 
 
 def load_sweep(path: str | Path) -> dict:
@@ -104,17 +120,19 @@ def load_sweep(path: str | Path) -> dict:
         if key == "team":
             if not all(isinstance(v, str) for v in values):
                 raise InputError(src, field, "team values are --team specs (strings)")
-        elif key in SCALAR_KEYS or (key.startswith("robots.")
-                                    and key[7:] in CAPABILITY_KEYS):
+        elif key in SCALAR_KEYS or capability_key(key):
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
                 raise InputError(src, field, "values must be numbers")
-            if key.startswith("robots."):
+            if capability_key(key):
+                name = capability_key(key)[1]
+                kind = capability_kind(name)
                 for v in values:  # the scenario's own rule for this capability
-                    _Reader(src, {key[7:]: float(v)}, "grid.robots").get(
-                        key[7:], float, **capability_rule(key[7:]))
+                    _Reader(src, {name: v if kind is int else float(v)},
+                            field.rsplit(".", 1)[0]).get(name, kind, **capability_rule(name))
         else:
             raise InputError(src, field, "unknown grid parameter (known: team, "
-                             + ", ".join(SCALAR_KEYS) + ", robots.<capability>)")
+                             + ", ".join(SCALAR_KEYS)
+                             + ", robots.<capability>, robots.<type>.<capability>)")
     return {"name": data["name"], "scenario": data["scenario"], "policies": policies,
             "episodes": int(data.get("episodes", 100)), "seed": int(data.get("seed", 0)),
             "grid": grid, "source": src, "workers": data.get("workers"), "events": events}
@@ -144,10 +162,10 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
             scenario = replace(scenario, search_detection=float(value))
         elif key == "detection.pass_probability":
             scenario = replace(scenario, pass_detection=float(value))
-        elif key.startswith("robots."):
-            name = key[7:]
+        elif capability_key(key):
+            rtype, name = capability_key(key)
             robots = tuple(replace(r, capability=r.capability.with_params(**{name: value}))
-                           for r in scenario.robots)
+                           if rtype in (None, r.type) else r for r in scenario.robots)
             scenario = replace(scenario, robots=robots)
     return scenario
 
