@@ -201,3 +201,24 @@ def test_without_relays_every_episode_is_as_before_the_relays():
     assert before.keys() == now.keys()
     for world in before:
         assert now[world] == before[world], world
+
+
+def test_the_replay_shows_dropped_relays_and_the_range_they_add(tmp_path):
+    from ctaf.report.replay import load_replay, write_replay
+    from ctaf.sim.world import write_log
+    scenario = line_scenario(tmp_path, 2)
+    model = MissionModel(scenario, load_model(prior=True))
+    result = run_episode(model, make_policy("naive"), episode_rng(0, 0), record=True)
+    log = tmp_path / "naive.jsonl"
+    write_log(result, log)
+    timeline = load_replay(log, str(scenario.source)).timeline
+    index = scenario.sector_index
+    assert [(k, rid) for _, k, rid in timeline["relays"]] == [(index("b"), "w1"),
+                                                              (index("c"), "w1")]
+    sets = timeline["radio"]["sets"]
+    at_end = set(sets[timeline["radio"]["changes"][-1][1]])
+    assert set(sets[0]) == {index("a"), index("b")} and at_end == set(range(4))
+    page = tmp_path / "replay.html"
+    write_replay(log, page, str(scenario.source))
+    html = page.read_text()
+    assert html.count('class="relay"') == 2 and "dropped relay" in html

@@ -101,7 +101,9 @@ class DPWConfig:
             (:func:`ctaf.planning.belief.future_per_robot`), so that a large team does
             not spend robots as if they were free once the autonomy is pushed on. 0 = off.
         prune_dominated: never propose a local search that cannot raise coverage
-            (sector already searched, or perception lost): stay does the same, sooner.
+            (sector already searched, or perception lost): stay does the same, sooner;
+            nor a drop-relay whose relay would extend no radio range (a stay that
+            costs a relay, :func:`ctaf.planning.relays.extends_range`).
         prior_weight: extra weight of the heuristic (naive / supervision) per-robot
             choices when joint actions are sampled for widening.
         goal_options: plan over goal options (:mod:`ctaf.planning.options`): each

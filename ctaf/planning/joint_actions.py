@@ -20,7 +20,7 @@ from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK
-from ctaf.planning.relays import wants_relay
+from ctaf.planning.relays import extends_range, wants_relay
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
 from ctaf.seeding import uniform_list
 
@@ -247,6 +247,8 @@ class JointActionSampler:
                 if not robot.status & PERCEIVING or state.coverage[robot.location] >= 2:
                     # a search that cannot raise coverage only takes longer than stay
                     actions = [a for a in actions if a.kind != SEARCH]
+                if actions[-1] == DROP_ACTION and not extends_range(rules, state, i):
+                    actions = actions[:-1]  # a wasted relay: a stay that costs one
             if len(actions) == 1:
                 out.append((actions, [1.0], None))
                 continue

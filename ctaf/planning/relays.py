@@ -11,8 +11,10 @@ range, i.e.
 * a relay there would link to a sector not yet in contact (it extends the range).
 
 So relays are laid one after another along the way out of range, as the robots
-leave it. The planner's tree may also choose ``drop-relay`` anywhere the rules
-allow it (primitive joint actions); this rule is what its heuristics play.
+leave it. The planner's tree may also choose ``drop-relay`` elsewhere (primitive
+joint actions), wherever the relay would extend the range (:func:`extends_range`;
+with ``prune_dominated``, a drop that would not is pruned as a costlier stay); this
+rule is what its heuristics play.
 """
 
 from __future__ import annotations
@@ -20,15 +22,21 @@ from __future__ import annotations
 from ctaf.mission.state import MissionState
 
 
-def wants_relay(rules, state: MissionState, i: int) -> bool:
-    """Whether robot ``i`` drops a relay now under the breadcrumb rule above."""
+def extends_range(rules, state: MissionState, i: int) -> bool:
+    """Whether a relay robot ``i`` may drop now would be in radio contact and link to a
+    sector not yet in contact (else it is wasted: a stay that costs a relay)."""
     if not rules.can_drop(state, i):
         return False
     loc = state.robots[i].location
     home = rules.home_mask(state)
-    if not home >> loc & 1:
+    return bool(home >> loc & 1 and rules.comms.tables(state.comms)[0][loc] & ~home)
+
+
+def wants_relay(rules, state: MissionState, i: int) -> bool:
+    """Whether robot ``i`` drops a relay now under the breadcrumb rule above."""
+    if not extends_range(rules, state, i):
         return False
-    if not rules.comms.tables(state.comms)[0][loc] & ~home:
-        return False  # a relay here would add nothing
+    home = rules.home_mask(state)
     collapsed = state.collapsed
-    return any(not collapsed >> e & 1 and not home >> j & 1 for j, e in rules.adjacency[loc])
+    return any(not collapsed >> e & 1 and not home >> j & 1
+               for j, e in rules.adjacency[state.robots[i].location])

@@ -97,7 +97,13 @@ def _svg(tl: dict) -> tuple[str, float]:
                f'</title><path d="M{_f(-b)} {_f(b)} L{_f(-b)} {_f(-0.3 * b)} L0 {_f(-1.3 * b)} '
                f'L{_f(b)} {_f(-0.3 * b)} L{_f(b)} {_f(b)} Z"/><text class="blabel" '
                f'y="{_f(2.1 * b)}">base</text></g>')
-    out.append('<g id="links">')
+    out.append('<g id="relays">')
+    for j, (t, k, rid) in enumerate(tl.get("relays", [])):
+        x, y, r = sectors[k][1], sectors[k][2], 0.9 * u
+        out.append(f'<path class="relay" data-k="{j}" d="M{_f(x)} {_f(-y - 2 * r)} L{_f(x + r)} '
+                   f'{_f(-y)} L{_f(x - r)} {_f(-y)} Z"><title>relay dropped by {escape(rid)} '
+                   f'in {escape(sectors[k][0])} at {t:g} s</title></path>')
+    out.append('</g><g id="links">')
     for j, (t, rid, x, y) in enumerate(tl["links"]):
         out.append(f'<line class="link" data-l="{j}" x1="{_f(x)}" y1="{_f(-y)}" x2="{_f(bx)}" '
                    f'y2="{_f(-by)}"/>')
@@ -133,7 +139,7 @@ def _clock(t: float) -> str:
     return f"{t // 60}:{t % 60:02d}"
 
 
-def _legend() -> str:
+def _legend(tl: dict) -> str:
     items = [f'<li><span class="sw hz" style="background:{c}">{g}</span>{escape(name)}</li>'
              for c, g, name in HAZARD_STYLE.values()]
     robots = [f'<li><span class="sw" style="background:{c}"></span>{t} '
@@ -143,6 +149,7 @@ def _legend() -> str:
             for t, c in TERRAIN_FILL.items()]
     return ("<ul class='legend'>" + "".join(items) + "</ul><ul class='legend'>" + "".join(robots)
             + "<li><span class='sw halo'></span>in radio range of the base</li>"
+            + ("<li><span class='sw relay'>▲</span>dropped relay</li>" if tl.get("relays") else "")
             + "<li><span class='sw link'></span>report reaching the base</li>"
             + "<li><span class='sw cross'>✕</span>lost / stopped robot</li></ul>"
             + "<ul class='legend'>" + "".join(terr)
@@ -197,7 +204,7 @@ def render_page(tl: dict) -> str:
 <p>guiding: <span id="sup-guiding">nobody</span></p><p>waiting: <span id="sup-queue">nobody</span></p></section>
 <section><h2>Events</h2><ol id="events" reversed></ol></section>
 <section><h2 id="hist-title">Robot history</h2><ol id="history"><li class="muted">click a robot on the map</li></ol></section>
-<section><h2>Legend</h2>{_legend()}</section>
+<section><h2>Legend</h2>{_legend(tl)}</section>
 </aside></main>
 <script id="replay-data" type="application/json">{data}</script>
 <script>{JS}</script>
@@ -246,6 +253,8 @@ padding:6px 12px;border-radius:6px;font-size:14px;max-width:80%;pointer-events:n
 .hz-slope{stroke:#7d8b1a}.passage[class*=hz-]{stroke-width:calc(var(--u)*0.7)}
 .passage.collapsed{stroke:#444;stroke-dasharray:calc(var(--u)*0.6);opacity:.6}
 .collapse-x{stroke:#111;stroke-width:calc(var(--u)*0.5);display:none}.collapse-x.on{display:inline}
+.relay{fill:#0ea5e9;stroke:#fff;stroke-width:calc(var(--u)*0.2);display:none}.relay.on{display:inline}
+.sw.relay{color:#0ea5e9;border:none}
 #map text{font-size:calc(var(--u)*1.2px)}
 #map .hglyph{fill:#fff;font-size:calc(var(--u)*1.3px);font-weight:700;text-anchor:middle}
 .sector{fill:#fff;stroke-width:calc(var(--u)*0.3)}
@@ -355,6 +364,9 @@ function showRadio(c) {
 track(D.radio.changes, (e) => showRadio(e[1]), () => showRadio(0));
 track(D.collapses, (e) => { passageEls[e[1]].classList.add("collapsed"); const x = crossEls[e[1]]; if (x) x.classList.add("on"); },
   () => { passageEls.forEach((el) => el.classList.remove("collapsed")); Object.values(crossEls).forEach((x) => x.classList.remove("on")); });
+const relayEls = Array.from(document.querySelectorAll("#relays .relay"));
+track(D.relays || [], (e) => relayEls[D.relays.indexOf(e)].classList.add("on"),
+  () => relayEls.forEach((el) => el.classList.remove("on")));
 track(D.reports, (e) => { rewardEl.textContent = String(e[1]); }, () => { rewardEl.textContent = "0"; });
 track(D.events, (e) => {
   const li = document.createElement("li");

@@ -32,9 +32,9 @@ from ctaf.world.scenario import (Scenario, builtin_names, canonical_events, load
                                  load_scenario, parse_events)
 
 OUTPUT_KINDS = {".html": "html", ".htm": "html", ".gif": "gif", ".mp4": "mp4"}
-BEGIN_KINDS = ("stay", "frontier", "guided", "search")
+BEGIN_KINDS = ("stay", "frontier", "guided", "search", "drop-relay")
 MAP_EVENTS = ("comms_outage", "collapse")
-ROBOT_ACTIONS = ("deploy", "begin", "search", "stay", "supervisor")
+ROBOT_ACTIONS = ("deploy", "begin", "search", "stay", "supervisor", "drop-relay")
 HINT = "is it an episode log from `ctaf simulate --log DIR`?"
 HAZARD_WORDS = {"none": "a plain passage", "stairs": "stairs", "rubble": "rubble",
                 "shaft": "a vertical shaft", "passage": "a narrow passage", "slope": "a slope"}
@@ -286,9 +286,11 @@ class _Builder:
         self.robots = {rid: _Robot(rid, rtype, base.id, self.base_xy)
                        for rid, rtype in head["robots"].items()}
         self.comms = CommsModel(scenario)
-        self.conditions = {0: 0}
+        self.conditions = {(0, 0): 0}  # (comms condition, dropped relays) -> radio set
+        self.condition, self.relay_mask = 0, 0
         self.radio_sets = [self.comms.in_comms_sectors(0)]
         self.radio_changes = [[0.0, 0]]
+        self.relays: list[list] = []  # [t, sector index, robot] per relay dropped
         self.outages: list[list] = []
         self.collapses: list[list] = []
         self.explore: list[list] = []
@@ -383,6 +385,8 @@ class _Builder:
             self.visit(t, robot.last_at, 2)
         elif action == "stay":
             robot.cut(t)
+        elif action == "drop-relay":
+            self.drop_relay(n, entry, robot, t)
         elif action == "supervisor":
             self.supervisor(n, entry, robot, t)
         elif action == "report":
@@ -415,6 +419,8 @@ class _Builder:
                 self.close_supervisor(robot.id, t)
         elif kind == "search":
             robot.seg(t, until, p0, p0, f"search {at}")
+        elif kind == "drop-relay":
+            robot.seg(t, until, p0, p0, f"drop a relay in {at}")
         elif kind == "frontier":
             robot.seg(t, until, p0, p1, f"frontier → {to}")
             robot.move = (at, to, kind)
@@ -500,11 +506,33 @@ class _Builder:
                             f"total {total}"])
 
     def radio(self, t: float, factor: float, sectors: tuple[int, ...]) -> None:
-        cond = self.comms.condition(factor, sectors)
-        if cond not in self.conditions:
-            self.conditions[cond] = len(self.radio_sets)
-            self.radio_sets.append(self.comms.in_comms_sectors(cond))
-        self.radio_changes.append([_r(t), self.conditions[cond]])
+        self.condition = self.comms.condition(factor, sectors)
+        self.radio_change(t)
+
+    def radio_change(self, t: float) -> None:
+        """The radio range from ``t``: the base's under the current condition, extended
+        through the relays dropped so far (as the rules count them)."""
+        from ctaf.world.comms import connected_sectors
+        key = (self.condition, self.relay_mask)
+        if key not in self.conditions:
+            self.conditions[key] = len(self.radio_sets)
+            links, base = self.comms.tables(self.condition)
+            reach = connected_sectors(links, base, self.relay_mask)
+            self.radio_sets.append([i for i in range(self.comms.n) if reach >> i & 1])
+        self.radio_changes.append([_r(t), self.conditions[key]])
+
+    def drop_relay(self, n: int, entry: dict, robot: _Robot, t: float) -> None:
+        if entry["outcome"] not in ("placed", "not placed"):
+            raise InputError(self.src, f"line {n}.outcome",
+                             f"expected placed or not placed, got {entry['outcome']!r}")
+        robot.cut(t)
+        if entry["outcome"] == "placed":
+            self.xy(n, "at", entry)
+            sector = self.sector[entry["at"]].index
+            self.relays.append([_r(t), sector, robot.id])
+            self.relay_mask |= 1 << sector
+            self.radio_change(t)
+            self.events.append([_r(t), "event", f"{robot.id} dropped a relay in {entry['at']}"])
 
     def event(self, n: int, entry: dict, robot: _Robot | None, t: float, action: str) -> None:
         kind = action.partition(":")[2]
@@ -532,13 +560,15 @@ class _Builder:
             else:
                 text = "comms outage (its parameters are not in the scenario: nominal " \
                        "coverage shown; pass --events FILE)"
-                self.radio_changes.append([_r(t), 0])
+                self.condition = 0
+                self.radio_change(t)
             for o in self.outages:
                 if o[1] is None:
                     o[1] = _r(t)
             self.outages.append([_r(t), None, text])
         elif kind == "comms_restored":
-            self.radio_changes.append([_r(t), 0])
+            self.condition = 0
+            self.radio_change(t)
             for o in self.outages:
                 if o[1] is None:
                     o[1] = _r(t)
@@ -602,7 +632,7 @@ class _Builder:
                     "base": [_r(sc.base_position[0]), _r(sc.base_position[1])]},
             "radio": {"sets": self.radio_sets, "changes": self.radio_changes,
                       "outages": self.outages, "model": sc.comms.model},
-            "collapses": self.collapses, "explore": self.explore,
+            "collapses": self.collapses, "explore": self.explore, "relays": self.relays,
             "robots": [r.as_dict() for r in self.robots.values()],
             "reports": self.reports, "links": self.links, "events": self.events,
             "supervisor": {"guiding": self.guiding, "queued": self.queued,
