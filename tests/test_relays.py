@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+import test_replay
 from conftest import SUBT_DATA, require, write_toml
 from ctaf.capability.defaults import load_model
 from ctaf.errors import InputError
@@ -17,6 +18,8 @@ from ctaf.planning.relays import wants_relay
 from ctaf.seeding import episode_rng
 from ctaf.sim.world import run_episode
 from ctaf.world.scenario import load_scenario
+
+browser = test_replay.browser  # the headless Chromium fixture of the replay tests
 
 # A line a-b-c-d, 20 m apart, radio range 25 m: the base (a) reaches a and b only.
 # The one artifact is in d. Two relays, dropped in b and c, bring d into range; the
@@ -222,3 +225,21 @@ def test_the_replay_shows_dropped_relays_and_the_range_they_add(tmp_path):
     write_replay(log, page, str(scenario.source))
     html = page.read_text()
     assert html.count('class="relay"') == 2 and "dropped relay" in html
+
+
+def test_the_replay_page_shows_relays_from_their_drop_time(tmp_path, browser):
+    from ctaf.report.replay import write_replay
+    from ctaf.sim.world import write_log
+    scenario = line_scenario(tmp_path, 2)
+    model = MissionModel(scenario, load_model(prior=True))
+    result = run_episode(model, make_policy("naive"), episode_rng(0, 0), record=True)
+    log = tmp_path / "naive.jsonl"
+    write_log(result, log)
+    page = tmp_path / "replay.html"
+    drops = write_replay(log, page, str(scenario.source)).timeline["relays"]
+    test_replay._open(browser, page)
+    shown = "return document.querySelectorAll('#relays .relay.on').length"
+    for t, expected in ((0.0, 0), (drops[0][0] + 0.1, 1), (drops[1][0] + 0.1, 2), (1.0, 0)):
+        browser.execute_script("window.ctafReplay.setTime(arguments[0])", t)
+        assert browser.execute_script(shown) == expected, t
+    assert not test_replay._severe(browser)
