@@ -469,6 +469,10 @@ def _scenario_check(args) -> int:
              for r in s.robots for name in FAILURE_RATES if r.capability.param(name) > 0]
     if rates:
         print(f"failures   at a rate: {', '.join(rates)}")
+    relays = [f"{r.id} {r.capability.param('relays'):g}" for r in s.robots
+              if r.capability.param("relays")]
+    if relays:
+        print(f"relays     to drop (docs/relays.md): {', '.join(relays)}")
     return 0
 
 

@@ -243,3 +243,13 @@ def test_the_replay_page_shows_relays_from_their_drop_time(tmp_path, browser):
         browser.execute_script("window.ctafReplay.setTime(arguments[0])", t)
         assert browser.execute_script(shown) == expected, t
     assert not test_replay._severe(browser)
+
+
+def test_scenario_check_lists_the_relays(tmp_path, capsys):
+    from ctaf.cli import main
+    line_scenario(tmp_path, 2)
+    assert main(["scenario", "check", str(tmp_path / "line2.toml")]) == 0
+    assert "relays     to drop (docs/relays.md): w1 2" in capsys.readouterr().out
+    line_scenario(tmp_path, 0)
+    assert main(["scenario", "check", str(tmp_path / "line0.toml")]) == 0
+    assert "relays" not in capsys.readouterr().out.split("robots")[1]
