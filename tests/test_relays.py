@@ -253,3 +253,10 @@ def test_scenario_check_lists_the_relays(tmp_path, capsys):
     line_scenario(tmp_path, 0)
     assert main(["scenario", "check", str(tmp_path / "line0.toml")]) == 0
     assert "relays" not in capsys.readouterr().out.split("robots")[1]
+
+
+def test_episodes_with_relays_keep_the_invariants_and_replay_from_their_seeds(tmp_path):
+    from ctaf.experiments.check import check_scenario
+    report = check_scenario(line_scenario(tmp_path, 2), ["naive", "supervision", "random"],
+                            episodes=4, prior=True)
+    assert report.ok, (report.violations, report.nondeterministic)

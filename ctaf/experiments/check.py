@@ -6,8 +6,8 @@ Every episode must satisfy, from its row and its event log:
 * failures <= robots;
 * mission time <= the time limit;
 * the supervisor guides at most ``capacity`` robots at any time;
-* no robot acts (deploys, asks for the supervisor, begins a move or a search) after
-  it has lost its mobility.
+* no robot acts (deploys, asks for the supervisor, begins a move or a search, drops
+  a relay) after it has lost its mobility.
 
 The determinism check runs episodes twice from the same seed and compares the logs.
 """
@@ -26,7 +26,7 @@ from ctaf.world.scenario import Scenario
 
 # log actions after which a robot can no longer move
 _STOPPING = ("event:mobility_failure", "rate:mobility_failure", "event:battery")
-_ACTING = ("deploy", "supervisor", "begin", "search")
+_ACTING = ("deploy", "supervisor", "begin", "search", "drop-relay")
 
 
 def _stops(entry: dict) -> bool:
