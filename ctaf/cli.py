@@ -34,15 +34,26 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_terrain_build)
 
     p = sub.add_parser("calibrate", help="run physics trials and write a calibration table")
-    p.add_argument("--proxies", default="wheeled,legged,flying")
-    p.add_argument("--hazards", default="stairs,rubble,shaft,passage")
+    p.add_argument("--proxies", help="built-in proxies (default wheeled,legged,flying)")
+    p.add_argument("--robot", metavar="FILE", help="calibrate the robot of a robot file "
+                   "(docs/calibration.md) instead of the built-in proxies")
+    p.add_argument("--base", metavar="PATH", help="with --robot: the table whose other robot "
+                   "types are copied (default: the shipped calibration)")
+    p.add_argument("--hazards", default="stairs,rubble,shaft,passage,slope")
     p.add_argument("--levels", type=_phys_int(2), default=5, help="levels per hazard")
     p.add_argument("--trials", type=_phys_int(1), default=40, help="trials per entry")
+    p.add_argument("--axis-trials", type=_phys_int(0),
+                   help="trials per robot-parameter axis cell (default 20; 0: reference "
+                        "robots only)")
     p.add_argument("--workers", type=_phys_int(1), default=2)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="calibration/default.json")
+    p.add_argument("--out", help="table to write (default calibration/default.json, "
+                   "with --robot calibration/NAME.json)")
     p.add_argument("--log", help="trial log JSONL (default: OUT with .trials.jsonl)")
     p.add_argument("--record", metavar="DIR", help="save a GIF of one trial per proxy x hazard")
+    p.add_argument("--reuse", metavar="FILE",
+                   help="copy entries FILE already holds (same key, seed, trials) instead of "
+                        "running them; the table notes it (check with calibration verify)")
     p.set_defaults(func=_calibrate)
 
     calp = sub.add_parser("calibration", help="inspect and verify calibration tables")
@@ -90,18 +101,29 @@ def _terrain_build(args) -> int:
 
 def _calibrate(args) -> int:
     from pathlib import Path
+    from ctaf.capability.calibration import load
     from ctaf.physics.registry import PROXIES, ProxyUnavailable
     from ctaf.physics.runner import calibrate
     from ctaf.terrain.levels import HAZARDS
-    proxies = _phys_list(args.proxies, PROXIES, "--proxies")
+    if args.robot:
+        from ctaf.robot_command import calibrate_robot_command
+        return calibrate_robot_command(args, _phys_list(args.hazards, HAZARDS, "--hazards"))
+    if args.base:
+        raise InputError("argument", "--base", "only with --robot")
+    args.out = args.out or "calibration/default.json"
+    args.axis_trials = 20 if args.axis_trials is None else args.axis_trials
+    proxies = _phys_list(args.proxies or ",".join(PROXIES), PROXIES, "--proxies")
     hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
     log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
+    reuse = load(args.reuse) if args.reuse else None
     command = (f"ctaf calibrate --proxies {','.join(proxies)} --hazards {','.join(hazards)} "
-               f"--levels {args.levels} --trials {args.trials} --workers {args.workers} "
+               f"--levels {args.levels} --trials {args.trials} --axis-trials {args.axis_trials} "
+               f"--workers {args.workers} " + (f"--reuse {args.reuse} " if args.reuse else "") +
                f"--seed {args.seed} --out {args.out}")
     try:
         doc, st = calibrate(proxies, hazards, args.levels, args.trials, args.seed, args.out,
-                            log, args.workers, record_dir=args.record, command=command)
+                            log, args.workers, record_dir=args.record, command=command,
+                            axis_trials=args.axis_trials, reuse=reuse)
     except ProxyUnavailable as exc:
         raise InputError("argument", "--proxies", str(exc)) from None
     print(f"{st.ran} trials run, {st.skipped} resumed from {log}, {st.wall_s:.1f} s; "
@@ -120,6 +142,13 @@ def _calibration_show(args) -> int:
     if args.out:
         plot_curves(doc, args.out)
         print(f"curves written to {args.out}")
+        if doc.get("axis_fits"):
+            from pathlib import Path
+            from ctaf.capability.axes import plot_axes
+            out = Path(args.out)
+            axes_png = str(out.with_name(out.stem + "_axes" + out.suffix))
+            plot_axes(doc, axes_png)
+            print(f"robot-parameter axes written to {axes_png}")
     return 0
 
 
@@ -242,7 +271,8 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     pl.set_defaults(func=_plan)
 
     exp = sub.add_parser("experiment",
-                         help="the paper's experiments (table1, formations) and a SubT survey")
+                         help="the paper's experiments (table1, formations, the case study) "
+                              "and a SubT survey")
     esub = exp.add_subparsers(dest="experiment", required=True, parser_class=_Parser)
     p = esub.add_parser("table1", help="the paper's Table I on urban (4 policies)")
     p.add_argument("--episodes", type=_positive_int, default=1000)
@@ -293,6 +323,18 @@ def _register_mission(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="out/subt")
     _add_mcts_option(p)
     p.set_defaults(func=_subt_survey)
+    p = esub.add_parser("case-study", help="the paper's SubT Final case study on one world")
+    p.add_argument("world", help="scenario (an imported SubT world's TOML, or a built-in name)")
+    p.add_argument("--team", help="replace the team (default: the scenario's own)")
+    p.add_argument("--policies", default="mcts,naive,supervision")
+    p.add_argument("--episodes", type=_positive_int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=_positive_int, default=1)
+    p.add_argument("--calibration")
+    p.add_argument("--prior", action="store_true")
+    p.add_argument("--out", default="out/case_study")
+    _add_mcts_option(p)
+    p.set_defaults(func=_case_study)
 
 
 def _add_events_option(parser: argparse.ArgumentParser, what: str = "") -> None:
@@ -366,8 +408,7 @@ def _mcts_options(args) -> dict:
     Every key is a :class:`ctaf.planning.config.DPWConfig` field; it is checked by
     building the policy once, so a bad key or value is one line and exit code 2.
     """
-    from ctaf.planning.config import DPWConfig
-    from ctaf.planning.registry import make_policy
+    from ctaf.planning.registry import make_policy, parse_mcts_option
     options = {}
     for key in ("iterations", "depth", "max_time"):
         if getattr(args, key, None) is not None:
@@ -376,31 +417,11 @@ def _mcts_options(args) -> dict:
         key, sep, text = item.partition("=")
         if not sep or not key:
             raise InputError("argument", "--mcts", f"expected KEY=VALUE, got {item!r}")
-        value: object = text
-        if text.lower() in ("true", "false"):
-            value = text.lower() == "true"
-        else:
-            for kind in (int, float):
-                try:
-                    value = kind(text)
-                    break
-                except ValueError:
-                    pass
         key = key.strip().replace("-", "_")
-        field = DPWConfig.__dataclass_fields__.get(key)
-        kind = str(field.type) if field is not None else ""  # e.g. "float | None"
-        if "None" in kind and text.lower() == "none":
-            value = None
-        elif "bool" in kind:
-            if not isinstance(value, bool):
-                raise InputError("argument", "--mcts", f"{key} must be true or false, "
-                                 f"got {text!r}")
-        elif "int" in kind or "float" in kind:
-            if not isinstance(value, (int, float)) or isinstance(value, bool):
-                raise InputError("argument", "--mcts", f"{key} must be a number, got {text!r}")
-            if "float" not in kind and not isinstance(value, int):
-                raise InputError("argument", "--mcts", f"{key} must be an integer, "
-                                 f"got {text!r}")
+        try:
+            value = parse_mcts_option(key, text)
+        except ValueError as exc:
+            raise InputError("argument", "--mcts", str(exc)) from None
         options[key] = value
     try:
         make_policy("mcts", **options)
@@ -459,6 +480,9 @@ def _scenario_check(args) -> int:
     print(f"base       {s.sectors[s.base_sector].id}; comms model {s.comms.model}")
     shown = ", ".join(vo) if len(vo) <= 30 else ", ".join(vo[:30]) + ", ..."
     print(f"in comms   {len(vo)}/{len(s.sectors)} sectors (V_o): {shown}")
+    if s.comms.relays:
+        print(f"relays     {len(s.comms.relays)} fixed: "
+              + ", ".join(s.sectors[i].id for i in s.comms.relays))
     homing = f"{s.homing_margin:g} x the way home" if s.homing_margin else "off"
     print(f"events     {len(s.events)}; time limit {s.time_limit_s:g} s; "
           f"supervisor capacity {s.supervisor_capacity}; homing {homing}")
@@ -723,6 +747,31 @@ def _subt_survey(args) -> int:
     return 0
 
 
+def _case_study(args) -> int:
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.case_study import run_case_study
+    from ctaf.experiments.formations import check_writable
+    policies = list(dict.fromkeys(_policy_list(args.policies)))
+    if not policies:
+        raise InputError("argument", "--policies", "empty list")
+    if args.mcts and "mcts" not in policies:
+        raise InputError("argument", "--mcts", "given but mcts is not in --policies")
+    scenario = _load(args.world, args.team)
+    options = {"mcts": _mcts_options(args)} if "mcts" in policies else None
+    capability = load_model(args.calibration, args.prior)  # a bad file: one line, now
+    check_writable(args.out, stores=None)  # the rows go to OUT/rows.jsonl
+    _provenance(args, args.out, policy_options=options)
+    result = run_case_study(scenario, policies, args.episodes, args.seed, args.out,
+                            args.workers, options, args.calibration, args.prior)
+    print(f"{scenario.name}: {args.episodes} episodes per policy, seed {args.seed}, "
+          f"capability {capability.label}")
+    print(result["text"])
+    print(f"wrote {args.out}/case_study.csv, case_study.md, terrain.csv, deployment.csv, "
+          f"returns.csv and explored/terrain/timeline/returns.png (rows in "
+          f"{args.out}/rows.jsonl, event logs in {args.out}/logs/)")
+    return 0
+
+
 def _sweep(args) -> int:
     from ctaf.experiments.sweep import load_sweep, point_scenarios, run_sweep
     _check_backend(args)
@@ -773,7 +822,7 @@ def _register_report(sub: argparse._SubParsersAction) -> None:
     """Register ``report`` and ``results`` (issue 25)."""
     p = sub.add_parser("report", help="one HTML page of an experiment's output folder")
     p.add_argument("folder", help="output folder of experiment table1/formations/subt/"
-                                  "formation-search, compare --out or sweep")
+                                  "formation-search/case-study, compare --out or sweep")
     p.add_argument("-o", "--out", help="HTML file to write (default FOLDER/report.html)")
     p.add_argument("--replays", action="store_true",
                    help="re-run the best, the worst and one lost-robot episode with a log "

@@ -1,6 +1,7 @@
 """Episodes whose results and logs must not move when no robot carries relays.
 
-``python tests/k0_baseline.py`` (run with the commit before relays on the path)
+``python tests/k0_baseline.py`` (run with a checkout of main without relays on
+``PYTHONPATH``; last recorded on 02eef02, after the SubT link model changed)
 recorded ``tests/fixtures/relays_k0.json``; ``test_relays.py`` reruns the same
 episodes with the current code and compares them field for field, the SHA-256 of
 each episode's event log and the results store's run fingerprint included.

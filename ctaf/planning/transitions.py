@@ -1,7 +1,7 @@
 """Exact replay of sampled transitions from the random draws that decided them.
 
 The rules make every random draw through three helpers and can record them
-(``Rules.trace``), so one ``step`` of the mission model is a deterministic
+(``Rules.recorded``), so one ``step`` of the mission model is a deterministic
 function of its draws' discrete results (a crossing succeeds or not, which
 frontier neighbour, how many artifacts are found). A *draw trie* per (state,
 action) stores the steps sampled so far as paths of such results. To sample the
@@ -22,7 +22,7 @@ internal node ``(kind, parameter, {result: child})``.
 
 from __future__ import annotations
 
-from ctaf.mission.rules import BINOMIAL, draw_result
+from ctaf.mission.rules import BELOW, CHOICE, draw_result
 
 
 class Replay:
@@ -62,14 +62,21 @@ def replay(trie, rng) -> tuple[object | None, list]:
     node = trie
     while type(node) is tuple:
         kind, parameter, children = node
-        value = int(rng.binomial(*parameter)) if kind == BINOMIAL else rng.random()
+        if kind == BELOW:  # draw_result, inlined: this loop is the search's hot path
+            value = rng.random()
+            result = value < parameter
+        elif kind == CHOICE:
+            value = rng.random()
+            result = int(value * parameter)
+        else:
+            value = result = int(rng.binomial(*parameter))
         drawn.append(value)
-        node = children.get(draw_result(kind, parameter, value))
+        node = children.get(result)
     return node, drawn
 
 
 def insert(trie, trace: list[tuple], outcome):
-    """``trie`` with the path of one recorded step (``Rules.trace``) ending at ``outcome``.
+    """``trie`` with the path of one recorded step (``Rules.recorded``) ending at ``outcome``.
 
     Raises:
         RuntimeError: the recorded draws disagree with the stored ones (a draw that

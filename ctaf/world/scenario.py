@@ -18,6 +18,7 @@ from ctaf.capability.model import (FAILURE_RATES, HAZARD_PARAMETERS, HAZARD_TYPE
                                    ROBOT_TYPES, TERRAINS, Hazard, RobotCapability,
                                    capability_names)
 from ctaf.errors import InputError
+from ctaf.physics.parameters import override_problem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -88,6 +89,25 @@ class CommsSpec:
     max_visibility_cost: float = 10.0
     hop_bonus_m: float = 2.0
     scale: float = 0.55
+    fading_exponent: float = 1.5
+    packet_bytes: int = 100
+    fading_variance_db2: float = 10.0
+    relays: tuple[int, ...] = ()  # sector indices holding a fixed relay (breadcrumb)
+
+
+GEOMETRIC_ONLY = ("range_m", "line_of_sight")
+SUBT_ONLY = ("tx_power_dbm", "noise_floor_dbm", "max_range_m", "max_visibility_cost",
+             "hop_bonus_m", "scale", "fading_exponent", "packet_bytes", "fading_variance_db2")
+
+
+def comms_field_unused(model: str, key: str) -> str | None:
+    """Why a comms model does not use a field, or None when it does."""
+    if model == "subt" and key in GEOMETRIC_ONLY:
+        return "is not used by the subt comms model (set its coverage through " \
+               "fading_exponent, max_visibility_cost or relays; docs/comms.md)"
+    if model == "geometric" and key in SUBT_ONLY:
+        return "is used only by the subt comms model, not by the geometric one"
+    return None
 
 
 @dataclass(frozen=True)
@@ -229,6 +249,17 @@ def load_scenario(spec: str | Path) -> Scenario:
     return parse_scenario(data, str(path))
 
 
+def _relay_sectors(c: _Reader, index_of: dict[str, int]) -> tuple[int, ...]:
+    """``comms.relays``: sector ids holding a fixed relay, as sorted indices."""
+    ids = c.get("relays", list, [])
+    for k, sid in enumerate(ids):
+        if not isinstance(sid, str) or sid not in index_of:
+            c.fail(f"relays[{k}]", f"unknown sector {sid!r}")
+    if len(set(ids)) != len(ids):
+        c.fail("relays", "lists a sector twice")
+    return tuple(sorted(index_of[sid] for sid in ids))
+
+
 class _Reader:
     """Typed access to a TOML table that records the dotted field path."""
 
@@ -341,6 +372,9 @@ def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
                 c.fail(key, f"unknown capability for a {rtype} robot (known: "
                        f"{', '.join(capability_names(rtype))})")
             overrides[key] = c.get(key, capability_kind(key), **capability_rule(key))
+            problem = override_problem(rtype, key, overrides[key])
+            if problem:
+                c.fail(key, problem)
         c.finish()
     r.finish()
     return RobotSpec(rid, RobotCapability.make(rtype, **overrides), start)
@@ -631,8 +665,13 @@ def parse_scenario(data: dict, source: str) -> Scenario:
 
     c = _Reader(source, top.get("comms", dict, {}), "comms")
     defaults = CommsSpec()
+    model = c.choice("model", COMMS_MODELS, "geometric")
+    for key in sorted(c.table):
+        unused = comms_field_unused(model, key)
+        if unused:
+            c.fail(key, unused)
     comms = CommsSpec(
-        model=c.choice("model", COMMS_MODELS, "geometric"),
+        model=model,
         range_m=c.get("range_m", float, defaults.range_m, positive=True),
         line_of_sight=c.get("line_of_sight", bool, True),
         tx_power_dbm=c.get("tx_power_dbm", float, defaults.tx_power_dbm),
@@ -642,6 +681,12 @@ def parse_scenario(data: dict, source: str) -> Scenario:
                                   nonnegative=True),
         hop_bonus_m=c.get("hop_bonus_m", float, defaults.hop_bonus_m, nonnegative=True),
         scale=c.get("scale", float, defaults.scale, positive=True),
+        fading_exponent=c.get("fading_exponent", float, defaults.fading_exponent,
+                              nonnegative=True),
+        packet_bytes=c.get("packet_bytes", int, defaults.packet_bytes, positive=True),
+        fading_variance_db2=c.get("fading_variance_db2", float, defaults.fading_variance_db2,
+                                  nonnegative=True),
+        relays=_relay_sectors(c, index_of),
     )
     c.finish()
 
