@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
-
 import test_replay
 from conftest import SUBT_DATA, require, write_toml
+
 from ctaf.capability.defaults import load_model
 from ctaf.errors import InputError
 from ctaf.mission.actions import DROP, DROP_ACTION, STAY_ACTION
