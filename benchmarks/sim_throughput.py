@@ -1,4 +1,5 @@
-"""Simulation throughput per core (CPU time): episodes/s (urban and a >=100-sector SubT world) and raw MDP steps/s.
+"""Simulation throughput per core (CPU time): episodes/s (urban and a >=100-sector SubT world)
+and raw MDP steps/s.
 
 Targets (issue 2): urban >= 1000 episodes/s per core; a SubT-size world (>= 100
 sectors, 7 robots) >= 50 episodes/s per core; both under the naive policy.
@@ -8,7 +9,8 @@ naive episodes/s on generated geometric courses of 100, 1000 and 5000 sectors, w
 line of sight on, and the fitted log-log growth of each. Target: 1000 sectors load
 in <= 2 s.
 
-Usage: python benchmarks/sim_throughput.py [--subt PATH.dot] [--episodes N] [--sizes 100,1000,5000] [--json PATH]
+Usage: python benchmarks/sim_throughput.py [--subt PATH.dot] [--episodes N]
+       [--sizes 100,1000,5000] [--json PATH]
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ robot's in one physical parameter ``y`` (its ``axis`` field names it). For each
 a logistic in both parameters with an interaction and a curvature in y, whose
 ``y = y0`` slice is the reference fit itself (so the reference robots'
 probabilities do not move). The curvature lets a robot lose on both sides of the
-reference (e.g. a gait tuned for the reference size). (c, d, e) are fitted by maximum likelihood on the axis entries with the reference logit as an
+reference (e.g. a gait tuned for the reference size). (c, d, e) are fitted by maximum
+likelihood on the axis entries with the reference logit as an
 offset and the fit's ``pseudo`` counts per cell; ``cov`` is the inverse Hessian at
 the optimum (Laplace), from which :meth:`AxisFit.interval` gives a 95% band.
 x is clamped to the reference fit's range and y to the axis's calibrated range.

@@ -35,6 +35,7 @@ from ctaf.capability.prior import PriorTable
 from ctaf.capability.stats import LogisticFit, fit_logistic, jeffreys_interval
 from ctaf.errors import InputError
 from ctaf.physics.parameters import ROBOT_PARAMETERS
+from ctaf.validation import read_json
 
 FORMAT = 1
 HAZARD_NAMES = ("stairs", "rubble", "shaft", "passage", "slope")
@@ -133,16 +134,7 @@ def save(doc: dict[str, Any], path: str | Path) -> Path:
 def load(path: str | Path) -> dict[str, Any]:
     """Read and validate a calibration file; any problem raises :class:`InputError`."""
     src = str(path)
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise InputError(src, "(file)", "no such file") from None
-    except OSError as exc:
-        raise InputError(src, "(file)", f"cannot read ({exc.strerror})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(src, f"(json line {exc.lineno})", f"not valid JSON: {exc.msg}") from None
+    doc = read_json(path, "calibration file")
     validate(doc, src)
     return doc
 
@@ -153,6 +145,12 @@ def _num(src: str, field: str, value: Any, lo: float | None = None) -> float:
     if lo is not None and value < lo:
         raise InputError(src, field, f"must be >= {lo:g}, got {value!r}")
     return float(value)
+
+
+def _count(src: str, field: str, value: Any, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+        raise InputError(src, field, f"expected an integer >= {lo}, got {value!r}")
+    return value
 
 
 def validate(doc: Any, src: str) -> None:
@@ -188,19 +186,24 @@ def validate(doc: Any, src: str) -> None:
             _num(src, f"{f}.params.{k}", v)
         if FIT_PARAMETER[e["hazard"]] not in e["params"]:
             raise InputError(src, f"{f}.params.{FIT_PARAMETER[e['hazard']]}", "missing")
-        n = _num(src, f"{f}.trials", e["trials"], 1)
-        k = _num(src, f"{f}.successes", e["successes"], 0)
-        if k > n or int(n) != n or int(k) != k:
+        n = _count(src, f"{f}.trials", e["trials"], 1)
+        k = _count(src, f"{f}.successes", e["successes"], 0)
+        if k > n:
             raise InputError(src, f"{f}.successes", "must be an integer <= trials")
+        p = _num(src, f"{f}.p", e["p"], 0)
+        if p > 1:
+            raise InputError(src, f"{f}.p", f"must be within [0, 1], got {p!r}")
         if not isinstance(e["seed"], int) or isinstance(e["seed"], bool):
             raise InputError(src, f"{f}.seed", f"expected an integer, got {e['seed']!r}")
         for reason, count in e["failures"].items():
             if reason not in FAILURE_REASONS:
                 raise InputError(src, f"{f}.failures.{reason}", "unknown failure reason")
-            _num(src, f"{f}.failures.{reason}", count, 0)
+            _count(src, f"{f}.failures.{reason}", count, 0)
         if sum(e["failures"].values()) + k != n:
             raise InputError(src, f"{f}.failures", "successes + failures != trials")
         if "axis" in e:
+            if not isinstance(e["axis"], str):
+                raise InputError(src, f"{f}.axis", f"expected a string, got {e['axis']!r}")
             spec = ROBOT_PARAMETERS.get(e["proxy"], {}).get(e["axis"])
             if spec is None:
                 raise InputError(src, f"{f}.axis", f"unknown {e['proxy']} parameter {e['axis']!r}")
@@ -208,8 +211,9 @@ def validate(doc: Any, src: str) -> None:
         ci = e["ci95"]
         if not (isinstance(ci, list) and len(ci) == 2):
             raise InputError(src, f"{f}.ci95", "expected [low, high]")
-        _num(src, f"{f}.ci95[0]", ci[0], 0)
-        _num(src, f"{f}.ci95[1]", ci[1], 0)
+        lo, hi = _num(src, f"{f}.ci95[0]", ci[0], 0), _num(src, f"{f}.ci95[1]", ci[1], 0)
+        if not lo <= hi <= 1:
+            raise InputError(src, f"{f}.ci95", f"must be [low, high] within [0, 1], got {ci!r}")
     if not isinstance(doc["fits"], list):
         raise InputError(src, "fits", "expected a list")
     for i, fit in enumerate(doc["fits"]):
@@ -223,8 +227,20 @@ def validate(doc: Any, src: str) -> None:
             raise InputError(src, f"{f}.proxy", f"unknown proxy {fit['proxy']!r}")
         if fit["hazard"] not in HAZARD_NAMES:
             raise InputError(src, f"{f}.hazard", f"unknown hazard {fit['hazard']!r}")
+        if fit["parameter"] != FIT_PARAMETER[fit["hazard"]]:
+            raise InputError(src, f"{f}.parameter", f"must be "
+                             f"{FIT_PARAMETER[fit['hazard']]!r} for {fit['hazard']}, "
+                             f"got {fit['parameter']!r}")
         for key in ("intercept", "slope", "x_min", "x_max"):
             _num(src, f"{f}.{key}", fit[key])
+        if fit["x_min"] > fit["x_max"]:
+            raise InputError(src, f"{f}.x_min", "must not exceed x_max")
+        for key in ("pseudo", "x50"):
+            if fit.get(key) is not None:
+                _num(src, f"{f}.{key}", fit[key])
+    notes = doc.get("notes", [])
+    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+        raise InputError(src, "notes", "expected a list of strings")
     _validate_axis_fits(doc, src)
 
 
@@ -241,6 +257,9 @@ def _validate_axis_fits(doc: dict[str, Any], src: str) -> None:
                     "interaction", "curvature", "y_min", "y_max", "cov"):
             if key not in fit:
                 raise InputError(src, f"{f}.{key}", "missing")
+        for key in ("proxy", "hazard", "robot_parameter"):
+            if not isinstance(fit[key], str):
+                raise InputError(src, f"{f}.{key}", f"expected a string, got {fit[key]!r}")
         if (fit["proxy"], fit["hazard"]) not in refs:
             raise InputError(src, f, f"no reference fit for {fit['proxy']} x {fit['hazard']}")
         if ROBOT_PARAMETERS.get(fit["proxy"], {}).get(fit["robot_parameter"]) is None:
@@ -248,6 +267,14 @@ def _validate_axis_fits(doc: dict[str, Any], src: str) -> None:
                              f"unknown {fit['proxy']} parameter {fit['robot_parameter']!r}")
         for key in ("reference", "coef", "interaction", "curvature", "y_min", "y_max"):
             _num(src, f"{f}.{key}", fit[key])
+        if fit["y_min"] > fit["y_max"]:
+            raise InputError(src, f"{f}.y_min", "must not exceed y_max")
+        for key in ("coef_ci95", "interaction_ci95", "curvature_ci95"):
+            ci = fit.get(key)
+            if not (isinstance(ci, list) and len(ci) == 2):
+                raise InputError(src, f"{f}.{key}", f"expected [low, high], got {ci!r}")
+            if _num(src, f"{f}.{key}[0]", ci[0]) > _num(src, f"{f}.{key}[1]", ci[1]):
+                raise InputError(src, f"{f}.{key}", "low must not exceed high")
         if fit.get("transform", "linear") not in axis_model.TRANSFORMS:
             raise InputError(src, f"{f}.transform", f"unknown transform {fit['transform']!r} "
                              f"(known: {', '.join(axis_model.TRANSFORMS)})")

@@ -3,7 +3,8 @@
 Ranges follow the legged-locomotion curricula in FACTS.md (stair rise 0.05-0.25 m,
 debris 0.05-0.30 m; slopes up to 0.4 rad in legged_gym's curriculum, here to 40
 degrees so that the wheeled and legged limits fall inside) and span a shaft from
-narrower than the flyer's span to wide open. The fixed parameters are those the calibration uses for every level.
+narrower than the flyer's span to wide open. The fixed parameters are those the
+calibration uses for every level.
 """
 
 from __future__ import annotations
