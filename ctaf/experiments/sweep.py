@@ -21,9 +21,11 @@ placing fixed relays: :mod:`ctaf.world.coverage`; the share reached is reported 
 the ``comms_coverage`` column of every sweep), ``supervisor.capacity``,
 ``supervisor.command_time_s``,
 ``mission.time_limit_s``, ``detection.search_probability``,
-``detection.pass_probability`` and ``robots.<capability>`` (set on every robot;
+``detection.pass_probability``, ``robots.<capability>`` (set on every robot;
 values obey the scenario's rule for that capability, e.g. perception in [0, 1],
-``robots.mobility_failure_rate_per_h`` >= 0). A ``team`` value replaces the team
+``robots.mobility_failure_rate_per_h`` >= 0, ``robots.relays`` a count) and
+``robots.<type>.<capability>`` (set on the robots of that type only, e.g.
+``robots.wheeled.relays``). A ``team`` value replaces the team
 as ``--team`` does, so robot events are kept, turned into type events or refused
 (:meth:`Scenario.with_team`).
 
@@ -46,7 +48,7 @@ import warnings
 from dataclasses import replace
 from pathlib import Path
 
-from ctaf.capability.model import DEFAULT_CAPABILITIES
+from ctaf.capability.model import DEFAULT_CAPABILITIES, ROBOT_TYPES, capability_names
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, summarize, write_csv
 from ctaf.experiments.runner import run_episodes
@@ -70,7 +72,20 @@ GRID_RULES = {**FIELD_RULES,
               "comms.fading_exponent": (float, {"nonnegative": True}),
               "comms.max_visibility_cost": (float, {"nonnegative": True})}
 SCALAR_KEYS = {key: kind for key, (kind, _) in GRID_RULES.items()}
-CAPABILITY_KEYS = sorted({k for caps in DEFAULT_CAPABILITIES.values() for k in caps})
+CAPABILITY_KEYS = sorted({k for t in DEFAULT_CAPABILITIES for k in capability_names(t)})
+
+
+def capability_key(key: str) -> tuple[str | None, str] | None:
+    """``(robot type or None for every robot, capability)`` of a ``robots.`` grid key,
+    or None when ``key`` names none."""
+    parts = key.split(".")
+    if parts[0] != "robots" or len(parts) not in (2, 3):
+        return None
+    if len(parts) == 2:
+        return (None, parts[1]) if parts[1] in CAPABILITY_KEYS else None
+    if parts[1] in ROBOT_TYPES and parts[2] in capability_names(parts[1]):
+        return parts[1], parts[2]
+    return None
 
 
 def load_sweep(path: str | Path) -> dict:
@@ -111,13 +126,14 @@ def load_sweep(path: str | Path) -> dict:
         if key == "team":
             if not all(isinstance(v, str) for v in values):
                 raise InputError(src, field, "team values are --team specs (strings)")
-        elif key in SCALAR_KEYS or (key.startswith("robots.")
-                                    and key[7:] in CAPABILITY_KEYS):
+        elif key in SCALAR_KEYS or capability_key(key):
+            dotted = key if key in SCALAR_KEYS else f"robots.{capability_key(key)[1]}"
             for i, v in enumerate(values):  # the scenario's own rule for this field
-                check_field(src, f"{field}[{i}]", key, v, GRID_RULES)
+                check_field(src, f"{field}[{i}]", dotted, v, GRID_RULES)
         else:
             raise InputError(src, field, "unknown grid parameter (known: team, "
-                             + ", ".join(SCALAR_KEYS) + ", robots.<capability>)")
+                             + ", ".join(SCALAR_KEYS)
+                             + ", robots.<capability>, robots.<type>.<capability>)")
     points = 1
     for values in grid.values():
         points *= len(values)
@@ -159,14 +175,15 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
             scenario = replace(scenario, search_detection=float(value))
         elif key == "detection.pass_probability":
             scenario = replace(scenario, pass_detection=float(value))
-        elif key.startswith("robots."):
-            name = key[7:]
+        elif capability_key(key):
+            rtype, name = capability_key(key)
             for r in scenario.robots:  # a physical parameter: modelled and in range
-                problem = override_problem(r.type, name, float(value))
+                problem = override_problem(r.type, name, float(value)) \
+                    if rtype in (None, r.type) else None
                 if problem:
                     raise InputError(source, f"grid.{key}", f"robot {r.id}: {problem}")
             robots = tuple(replace(r, capability=r.capability.with_params(**{name: value}))
-                           for r in scenario.robots)
+                           if rtype in (None, r.type) else r for r in scenario.robots)
             scenario = replace(scenario, robots=robots)
     if "comms.coverage" in point:  # after the other comms settings it builds on
         scenario = _placed_for_coverage(scenario, float(point["comms.coverage"]))

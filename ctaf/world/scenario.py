@@ -13,9 +13,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ctaf.capability.model import (AUTONOMY_GAP_RANGE, DEFAULT_CAPABILITIES, FAILURE_RATES,
-                                   HAZARD_PARAMETERS, HAZARD_TYPES, ROBOT_TYPES, TERRAINS,
-                                   Hazard, RobotCapability)
+from ctaf.capability.model import (AUTONOMY_GAP_RANGE, FAILURE_RATES, HAZARD_PARAMETERS,
+                                   HAZARD_TYPES, ROBOT_TYPES, TERRAINS, Hazard, RobotCapability,
+                                   capability_names)
 from ctaf.errors import InputError
 from ctaf.physics.parameters import override_problem
 from ctaf.validation import check_limit, read_toml
@@ -334,14 +334,19 @@ def _table_list(top: _Reader, key: str, required: bool) -> list[_Reader]:
 def capability_rule(key: str) -> dict:
     """The bound a capability value must meet, as keyword flags of ``_Reader.get``.
 
-    ``perception`` is within [0, 1]; the failure rates (per hour) are >= 0; every
-    other capability is > 0. Sweep grid values go through the same rule.
+    ``perception`` is within [0, 1]; the failure rates (per hour) and ``relays`` are
+    >= 0; every other capability is > 0. Sweep grid values go through the same rule.
     """
     if key == "perception":
         return {"unit_interval": True}
-    if key in FAILURE_RATES:
+    if key in FAILURE_RATES or key == "relays":
         return {"nonnegative": True}
     return {"positive": True}
+
+
+def capability_kind(key: str) -> type:
+    """The TOML type of a capability: ``relays`` counts (an integer), the rest are numbers."""
+    return int if key == "relays" else float
 
 
 # The bounds of the scalar fields a sweep grid may set; parse_scenario reads the same.
@@ -358,7 +363,7 @@ def check_field(source: str, where: str, dotted: str, value: Any, rules: dict | 
     FIELD_RULES, or ``robots.<capability>``); errors name ``where``, e.g.
     ``grid.comms.range_m[2]``."""
     section, _, key = dotted.partition(".")
-    kind, rule = (float, capability_rule(key)) if section == "robots" else \
+    kind, rule = (capability_kind(key), capability_rule(key)) if section == "robots" else \
         (rules or FIELD_RULES)[dotted]
     reader = _Reader(source, {key: value}, "")
     reader.path = lambda _key: where
@@ -383,10 +388,10 @@ def parse_robot(source: str, r: _Reader, ids: set[str]) -> RobotSpec:
     if "capability" in r.table:
         c = _Reader(source, r.get("capability", dict), r.path("capability"))
         for key in list(c.table):
-            if key not in DEFAULT_CAPABILITIES[rtype]:
+            if key not in capability_names(rtype):
                 c.fail(key, f"unknown capability for a {rtype} robot (known: "
-                       f"{', '.join(sorted(DEFAULT_CAPABILITIES[rtype]))})")
-            overrides[key] = c.get(key, float, **capability_rule(key))
+                       f"{', '.join(capability_names(rtype))})")
+            overrides[key] = c.get(key, capability_kind(key), **capability_rule(key))
             problem = override_problem(rtype, key, overrides[key])
             if problem:
                 c.fail(key, problem)
