@@ -180,3 +180,19 @@ def test_the_design_reproduces_the_papers_claims_on_urban(tmp_path, capsys):
     by_name = {r["factor"]: r for r in rows}  # urban has no perception failures already
     assert by_name["perception_failure_rate_per_h"]["measured"] == "at the best end already"
     assert float(by_name["perception"]["reward_per_10pct_range"]) > 0
+
+
+def test_on_a_subt_world_communication_is_the_comms_coverage(subt_worlds):
+    from ctaf.capability.defaults import load_model
+    from ctaf.experiments.design import design_factors
+    from ctaf.world.coverage import coverage_share
+    from ctaf.world.scenario import parse_scenario
+    from ctaf.world.subt import import_subt
+    data, _ = import_subt(subt_worlds / "final_event" / "04" / "final_event_04.dot")
+    world = parse_scenario(data, "final_event_04")
+    factors, _ = design_factors(world, load_model())
+    comms = next(f for f in factors if f.area == "communication")
+    assert comms.name == "comms.coverage"
+    low, high = comms.apply(world, 0.3), comms.apply(world, 1.0)
+    assert comms.read(high) == [coverage_share(high)] == [1.0]
+    assert abs(coverage_share(low) - 0.3) <= 1.0 / len(world.sectors) + 1e-9

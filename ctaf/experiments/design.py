@@ -41,8 +41,9 @@ from ctaf.capability.model import CapabilityModel
 from ctaf.errors import InputError
 from ctaf.experiments.metrics import fmt_ci, format_table, mean_ci, paired_diff, write_csv
 from ctaf.experiments.runner import run_episodes
-from ctaf.experiments.sweep import point_id
+from ctaf.experiments.sweep import placed_for_coverage, point_id
 from ctaf.physics.parameters import ROBOT_PARAMETERS
+from ctaf.world.coverage import coverage_share
 from ctaf.world.scenario import Scenario
 
 LEVELS = 5  # OAT points per factor, evenly spaced from the worst to the best end
@@ -171,9 +172,11 @@ def design_factors(scenario: Scenario, capability: CapabilityModel) -> tuple[lis
     if scenario.comms.model == "geometric":
         factors.append(Factor("comms.range_m", "communication", "radio range (m)", 10.0, 90.0,
                               _set_range, lambda s: [s.comms.range_m], "10 m", 10.0))
-    else:
-        notes.append("communication: left out: the SubT comms model takes no coverage "
-                     "setting in this version (comms.range_m does not act on it)")
+    else:  # the SubT model: coverage set through its own relays (ctaf.world.coverage)
+        factors.append(Factor("comms.coverage", "communication",
+                              "comms coverage (share of sectors in radio range)", 0.1, 1.0,
+                              placed_for_coverage, lambda s: [coverage_share(s)],
+                              "10 points", 0.1))
     factors.append(Factor("autonomy.gap", "autonomy", "autonomy gap (1 = today, "
                           "0 = as safe as supervised)", 2.0, 0.0, _set_autonomy,
                           lambda s: [s.autonomy_gap], "0.1 less", 0.1))
@@ -359,7 +362,7 @@ def paper_claims(ranking: list[dict]) -> list[dict]:
                "perception_failure_rate_per_h", "gain"),
               ("reward rises with autonomy", "autonomy.gap", "gain"),
               ("comms has diminishing returns (first half of the range buys more)",
-               "comms.range_m", "bend")]
+               "comms.coverage" if "comms.coverage" in by_name else "comms.range_m", "bend")]
     claims = []
     for text, name, key in checks:
         if name not in by_name:

@@ -169,11 +169,11 @@ def apply_point(scenario: Scenario, point: dict, source: str = "sweep") -> Scena
                            for r in scenario.robots)
             scenario = replace(scenario, robots=robots)
     if "comms.coverage" in point:  # after the other comms settings it builds on
-        scenario = _placed_for_coverage(scenario, float(point["comms.coverage"]))
+        scenario = placed_for_coverage(scenario, float(point["comms.coverage"]))
     return scenario
 
 
-def _placed_for_coverage(scenario: Scenario, target: float) -> Scenario:
+def placed_for_coverage(scenario: Scenario, target: float) -> Scenario:
     """The scenario with relays placed for a coverage target; one line if it is missed."""
     key = (scenario.comms, scenario.sectors, scenario.passages, scenario.base_sector,
            scenario.base_position, target)  # all the placement depends on

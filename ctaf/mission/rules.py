@@ -9,8 +9,8 @@ same world it is judged in. ``sim`` decides *when* a rule fires; the rule decide
 Rules in brief:
 
 * **Traversal.** Crossing passage e succeeds with p(t | tau_e, xi, supervised) from
-  the capability model (unsupervised under the scenario's ``[autonomy] gap``). A failure loses the robot for good (FAILED), with its
-  unreported artifacts.
+  the capability model (unsupervised under the scenario's ``[autonomy] gap``). A
+  failure loses the robot for good (FAILED), with its unreported artifacts.
 * **Coverage** Gamma: arriving with working perception lifts a sector to level 1
   (passed through); a local search lifts it to level 2 (searched). Levels never
   go down; a robot without perception adds nothing.
