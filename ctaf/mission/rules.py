@@ -98,6 +98,7 @@ class Rules:
         self.fresh_memos()
         self.map = MissionMap(scenario)
         self.comms = CommsModel(scenario)
+        self._relay_conditions: dict[tuple[int, int], int] = {}  # (condition, relays) -> condition
         self.n_sectors = len(scenario.sectors)
         self.n_robots = len(scenario.robots)
         self.adjacency = self.map.adjacency
@@ -596,25 +597,37 @@ class Rules:
             return not any(r.unreported and r.status & MOBILE for r in state.robots)
         return False
 
+    def link_tables(self, state: MissionState) -> tuple[tuple[int, ...], int]:
+        """The link tables of the state's comms condition with its dropped relays as
+        breadcrumbs: the comms model's own rule for them (on imported worlds the
+        testbed's, 2 m per breadcrumb crossed; geometric ones chain them like robots)."""
+        if not state.relays:
+            return self.comms.tables(state.comms)
+        key = (state.comms, state.relays)
+        condition = self._relay_conditions.get(key)
+        if condition is None:
+            factor, cut, _ = self.comms.conditions[state.comms]
+            dropped = tuple(k for k in range(self.n_sectors) if state.relays >> k & 1)
+            condition = self._relay_conditions[key] = self.comms.condition(factor, tuple(cut),
+                                                                           dropped)
+        return self.comms.tables(condition)
+
     def reach(self, state: MissionState) -> int:
         """Bitmask of sectors whose radios reach the base, relaying through deployed,
-        mobile robots."""
-        link_masks, base_mask = self.comms.tables(state.comms)
+        mobile robots (and the dropped relays, through :meth:`link_tables`)."""
+        link_masks, base_mask = self.link_tables(state)
         relays = 0
         now = state.time_s
         start = self.start_time
         for i, r in enumerate(state.robots):
             if r.status & MOBILE and now >= start[i]:
                 relays |= 1 << r.location
-        return connected_sectors(link_masks, base_mask, relays | state.relays)
+        return connected_sectors(link_masks, base_mask, relays)
 
     def home_mask(self, state: MissionState) -> int:
         """Sectors in radio contact with the base whatever the robots do: linked to it
         directly or through dropped relays (the base's range when none is dropped)."""
-        link_masks, base_mask = self.comms.tables(state.comms)
-        if not state.relays:
-            return base_mask
-        return connected_sectors(link_masks, base_mask, state.relays)
+        return self.link_tables(state)[1]
 
     # -- relays (breadcrumbs) --------------------------------------------------
     def can_drop(self, state: MissionState, i: int) -> bool:
