@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -26,7 +27,18 @@ from pathlib import Path
 from ctaf.experiments.runner import run_episodes
 from ctaf.world.scenario import load_scenario, parse_scenario
 
-FE07 = Path("/work/shared/data/subt/worlds/final_event/07/final_event_07.dot")
+def _subt_data() -> Path:
+    """$CTAF_SUBT_DATA, else ../shared next to the repository (as tests/conftest.py)."""
+    if os.environ.get("CTAF_SUBT_DATA"):
+        return Path(os.environ["CTAF_SUBT_DATA"])
+    repo = Path(__file__).resolve().parents[1]
+    for candidate in (repo.parent / "shared" / "data" / "subt", Path("/work/shared/data/subt")):
+        if candidate.exists():
+            return candidate
+    return repo.parent / "shared" / "data" / "subt"
+
+
+FE07 = _subt_data() / "worlds" / "final_event" / "07" / "final_event_07.dot"
 
 
 def fe07_scenario(dot: Path = FE07):
