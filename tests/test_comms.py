@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ctaf.world.comms import CommsModel, connected_sectors
 from ctaf.world.scenario import load_scenario
 
@@ -84,8 +86,10 @@ def _all_pairs_tables(model: CommsModel, condition: int):
         if i in cut:
             continue
         for j in range(i + 1, model.n):
-            if j not in cut and model._geometric_link(model._positions[i], model._positions[j],
-                                                      factor):
+            p, q = model._positions[i], model._positions[j]
+            if j not in cut and np.linalg.norm(p - q) <= model.scenario.comms.range_m * factor \
+                    and (not model.scenario.comms.line_of_sight
+                         or _sampled_line_of_sight(model, p, q)):
                 masks[i] |= 1 << j
                 masks[j] |= 1 << i
         masks[i] |= 1 << i

@@ -128,34 +128,21 @@ class CommsModel:
         return out
 
     def _geometric_direct(self, factor: float) -> np.ndarray:
-        """Bool matrix of direct links between radios (the base is radio n), per factor."""
+        """Bool matrix of direct links between radios (the base is radio n), per factor.
+
+        A spatial index finds the pairs within range; only those are tested for line
+        of sight, all at once.
+        """
         if factor not in self._direct:
+            spec = self.scenario.comms
+            radios = self._radio_positions()
+            pairs = cKDTree(radios).query_pairs(spec.range_m * factor, output_type="ndarray")
+            if spec.line_of_sight and len(pairs):
+                pairs = pairs[self.line_of_sight_many(radios[pairs[:, 0]], radios[pairs[:, 1]])]
             near = np.eye(self.n + 1, dtype=bool)
-            for i, j in self._linked_pairs(factor):
-                near[i, j] = near[j, i] = True
-            base_pos = np.asarray(self.scenario.base_position, dtype=float)
-            for i in range(self.n):
-                near[self.n, i] = near[i, self.n] = self._geometric_link(
-                    base_pos, self._positions[i], factor)
+            near[pairs[:, 0], pairs[:, 1]] = near[pairs[:, 1], pairs[:, 0]] = True
             self._direct[factor] = near
         return self._direct[factor]
-
-    def _linked_pairs(self, factor: float) -> list[tuple[int, int]]:
-        """Sector pairs ``i < j`` whose radios link directly, for a range factor."""
-        spec = self.scenario.comms
-        # Spatial index: only pairs within range are tested for line of sight.
-        pairs = cKDTree(self._positions).query_pairs(spec.range_m * factor, output_type="ndarray")
-        if spec.line_of_sight and len(pairs):
-            visible = self.line_of_sight_many(self._positions[pairs[:, 0]],
-                                              self._positions[pairs[:, 1]])
-            pairs = pairs[visible]
-        return sorted((int(i), int(j)) for i, j in pairs)
-
-    def _geometric_link(self, pi: np.ndarray, pj: np.ndarray, factor: float) -> bool:
-        spec = self.scenario.comms
-        if float(np.linalg.norm(pi - pj)) > spec.range_m * factor:
-            return False
-        return not spec.line_of_sight or self.line_of_sight(pi, pj)
 
     # -- SubT model -----------------------------------------------------------
     def _subt_links(self, sources: list[int], relays: list[int], factor: float) -> np.ndarray:
@@ -240,10 +227,6 @@ class CommsModel:
                                                   + spec.hop_bonus_m * np.asarray(hops)))
         with np.errstate(invalid="ignore"):  # inf cost: no link anyway
             return spec.tx_power_dbm - (L0_DB + 10.0 * exponent * np.log10(effective))
-
-    def line_of_sight(self, p: np.ndarray, q: np.ndarray) -> bool:
-        """Whether segment p-q stays within the union of sector free-space boxes."""
-        return bool(self.line_of_sight_many(p[None], q[None])[0])
 
     def line_of_sight_many(self, p: np.ndarray, q: np.ndarray, chunk: int = 2048) -> np.ndarray:
         """Line of sight for segments ``p[k]``-``q[k]``, sampled every ``LOS_STEP_M``.
