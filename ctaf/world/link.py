@@ -23,7 +23,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy import integrate, optimize, special, stats
+from scipy import integrate, optimize, special
 
 DELIVERY_POINT = 0.5
 
@@ -44,10 +44,11 @@ def delivery_probability(mean_dbm: float, noise_floor_dbm: float, packet_bytes: 
     if fading_variance_db2 == 0.0:
         return packet_delivery(mean_dbm, noise_floor_dbm, packet_bytes)
     sd = math.sqrt(fading_variance_db2)
-    fading = stats.norm(mean_dbm, sd)
+    scale = 1.0 / (sd * math.sqrt(2.0 * math.pi))
 
-    def integrand(p: float) -> float:
-        return fading.pdf(p) * packet_delivery(p, noise_floor_dbm, packet_bytes)
+    def integrand(p: float) -> float:  # the normal density of the fading, times delivery
+        return scale * math.exp(-0.5 * ((p - mean_dbm) / sd) ** 2) \
+            * packet_delivery(p, noise_floor_dbm, packet_bytes)
 
     lo, hi = mean_dbm - 12.0 * sd, mean_dbm + 12.0 * sd
     knee = float(np.clip(noise_floor_dbm, lo, hi))  # where (1-BER)^B turns over
