@@ -127,18 +127,27 @@ def plan(proxies: Iterable[str], hazards: Iterable[str], k: int, trials: int,
         source = proxy_source(proxy)
         capability = default_capability(proxy)
         skip = proxy_class(proxy).unsupported_hazards
-        for hazard in hazards:
-            if hazard not in LEVEL_SPECS:
-                raise ValueError(f"unknown hazard {hazard!r}")
-            if hazard in skip:
-                continue
-            for params in levels(hazard, k):
-                key = entry_key(proxy, hazard, params, capability)
-                out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
-                                 trials, source))
+        for hazard, params in _hazard_levels(hazards, k, skip):
+            key = entry_key(proxy, hazard, params, capability)
+            out.append(Entry(proxy, hazard, params, capability, entry_seed(seed, key),
+                             trials, source))
         if axis_trials > 0:
-            out += _axis_entries(proxy, [h for h in hazards], axis_trials, seed, source)
+            out += _axis_entries(proxy, list(hazards), axis_trials, seed, source)
     return out
+
+
+def _hazard_levels(hazards: Iterable[str], k: int, skip) -> Iterator[tuple[str, dict]]:
+    """(hazard, params) of each of ``k`` levels of each hazard not in ``skip``.
+
+    Raises:
+        ValueError: unknown hazard.
+    """
+    for hazard in hazards:
+        if hazard not in LEVEL_SPECS:
+            raise ValueError(f"unknown hazard {hazard!r}")
+        if hazard not in skip:
+            for params in levels(hazard, k):
+                yield hazard, params
 
 
 def _axis_entries(proxy: str, hazards: list[str], trials: int, seed: int,
@@ -164,15 +173,10 @@ def plan_robot(robot, hazards: Iterable[str], k: int, trials: int, seed: int) ->
     source = robot_source(robot.type, robot)
     skip = proxy_class(robot.type).unsupported_hazards   # the controller's limits
     out = []
-    for hazard in hazards:
-        if hazard not in LEVEL_SPECS:
-            raise ValueError(f"unknown hazard {hazard!r}")
-        if hazard in skip:
-            continue
-        for params in levels(hazard, k):
-            key = entry_key(robot.type, hazard, params, robot.capability, robot.name)
-            out.append(Entry(robot.type, hazard, params, dict(robot.capability),
-                             entry_seed(seed, key), trials, source, robot=robot))
+    for hazard, params in _hazard_levels(hazards, k, skip):
+        key = entry_key(robot.type, hazard, params, robot.capability, robot.name)
+        out.append(Entry(robot.type, hazard, params, dict(robot.capability),
+                         entry_seed(seed, key), trials, source, robot=robot))
     return out
 
 
