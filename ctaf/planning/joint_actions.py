@@ -18,10 +18,11 @@ from ctaf.mission.actions import (DROP_ACTION, FRONTIER, FRONTIER_ACTION, GUIDED
 from ctaf.mission.model import MissionModel
 from ctaf.mission.rules import task_action
 from ctaf.mission.state import MOBILE, PERCEIVING, MissionState
-from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.config import AUTONOMY_FALLBACK
 from ctaf.planning.relays import extends_range, wants_relay
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
+from ctaf.planning.team_supervision import (PlannerSupervision, assignment_key,
+                                            plan_while_supervisor_busy)
 from ctaf.seeding import uniform_list
 
 _HEURISTIC_STAGES = ("naive", "supervision", "hybrid")  # the first children, in order
@@ -169,7 +170,7 @@ class JointActionSampler:
         self.min_success = min_success
         self.min_autonomous = min_autonomous
         self.prune_dominated = prune_dominated
-        self._supervision = FullSupervision()
+        self._supervision = PlannerSupervision()
         self._memo = ModelMemo().get
 
     def supervision_choice(self, model: MissionModel, state: MissionState, i: int,
@@ -357,14 +358,26 @@ class JointActionSampler:
                 a = STAY_ACTION
             joint[i] = a
         elif supervised:  # several at once: one joint assignment, the queue by value
-            plan = self._memo(model, ("assign", state, tuple(supervised), claimed),
-                              self._assignment, model, state, supervised, claimed)
+            plan = self._plan(model, state, tuple(supervised), claimed, guided)
             queue = sorted((i for i in supervised if plan[i][0].kind == GUIDED),
                            key=lambda i: (-plan[i][2], rules.rank[i]))
             waiting = set(queue[max(0, model.capacity - guided):])
             for i in supervised:
                 joint[i] = STAY_ACTION if i in waiting else plan[i][0]
         return tuple(joint)
+
+    def _plan(self, model: MissionModel, state: MissionState, robots: tuple[int, ...],
+              claimed: int, guided: int) -> dict:
+        """The supervision assignment's plan for ``robots`` (:mod:`.team_supervision`:
+        none needed while the supervisor is busy, else memoized on what it reads)."""
+        if guided >= model.capacity:
+            sup = self._supervision
+            sup.model = model
+            plan = plan_while_supervisor_busy(sup, state, robots, claimed)
+            if plan is not None:
+                return plan
+        return self._memo(model, assignment_key(state, robots, claimed), self._assignment,
+                          model, state, list(robots), claimed)
 
     def _assignment(self, model: MissionModel, state: MissionState, robots: list[int],
                     claimed: int) -> dict:
