@@ -138,25 +138,15 @@ def risky(model: MissionModel, state: MissionState, i: int, action: Action,
     if action.kind == GUIDED:
         e = rules.passage_between[(loc, action.target)]
         return p_cross[e][1] < min_success
-    least = least_safe_move(rules, state, i)
-    return least is not None and least < min_success
+    moves = rules.frontier_moves(state, i)
+    return bool(moves) and min(p_cross[e][0] for _, e in moves) < min_success
 
 
 def seeks_safely(model: MissionModel, state: MissionState, i: int, threshold: float) -> bool:
     """Whether frontier-seeking would move robot ``i`` with every move it may make at
     least ``threshold`` safe on its own."""
-    least = least_safe_move(model.rules, state, i)
-    return least is not None and least >= threshold
-
-
-def least_safe_move(rules, state: MissionState, i: int) -> float | None:
-    """The lowest unsupervised success among the moves frontier-seeking may make robot
-    ``i`` take (``Rules.frontier_moves``), or None when it would not move."""
-    moves = rules.frontier_moves(state, i)
-    if not moves:
-        return None
-    p_cross = rules.p_cross[i]
-    return min(p_cross[e][0] for _, e in moves)
+    return model.rules.has_frontier_target(state, i) and not risky(
+        model, state, i, FRONTIER_ACTION, threshold, threshold)
 
 
 class JointActionSampler:
