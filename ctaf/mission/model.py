@@ -83,11 +83,15 @@ class MissionModel:
                 failures_before += 1
         tasks = state.tasks
         start_s = state.time_s
-        if None in tasks:
+        if None in tasks:  # every robot starting now, from one state (Rules.task)
             start = rules.start_time
+            started = list(tasks)
             for i in rules.canonical:
                 if tasks[i] is None and robots[i].status & MOBILE and start_s >= start[i]:
-                    state = rules.begin(state, i, joint[i], rng)
+                    started[i] = rules.task(state, i, joint[i], rng)
+            state = MissionState(start_s, robots, state.visited, state.coverage,
+                                 state.remaining, state.reported, state.lost, state.collapsed,
+                                 state.comms, tuple(started), state.relays, state.relays_left)
         now = rules.next_epoch(state)
         state = MissionState(now, state.robots, state.visited, state.coverage,
                              state.remaining, state.reported, state.lost, state.collapsed,
@@ -96,10 +100,18 @@ class MissionModel:
             state = rules.random_failures(state, start_s, now, rng)
         if now >= rules.first_deadline:
             state = rules.apply_battery(state)
-        for i in rules.canonical:
-            task = state.tasks[i]
-            if task is not None and task.finish_s <= now:
-                state = rules.finish(state, i, rng)
+        ended = state.tasks  # every task ending now cleared at once (Rules.outcome)
+        ending = [i for i in rules.canonical
+                  if ended[i] is not None and ended[i].finish_s <= now]
+        if ending:
+            cleared = list(ended)
+            for i in ending:
+                cleared[i] = None
+            state = MissionState(now, state.robots, state.visited, state.coverage,
+                                 state.remaining, state.reported, state.lost, state.collapsed,
+                                 state.comms, tuple(cleared), state.relays, state.relays_left)
+            for i in ending:
+                state = rules.outcome(state, i, ended[i], rng)
         state, reward = rules.report(state)
         failures = -failures_before
         found = state.reported + state.lost - found_before

@@ -401,7 +401,18 @@ class Rules:
     # -- tasks: an action from its start to its outcome ---------------------
     def begin(self, state: MissionState, i: int, action: Action,
               rng: np.random.Generator) -> MissionState:
-        """Robot i starts ``action`` now: a move fixes its target, every task its finish.
+        """Robot i starts ``action`` now (its :meth:`task`)."""
+        tasks = state.tasks
+        return MissionState(state.time_s, state.robots, state.visited, state.coverage,
+                            state.remaining, state.reported, state.lost, state.collapsed,
+                            state.comms, tasks[:i] + (self.task(state, i, action, rng),)
+                            + tasks[i + 1:], state.relays, state.relays_left)
+
+    def task(self, state: MissionState, i: int, action: Action,
+             rng: np.random.Generator) -> Task:
+        """The task robot i starts with ``action`` now: a move fixes its target, every
+        task its finish. It reads no robot's task, so robots starting at one instant
+        may take theirs from one state (the MDP's step does).
 
         Frontier-seeking draws its target from the coverage policy; a guided move
         whose passage is gone, or a frontier move with nowhere to go, becomes a stay.
@@ -427,11 +438,7 @@ class Rules:
             task = Task(DROP, -1, -1, now + self.stay_time)
         else:
             task = Task(STAY, -1, -1, now + self.stay_time)
-        tasks = state.tasks
-        return MissionState(now, state.robots, state.visited, state.coverage, state.remaining,
-                            state.reported, state.lost, state.collapsed, state.comms,
-                            tasks[:i] + (task,) + tasks[i + 1:], state.relays,
-                            state.relays_left)
+        return task
 
     def finish(self, state: MissionState, i: int, rng: np.random.Generator) -> MissionState:
         """Robot i's task ends: the crossing or the search takes effect (if it still can)."""
@@ -441,6 +448,13 @@ class Rules:
                              state.remaining, state.reported, state.lost, state.collapsed,
                              state.comms, tasks[:i] + (None,) + tasks[i + 1:],
                              state.relays, state.relays_left)
+        return self.outcome(state, i, task, rng)
+
+    def outcome(self, state: MissionState, i: int, task: Task | None,
+                rng: np.random.Generator) -> MissionState:
+        """What robot i's ended ``task`` does (if it still can). It reads no robot's
+        task, so tasks ending at one instant may all be cleared first (the MDP's step
+        does), their outcomes then applied in robot-id order."""
         if task is None or not state.robots[i].status & MOBILE:
             return state
         if task.kind == FRONTIER or task.kind == GUIDED:
