@@ -19,11 +19,11 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
 
     A max-product Dijkstra over known open passages whose supervised success is at
     least ``min_success``, expanding visited sectors only (as the rules do). Ties in
-    probability go to fewer hops. Memoized in ``rules.memo`` (per map); callers must
-    not modify the returned dict.
+    probability go to fewer hops. Memoized in ``rules.memo`` (per map and
+    :func:`crossing_class`); callers must not modify the returned dict.
     """
     memo = rules.memo("routes")
-    key = (i, start, visited, collapsed, min_success)
+    key = (crossing_class(rules, i), start, visited, collapsed, min_success)
     hit = memo.get(key)
     if hit is not None:
         return hit
@@ -56,6 +56,23 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
     return best
 
 
+def crossing_class(rules, i: int) -> int:
+    """The first robot whose crossing probabilities are robot ``i``'s (``Rules.p_cross``).
+
+    Robots of one class have the same routes, so this module's memos key on the class,
+    not the robot: a team of many robots of few types computes each route once.
+    Memoized per map.
+    """
+    classes = rules.memo("crossing_class")
+    hit = classes.get(i)
+    if hit is None:
+        first: dict[tuple, int] = {}
+        for j, row in enumerate(rules.p_cross):
+            classes[j] = first.setdefault(tuple(row), j)
+        hit = classes[i]
+    return hit
+
+
 def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
     """Best supervised success probability from robot ``i``'s sector to each known
     sector it can reach with a positive one (:func:`routes` without a threshold).
@@ -64,7 +81,7 @@ def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
     """
     rules = model.rules
     memo = rules.memo("reach")
-    key = (i, state.robots[i].location, state.visited, state.collapsed)
+    key = (crossing_class(rules, i), state.robots[i].location, state.visited, state.collapsed)
     hit = memo.get(key)
     if hit is None:
         table = routes(rules, *key, 0.0)

@@ -23,6 +23,7 @@ from ctaf.mission.actions import DROP_ACTION, SEARCH_ACTION, STAY_ACTION, Action
 from ctaf.mission.state import PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.relays import wants_relay
+from ctaf.planning.routes import crossing_class
 
 Plan = dict[int, tuple[Action, int, float]]  # robot -> (action, goal or -1, value)
 
@@ -30,10 +31,11 @@ Plan = dict[int, tuple[Action, int, float]]  # robot -> (action, goal or -1, val
 class PlannerSupervision(FullSupervision):
     """:class:`FullSupervision` whose target tables are memoized per model.
 
-    A robot carrying nothing reads only its own state, the visited and collapsed
-    masks, coverage and the remaining artifacts (a carrier's way home reads the
-    radio range as well: it is not memoized). The memo empties when ``model``
-    changes (another known map) and past ``limit`` entries.
+    A robot carrying nothing reads only its own state, its supervised crossing
+    probabilities (robots of one :func:`crossing_class` share a table), the visited
+    and collapsed masks, coverage and the remaining artifacts (a carrier's way home
+    reads the radio range as well: it is not memoized). The memo empties when
+    ``model`` changes (another known map) and past ``limit`` entries.
     """
 
     def __init__(self, limit: int = 50_000):
@@ -49,7 +51,8 @@ class PlannerSupervision(FullSupervision):
         if self._tables_model is not self.model or len(self._tables) > self.limit:
             self._tables = {}
             self._tables_model = self.model
-        key = (i, robot, state.visited, state.collapsed, state.coverage, state.remaining)
+        key = (crossing_class(self.model.rules, i), robot, state.visited, state.collapsed,
+               state.coverage, state.remaining)
         hit = self._tables.get(key)
         if hit is None:
             hit = self._tables[key] = super().targets(state, i)
