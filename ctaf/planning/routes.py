@@ -19,13 +19,17 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
 
     A max-product Dijkstra over known open passages whose supervised success is at
     least ``min_success``, expanding visited sectors only (as the rules do). Ties in
-    probability go to fewer hops. Memoized in ``rules.memo`` (per map and
-    :func:`crossing_class`); callers must not modify the returned dict.
+    probability go to fewer hops. Memoized in ``rules.memo`` (per map); callers must
+    not modify the returned dict.
     """
     memo = rules.memo("routes")
-    key = (crossing_class(rules, i), start, visited, collapsed, min_success)
+    key = (i, start, visited, collapsed, min_success)
     hit = memo.get(key)
     if hit is not None:
+        return hit
+    first_of_class = crossing_class(rules, i)
+    if first_of_class != i:  # the same crossing table: the same routes
+        hit = memo[key] = routes(rules, first_of_class, start, visited, collapsed, min_success)
         return hit
     p_cross = rules.p_cross[i]
     best = {start: (1.0, 0, -1, -1)}
@@ -59,9 +63,9 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
 def crossing_class(rules, i: int) -> int:
     """The first robot whose crossing probabilities are robot ``i``'s (``Rules.p_cross``).
 
-    Robots of one class have the same routes, so this module's memos key on the class,
-    not the robot: a team of many robots of few types computes each route once.
-    Memoized per map.
+    Robots of one class have the same routes: this module's memos compute each once per
+    class and file it under every robot that asks, so a team of many robots of few
+    types pays one route search per type. Memoized per map.
     """
     classes = rules.memo("crossing_class")
     hit = classes.get(i)
@@ -81,11 +85,16 @@ def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
     """
     rules = model.rules
     memo = rules.memo("reach")
-    key = (crossing_class(rules, i), state.robots[i].location, state.visited, state.collapsed)
+    key = (i, state.robots[i].location, state.visited, state.collapsed)
     hit = memo.get(key)
     if hit is None:
-        table = routes(rules, *key, 0.0)
-        hit = memo[key] = {k: v[0] for k, v in table.items() if v[0] > 0.0}
+        first_of_class = crossing_class(rules, i)
+        class_key = (first_of_class,) + key[1:]
+        hit = memo.get(class_key)
+        if hit is None:
+            table = routes(rules, *class_key, 0.0)
+            hit = memo[class_key] = {k: v[0] for k, v in table.items() if v[0] > 0.0}
+        memo[key] = hit
     return hit
 
 

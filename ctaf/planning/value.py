@@ -36,7 +36,7 @@ import math
 
 from ctaf.mission.model import MissionModel
 from ctaf.mission.state import FAILED, MOBILE, PERCEIVING, MissionState
-from ctaf.planning.routes import crossing_class, guided_time_to, reach_probabilities
+from ctaf.planning.routes import guided_time_to, reach_probabilities
 
 
 def potential(model: MissionModel, state: MissionState, frontier: int = 0,
@@ -54,7 +54,7 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     if rules.is_terminal(state):
         return 0.0
     coverage, visited, collapsed = state.coverage, state.visited, state.collapsed
-    memo = rules.memo("search_misses")  # keyed (routes' class, detection, sector, masks)
+    memo = rules.memo("search_misses")  # keyed (robot, sector, visited, collapsed)
     miss: dict[int, float] = {}
     beyond: dict[int, float] = {}
     carried = 0.0
@@ -77,7 +77,7 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
                     beyond[k] = beyond.get(k, 1.0) * (1.0 - p)
         if not status & PERCEIVING:
             continue
-        key = (crossing_class(rules, i), rules.detection[i][1], r.location, visited, collapsed)
+        key = (i, r.location, visited, collapsed)
         terms = memo.get(key)
         if terms is None:
             terms = memo[key] = _search_misses(model, state, i)
