@@ -11,6 +11,8 @@ states a few naive steps in) of one ``decide`` call of the shipped mcts policy w
 against the goal: no worse than linear in robots (slope <= 1). Teams of up to two
 robots plan over goal options, larger ones over primitive joint actions
 (docs/planner-history.md), so the slope is also given over the large teams alone.
+The same figures in CPU time (``time.process_time``) follow: on a shared machine
+they move less with the load than the wall-clock ones the goal is set on.
 """
 
 from __future__ import annotations
@@ -64,9 +66,11 @@ def roots(model: MissionModel, count: int) -> list:
     return out
 
 
-def cost_per_decision(scenario, iterations: int, count: int) -> float:
+def cost_per_decision(scenario, iterations: int, count: int) -> tuple[float, float]:
+    """(wall seconds, CPU seconds) of one decision, each the median over the roots."""
     model = MissionModel(scenario, load_model())
     times = []
+    cpu_times = []
     for k, state in enumerate(roots(model, count)):
         policy = make_policy("mcts", iterations=iterations)
         rng = np.random.default_rng(k)
@@ -75,10 +79,11 @@ def cost_per_decision(scenario, iterations: int, count: int) -> float:
         idle = [i for i in range(model.n_robots)
                 if state.tasks[i] is None and model.rules.is_active(state, i)]
         committed = model.rules.busy_actions(state)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         policy.decide(belief, idle or [0], committed, rng)
         times.append(time.perf_counter() - start)
-    return float(np.median(times))
+        cpu_times.append(time.process_time() - cpu_start)
+    return float(np.median(times)), float(np.median(cpu_times))
 
 
 def slope(xs, ys) -> float:
@@ -95,28 +100,31 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     robots = [int(x) for x in args.robots.split(",")]
     sectors = [int(x) for x in args.sectors.split(",")]
-    result = {"iterations": args.iterations, "robots": {}, "sectors": {}}
+    result = {"iterations": args.iterations, "robots": {}, "sectors": {},
+              "cpu_robots": {}, "cpu_sectors": {}}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        for n in robots:
-            result["robots"][n] = cost_per_decision(course(100, n, folder), args.iterations,
-                                                    args.roots)
-            print(f"robots {n:3d} (100 sectors): {result['robots'][n] * 1000:8.1f} ms/decision",
-                  flush=True)
-        for m in sectors:
-            result["sectors"][m] = cost_per_decision(course(m, 4, folder), args.iterations,
-                                                     args.roots)
-            print(f"sectors {m:5d} (4 robots):   {result['sectors'][m] * 1000:8.1f} ms/decision",
-                  flush=True)
-    r_slope = slope(robots, [result["robots"][n] for n in robots])
+        for axis, counts, label in (("robots", robots, "robots {:3d} (100 sectors):"),
+                                    ("sectors", sectors, "sectors {:5d} (4 robots):  ")):
+            for k in counts:
+                scenario = course(100, k, folder) if axis == "robots" else course(k, 4, folder)
+                wall, cpu = cost_per_decision(scenario, args.iterations, args.roots)
+                result[axis][k], result["cpu_" + axis][k] = wall, cpu
+                print(f"{label.format(k)} {wall * 1000:8.1f} ms/decision "
+                      f"({cpu * 1000:.1f} ms CPU)", flush=True)
     large = [n for n in robots if n >= 3]  # the primitive tree (goal options below 3)
-    l_slope = slope(large, [result["robots"][n] for n in large]) if len(large) > 1 else None
-    s_slope = slope(sectors, [result["sectors"][m] for m in sectors])
-    result.update(robot_slope=r_slope, large_team_robot_slope=l_slope, sector_slope=s_slope)
-    print(f"log-log slope in robots {r_slope:.2f} over {robots} (goal <= 1: "
-          f"{'met' if r_slope <= 1 else 'MISSED'})"
-          + (f"; {l_slope:.2f} over {large}, the primitive tree" if l_slope is not None
-             else "") + f"; in sectors {s_slope:.2f}")
+    for prefix, name in (("", "log-log slope"), ("cpu_", "CPU-time slope")):
+        r_slope = slope(robots, [result[prefix + "robots"][n] for n in robots])
+        l_slope = slope(large, [result[prefix + "robots"][n] for n in large]) \
+            if len(large) > 1 else None
+        s_slope = slope(sectors, [result[prefix + "sectors"][m] for m in sectors])
+        result.update({prefix + "robot_slope": r_slope,
+                       prefix + "large_team_robot_slope": l_slope,
+                       prefix + "sector_slope": s_slope})
+        print(f"{name} in robots {r_slope:.2f} over {robots} (goal <= 1: "
+              f"{'met' if r_slope <= 1 else 'MISSED'})"
+              + (f"; {l_slope:.2f} over {large}, the primitive tree" if l_slope is not None
+                 else "") + f"; in sectors {s_slope:.2f}")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=2))
     return 0

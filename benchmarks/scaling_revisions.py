@@ -3,8 +3,10 @@
 Runs this checkout's ``benchmarks/scaling.py`` alternately with each revision's
 checkout first on PYTHONPATH, ``--rounds`` times (old first in odd rounds, new
 first in even ones), and prints per robot and sector count each revision's median
-ms per decision over the rounds, the new/old ratio, and the slopes fitted to the
-medians. The machine's load moves both alike, so compare within one run.
+ms per decision over the rounds (wall clock and CPU time), the new/old ratios, and
+the slopes fitted to the medians. The machine's load moves both alike, so compare
+within one run. Both revisions run this checkout's scaling.py: it needs only
+``make_policy``, ``MissionModel`` and ``generate_scenario``, which both have.
 
     git worktree add /tmp/base <commit>
     python benchmarks/scaling_revisions.py --old /tmp/base --new . [--rounds 5]
@@ -60,21 +62,26 @@ def main(argv=None) -> int:
         for name in (("old", "new") if k % 2 == 0 else ("new", "old")):
             runs[name].append(one_run(revisions[name], extra))
             print(f"round {k + 1}/{args.rounds} {name} done", file=sys.stderr, flush=True)
-    result = {name: {"robots": medians(done, "robots"), "sectors": medians(done, "sectors")}
-              for name, done in runs.items()}
+    axes = ("robots", "sectors", "cpu_robots", "cpu_sectors")
+    result = {name: {axis: medians(done, axis) for axis in axes} for name, done in runs.items()}
     for axis, label in (("robots", "robots {:4d} (100 sectors)"),
                         ("sectors", "sectors {:5d} (4 robots)")):
         for k, old in result["old"][axis].items():
             new = result["new"][axis][k]
+            old_cpu, new_cpu = result["old"]["cpu_" + axis][k], result["new"]["cpu_" + axis][k]
             print(f"{label.format(k)}: old {old * 1000:7.1f} ms, new {new * 1000:7.1f} ms, "
-                  f"new/old {new / old:.2f}")
+                  f"new/old {new / old:.2f}; CPU old {old_cpu * 1000:6.1f} ms, "
+                  f"new {new_cpu * 1000:6.1f} ms, new/old {new_cpu / old_cpu:.2f}")
     for name in runs:
-        overall, large, sectors = slopes(result[name]["robots"], result[name]["sectors"])
-        result[name].update(robot_slope=overall, large_team_robot_slope=large,
-                            sector_slope=sectors)
-        print(f"{name}: slope in robots {overall:.2f} (goal <= 1: "
-              f"{'met' if overall <= 1 else 'MISSED'}), {large:.2f} over the primitive tree, "
-              f"{sectors:.2f} in sectors (medians of {args.rounds} rounds)")
+        for prefix, clock in (("", "wall"), ("cpu_", "CPU")):
+            overall, large, sectors = slopes(result[name][prefix + "robots"],
+                                             result[name][prefix + "sectors"])
+            result[name].update({prefix + "robot_slope": overall,
+                                 prefix + "large_team_robot_slope": large,
+                                 prefix + "sector_slope": sectors})
+            print(f"{name} ({clock}): slope in robots {overall:.2f} (goal <= 1: "
+                  f"{'met' if overall <= 1 else 'MISSED'}), {large:.2f} over the primitive "
+                  f"tree, {sectors:.2f} in sectors (medians of {args.rounds} rounds)")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
     return 0
