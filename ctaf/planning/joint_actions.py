@@ -22,6 +22,7 @@ from ctaf.planning.config import AUTONOMY_FALLBACK
 from ctaf.planning.relays import extends_range, wants_relay
 from ctaf.planning.sampling import ModelMemo, keep_weighted, pick_weighted, robot_draws
 from ctaf.planning.team_supervision import (PlannerSupervision, assignment_key,
+                                            choice_while_supervisor_busy,
                                             plan_while_supervisor_busy)
 from ctaf.seeding import uniform_list
 
@@ -353,10 +354,11 @@ class JointActionSampler:
             supervised.append(i)
         if len(supervised) == 1:
             i = supervised[0]
-            a = self.supervision_choice(model, state, i, claimed, self._choices_at(model, state))[0]
-            if a.kind == GUIDED and guided >= model.capacity:
-                a = STAY_ACTION
-            joint[i] = a
+            if guided >= model.capacity:
+                joint[i] = choice_while_supervisor_busy(rules, state, i, claimed)
+            else:
+                joint[i] = self.supervision_choice(model, state, i, claimed,
+                                                   self._choices_at(model, state))[0]
         elif supervised:  # several at once: one joint assignment, the queue by value
             plan = self._plan(model, state, tuple(supervised), claimed, guided)
             queue = sorted((i for i in supervised if plan[i][0].kind == GUIDED),

@@ -15,6 +15,7 @@ of it, each giving the plan the assignment gives:
 * :func:`plan_while_supervisor_busy` needs no assignment at all while the supervisor
   has no capacity left: every guided move waits, so only a search or a relay drop
   can start, and who searches is clear unless two robots could search one sector.
+  :func:`choice_while_supervisor_busy` is the same for a lone supervised robot.
 """
 
 from __future__ import annotations
@@ -85,9 +86,10 @@ def plan_while_supervisor_busy(supervision: FullSupervision, state: MissionState
     (its sector not ``claimed``) is worth ``search_value`` there, more than twice any
     target's score (at most the most artifacts a sector holds plus the bonus for new
     ground, times a success probability over hops): every optimal assignment gives it
-    that search, if it is the only robot there. So the assignment is needed only when
-    two robots could search one sector, when a robot carries cargo (its way home), or
-    when a sector holds so many artifacts that the margin fails.
+    that search, if it is the only robot there. A carrier with a way home takes it (a
+    guided move: it waits) and is out of the assignment. So the assignment is needed
+    only when two robots could search one sector, or when a sector holds so many
+    artifacts that the margin fails.
     """
     rules = supervision.model.rules
     most_hidden = max(1.0, max(state.remaining, default=0))
@@ -98,8 +100,9 @@ def plan_while_supervisor_busy(supervision: FullSupervision, state: MissionState
     searching = 0  # sectors a robot of ``robots`` searches
     for i in robots:
         robot = state.robots[i]
-        if robot.unreported:
-            return None
+        if robot.unreported and supervision.targets(state, i)[0] is not None:
+            plan[i] = (STAY_ACTION, -1, 0.0)  # its guided way home waits
+            continue
         if wants_relay(rules, state, i):
             plan[i] = (DROP_ACTION, -1, 0.0)
             continue
@@ -112,3 +115,17 @@ def plan_while_supervisor_busy(supervision: FullSupervision, state: MissionState
         else:
             plan[i] = (STAY_ACTION, -1, 0.0)  # a guided move would wait for the supervisor
     return plan
+
+
+def choice_while_supervisor_busy(rules, state: MissionState, i: int, claimed: int) -> Action:
+    """The one supervised robot's choice (``JointActionSampler.supervision_choice``) as the
+    hybrid heuristic plays it when the supervisor has no capacity left: a relay drop,
+    else a search where coverage can rise (its sector not ``claimed``), else a stay
+    (every guided move, home or to a target, would wait)."""
+    if wants_relay(rules, state, i):
+        return DROP_ACTION
+    robot = state.robots[i]
+    loc = robot.location
+    if robot.status & PERCEIVING and state.coverage[loc] < 2 and not claimed >> loc & 1:
+        return SEARCH_ACTION
+    return STAY_ACTION
