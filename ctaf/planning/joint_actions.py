@@ -311,14 +311,11 @@ class JointActionSampler:
         Per robot: search where coverage can rise; else frontier-seeking when none
         of the moves the coverage policy may make is risky (``min_autonomous``,
         0.9 when unset); else the full-supervision choice while the supervisor has
-        capacity, otherwise stay. Memoized per state when nothing is fixed (rollouts).
+        capacity, otherwise stay. Not memoized per state: in a large team's rollouts
+        states rarely repeat, and hashing each cost more than the repeats saved.
         """
         threshold = self.min_autonomous or AUTONOMY_FALLBACK
-        if fixed:
-            return self._supervised_joint(model, state, fixed_at(model, state, fixed),
-                                          threshold)
-        return self._memo(model, ("hybrid", state), self._supervised_joint,
-                          model, state, fixed_at(model, state, None), threshold)
+        return self._supervised_joint(model, state, fixed_at(model, state, fixed), threshold)
 
     def _supervised_joint(self, model: MissionModel, state: MissionState,
                           fixed: Mapping[int, Action], autonomy: float | None) -> JointAction:
