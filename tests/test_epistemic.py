@@ -74,6 +74,32 @@ def test_fit_draws_centre_on_the_fit_and_shrink_with_trials(tmp_path):
     assert 0.6 < np.std(logits) / math.sqrt(1 / 23.5 + 1 / 17.5) < 1.3
 
 
+def test_axis_shifts_are_drawn_with_their_laplace_spread():
+    """A robot departing from the reference (a 0.21 m wheel) gets its own shift drawn:
+    logit(p_robot) - logit(p_reference) within a draw spreads as the axis fit's
+    standard error, around the point shift; the reference robot has no shift."""
+    model = load_model()
+    wheeled, big = RobotCapability.make("wheeled"), RobotCapability.make("wheeled",
+                                                                        wheel_radius_m=0.21)
+    stairs = Hazard.make("stairs", rise_m=0.1)
+    axis = next(a for a in model.source.axes[("wheeled", "stairs")]
+                if a.robot_parameter == "wheel_radius_m")
+    shifts = []
+    for j in range(2000):
+        source = posterior_model(model, draw_rng(4, j)).source
+        shifts.append(_logit(source.physical_success(big, stairs))
+                      - _logit(source.physical_success(wheeled, stairs)))
+    shifts = np.array(shifts)
+    point, sd = axis.shift(0.1, 0.21), axis.shift_sd(0.1, 0.21)
+    assert sd > 0.05
+    assert shifts.mean() == pytest.approx(point, abs=4 * sd / math.sqrt(2000))
+    assert 0.9 < shifts.std() / sd < 1.1
+    # the reference robot's draws are those of the reference fits alone
+    ref = posterior_model(model, draw_rng(4, 0)).source
+    assert ref.physical_success(wheeled, stairs) == ref.table.fitted(
+        ref.fits[("wheeled", "stairs")], wheeled, stairs)
+
+
 def test_a_draw_is_consistent_and_the_operational_factor_is_kept():
     model = load_model()
     a = posterior_model(model, draw_rng(3, 0))

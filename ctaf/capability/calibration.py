@@ -334,9 +334,12 @@ class CalibrationTable:
             return self._prior.physical_success(capability, hazard)
         return self.fitted(fit, capability, hazard)
 
-    def fitted(self, fit: LogisticFit, capability: RobotCapability, hazard: Hazard) -> float:
-        """``fit`` (the reference curve, or a draw of it) shifted by the robot's axes."""
-        axes = self.axes.get((capability.type, hazard.type), [])
+    def fitted(self, fit: LogisticFit, capability: RobotCapability, hazard: Hazard,
+               axes: list[axis_model.AxisFit] | None = None) -> float:
+        """``fit`` (the reference curve, or a draw of it) shifted by the robot's axes
+        (``axes``: a draw of this pair's axis fits; default the table's own)."""
+        if axes is None:
+            axes = self.axes.get((capability.type, hazard.type), [])
         self._warn_reference_only(capability, hazard, axes)
         robot = capability.as_dict()
         return axis_model.probability(fit, axes, hazard.param(fit.parameter), robot)

@@ -10,11 +10,17 @@ physical source answers with ONE draw from the posterior of the calibration:
   pseudo-counts) at the fit, in the standardized x the fit uses. The drawn curve
   is clamped to the calibrated range as the point fit is. The draws centre on the
   point model.
+- each robot-parameter axis fit's (c, d, e) (``ctaf.capability.axes``) is drawn
+  from its own Laplace normal (mean the fit, covariance its ``cov``), so a robot
+  departing from the reference carries the uncertainty of its shift too. The
+  reference fit and the shift are drawn independently (the axis was fitted with the
+  reference logit as a fixed offset). A reference robot has no shift, so its draws
+  are those of the reference fits alone.
 - a per-entry Jeffreys Beta(k + 1/2, n - k + 1/2) is not drawn: it would centre on
   the raw trial rate at that level, not on the fit the point model uses.
 
-A draw is made eagerly when the source is built (every fit's two normals, in
-file order), so
+A draw is made eagerly when the source is built (every fit's two normals in file
+order, then every axis fit's three), so
 its values do not depend on what is asked or in which order: the same level gives
 the same p wherever it is asked, and two scenarios given the same generator share
 the same physics. Hazards with no fit
@@ -24,11 +30,13 @@ passages stay 1.0; the operational factor is unchanged.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import weakref
 
 import numpy as np
 
+from ctaf.capability.axes import AxisFit
 from ctaf.capability.calibration import FIT_PARAMETER, CalibrationTable
 from ctaf.capability.model import CapabilityModel, Hazard, RobotCapability
 from ctaf.capability.prior import PriorTable
@@ -121,6 +129,35 @@ def _basis(table: CalibrationTable) -> list:
     return _BASES[table]
 
 
+_AXIS_ROOTS: "weakref.WeakKeyDictionary[CalibrationTable, list]" = weakref.WeakKeyDictionary()
+
+
+def _axis_roots(table: CalibrationTable) -> list[tuple[AxisFit, np.ndarray]]:
+    """Per axis fit (file order), the fit and a square root ``R`` of its covariance
+    (``R @ R.T == cov``, from the eigenvalues so a singular ``cov`` is fine)."""
+    if table not in _AXIS_ROOTS:
+        roots = []
+        for f in table.doc.get("axis_fits", []):
+            axis = AxisFit.from_dict(f)
+            values, vectors = np.linalg.eigh(np.array(axis.cov))
+            roots.append((axis, vectors * np.sqrt(np.clip(values, 0.0, None))))
+        _AXIS_ROOTS[table] = roots
+    return _AXIS_ROOTS[table]
+
+
+def _drawn_axes(table: CalibrationTable, rng: np.random.Generator
+                ) -> dict[tuple[str, str], list[AxisFit]]:
+    """One draw of every axis fit's (c, d, e), grouped as ``table.axes`` is."""
+    roots = _axis_roots(table)
+    normals = rng.standard_normal((len(roots), 3))
+    out: dict[tuple[str, str], list[AxisFit]] = {}
+    for (axis, root), z in zip(roots, normals):
+        c, d, e = np.array([axis.coef, axis.interaction, axis.curvature]) + root @ z
+        drawn = dataclasses.replace(axis, coef=float(c), interaction=float(d), curvature=float(e))
+        out.setdefault((axis.proxy, axis.hazard), []).append(drawn)
+    return out
+
+
 class PosteriorSource:
     """A :class:`~ctaf.capability.model.PhysicalSource`: one posterior draw of a table.
 
@@ -143,6 +180,7 @@ class PosteriorSource:
             slope = b / sd if sd > 0 else point.slope
             self.fits[key] = LogisticFit(point.parameter, float(a - slope * mu), float(slope),
                                          point.x_min, point.x_max, point.pseudo)
+        self.axes = _drawn_axes(table, rng)
         self._cache: dict[tuple[RobotCapability, Hazard], float] = {}
 
     def physical_success(self, capability: RobotCapability, hazard: Hazard) -> float:
@@ -157,7 +195,7 @@ class PosteriorSource:
         fit = self.fits.get(pair)
         if hazard.type == "none" or fit is None:
             return self.table.physical_success(capability, hazard)  # 1.0 or the prior
-        return self.table.fitted(fit, capability, hazard)
+        return self.table.fitted(fit, capability, hazard, self.axes.get(pair, []))
 
 
 def check(model: CapabilityModel) -> CalibrationTable:
