@@ -39,7 +39,7 @@ class PlannerSupervision(FullSupervision):
     ``model`` changes (another known map) and past ``limit`` entries.
     """
 
-    def __init__(self, limit: int = 50_000):
+    def __init__(self, limit: int = 10_000):
         super().__init__()
         self.limit = limit
         self._tables: dict[tuple, tuple] = {}
