@@ -69,7 +69,7 @@ DEFAULT_CAPABILITIES: dict[str, dict[str, float]] = {
                 "height_m": 0.39,
                 "perception_failure_rate_per_h": 0.0, "mobility_failure_rate_per_h": 0.0},
     "legged": {"speed_mps": 0.7, "perception": 0.9, "search_rate": 1.0,
-               "endurance_s": float("inf"), "leg_length_m": 0.5, "width_m": 0.5,
+               "endurance_s": float("inf"), "leg_length_m": 0.5, "width_m": 0.321,
                "height_m": 0.6,
                "perception_failure_rate_per_h": 0.0, "mobility_failure_rate_per_h": 0.0},
     "flying": {"speed_mps": 1.5, "perception": 0.7, "search_rate": 1.3,

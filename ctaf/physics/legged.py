@@ -22,6 +22,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ctaf.physics import aliengo_width
 from ctaf.physics.parameters import ROBOT_PARAMETERS
 from ctaf.physics.pb import p, pybullet_data
 from ctaf.physics.proxy import Course, Proxy
@@ -60,11 +61,16 @@ class LeggedBody:
     knee_limits: tuple[float, float] = _KNEE_LIMITS
     roll_limit: float = _ROLL_LIMIT
     toe_radius: float = 0.0265
+    trunk_mass_scale: float = 1.0   # on body_mass_kg (a widened Aliengo's heavier trunk)
 
 
 ALIENGO = LeggedBody("aliengo/aliengo.urdf", _HIP_XY, _HIP_LATERAL, _LINK,
                      joints=(1, 2, 3, 5, 6, 7, 9, 10, 11, 13, 14, 15),
                      toes={"FR": 4, "FL": 8, "RR": 12, "RL": 16}, efforts=(_EFFORT,) * 12)
+# Aliengo's outer width (toe to toe in the zero pose). Not in default_capability: the
+# reference entries of the shipped table were keyed (and seeded) without it, and a
+# robot without a width_m is this one.
+ALIENGO_WIDTH_M = aliengo_width.REFERENCE_WIDTH_M
 
 # Crawl schedule: (start phase, end phase, swinging legs; none for a four-foot sway pause).
 _CRAWL = ((0.00, 0.20, ()), (0.20, 0.35, ("RR",)), (0.35, 0.50, ("FR",)),
@@ -271,6 +277,9 @@ class LeggedProxy(Proxy):
 
     Capability parameters:
         leg_length_m: thigh + calf length (the URDF is scaled to match; 0.5 m native).
+        width_m: outer width (not in ``default_capability``; 0.321 m when absent): another
+            value loads an Aliengo with the hips moved sideways and the trunk widened
+            (:mod:`ctaf.physics.aliengo_width`); leg_length_m then scales that body.
         step_height_m: highest a swing foot is lifted above its lift-off point.
         swing_clearance_m: wanted clearance of the swing foot over the highest
             ground between lift-off and touchdown.
@@ -355,6 +364,9 @@ class LeggedProxy(Proxy):
         # The gait's lengths were tuned on Aliengo's 0.5 m legs and scale with the leg
         # length; the URDF is scaled from its own leg length (equal for Aliengo).
         model = self.model
+        width = cap.get("width_m", ALIENGO_WIDTH_M)
+        if model is ALIENGO and width != ALIENGO_WIDTH_M:
+            model = aliengo_width.width_variant(model, width)
         self.scale = cap["leg_length_m"] / (2.0 * _LINK)
         self.body_scale = cap["leg_length_m"] / (2.0 * model.link)
         self.link = model.link * self.body_scale
@@ -398,8 +410,8 @@ class LeggedProxy(Proxy):
         self.toe = dict(model.toes)
         for link in range(-1, p.getNumJoints(self.body, physicsClientId=client)):
             p.changeDynamics(self.body, link, lateralFriction=self.mu, physicsClientId=client)
-        p.changeDynamics(self.body, -1, mass=cap["body_mass_kg"] * self.body_scale ** 3 * mass_k,
-                         physicsClientId=client)
+        p.changeDynamics(self.body, -1, mass=cap["body_mass_kg"] * model.trunk_mass_scale
+                         * self.body_scale ** 3 * mass_k, physicsClientId=client)
         for j in self.joints:  # a little joint damping (the URDF has none)
             p.changeDynamics(self.body, j, jointDamping=0.05, physicsClientId=client)
         n = len(self.joints)

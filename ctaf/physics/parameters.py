@@ -76,6 +76,13 @@ ROBOT_PARAMETERS: dict[str, dict[str, RobotParameter]] = {
             {"stairs": (0.125, 0.15, 0.20, 0.25)},
             "Aliengo scaled uniformly by leg length / 0.5 m (body, hips, links; mass by "
             "the cube, torque by the cube); the gait scales its lengths with it"),
+        "width_m": RobotParameter(
+            "width_m", 0.321, (0.27, 0.29, 0.36, 0.42),
+            {"passage": (0.4, 0.45, 0.50, 0.5566), "stairs": (0.15, 0.20),
+             "rubble": (0.175, 0.2375)},
+            "outer width, toe to toe in the URDF's zero pose: the hip joints move sideways "
+            "(legs unchanged, so the stance widens with them), the trunk widens as much, "
+            "its mass by its surface area (ctaf/physics/aliengo_width.py)"),
     },
     "flying": {
         "span_m": RobotParameter(
@@ -95,9 +102,7 @@ ROBOT_PARAMETERS: dict[str, dict[str, RobotParameter]] = {
 # Capabilities a scenario may name for a type but that no physics acts on.
 UNMODELLED: dict[str, dict[str, str]] = {
     "wheeled": {"height_m": "no calibrated hazard depends on the robot's height"},
-    "legged": {"height_m": "no calibrated hazard depends on the robot's height",
-               "width_m": "the legged proxy's body width is not a calibrated parameter "
-                          "(only leg_length_m, which scales the whole body)"},
+    "legged": {"height_m": "no calibrated hazard depends on the robot's height"},
     "flying": {"height_m": "no calibrated hazard depends on the robot's height",
                "width_m": "a flyer's width is its span: use span_m"},
 }
