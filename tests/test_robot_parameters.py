@@ -48,7 +48,10 @@ def test_proxies_expose_their_parameters_with_reference_defaults(proxy):
     params = proxy_class(proxy).parameters
     assert params is ROBOT_PARAMETERS[proxy] and params
     for name, spec in params.items():
-        assert spec.default == default_capability(proxy)[name]
+        # legged width_m is the one parameter the reference entries were keyed without
+        # (docs/calibration.md); tests/test_legged_width.py checks its default.
+        if (proxy, name) != ("legged", "width_m"):
+            assert spec.default == default_capability(proxy)[name]
         assert spec.lo < spec.default < spec.hi
         assert spec.axes and spec.default not in spec.levels
 
@@ -56,7 +59,8 @@ def test_proxies_expose_their_parameters_with_reference_defaults(proxy):
 def test_override_problems_name_the_reason():
     assert override_problem("wheeled", "wheel_radius_m", 0.19) is None
     assert "outside the calibrated range" in override_problem("wheeled", "wheel_radius_m", 0.5)
-    assert "not modelled" in override_problem("legged", "width_m", 0.4)
+    assert override_problem("legged", "width_m", 0.4) is None
+    assert "outside the calibrated range" in override_problem("legged", "width_m", 0.5)
     assert "span_m" in override_problem("flying", "width_m", 0.4)
     assert override_problem("wheeled", "speed_mps", 3.0) is None   # not physical: no range
 
@@ -68,7 +72,8 @@ def test_override_problems_name_the_reason():
     ("legged", "leg_length_m", 0.2, "outside the calibrated range"),
     ("flying", "thrust_to_weight", 1.0, "outside the calibrated range"),
     ("wheeled", "height_m", 0.5, "not modelled"),
-    ("legged", "width_m", 0.4, "not modelled"),
+    ("legged", "width_m", 0.5, "outside the calibrated range"),
+    ("legged", "width_m", 0.2, "outside the calibrated range"),
 ])
 def test_bad_override_exits_2_with_one_line(tmp_path, capsys, rtype, key, value, words):
     path = _scenario(tmp_path, rtype, {key: value})
@@ -168,6 +173,7 @@ def test_shipped_table_has_every_axis_and_slopes():
     ("flying", Hazard.make("shaft", width_m=0.55), "span_m", (0.48, 0.32, 0.22)),
     ("flying", Hazard.make("shaft", width_m=0.6708), "thrust_to_weight", (1.1, 1.2, 2.25)),
     ("wheeled", Hazard.make("passage", width_m=0.80), "width_m", (0.95, 0.67, 0.58)),
+    ("legged", Hazard.make("passage", width_m=0.45), "width_m", (0.42, 0.321, 0.27)),
 ])
 def test_shipped_override_moves_p_the_way_the_physics_says(tmp_path, rtype, hazard, name,
                                                            values):
