@@ -7,7 +7,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
-from conftest import MINIMAL, write_toml
+from conftest import MINIMAL, require, write_toml
 
 from ctaf import cli
 from ctaf.capability.model import DEFAULT_CAPABILITIES
@@ -85,3 +85,16 @@ def test_the_reference_width_set_explicitly_is_the_reference_robot():
     explicit = run_trial("legged", "passage", passage, 5, 0,
                          capability={"width_m": WIDTH.default})
     assert explicit == plain
+
+
+@pytest.mark.slow
+def test_verify_reproduces_a_shipped_width_entry():
+    from ctaf.capability.calibration import CalibrationTable
+    from ctaf.capability.defaults import DEFAULT_CALIBRATION
+    from ctaf.physics import runner
+    doc = CalibrationTable.load(require(DEFAULT_CALIBRATION, "the shipped calibration table")).doc
+    pick = next(e for e in doc["entries"] if e.get("axis") == "width_m" and e["proxy"] == "legged"
+                and e["hazard"] == "passage" and e["capability"]["width_m"] == 0.42
+                and e["params"]["width_m"] == 0.45)
+    rows = runner.verify({**doc, "entries": [pick]}, workers=1)
+    assert [r["match"] for r in rows] == [True] and rows[0]["axis"] == {"width_m": 0.42}

@@ -78,7 +78,7 @@ ROBOT_PARAMETERS: dict[str, dict[str, RobotParameter]] = {
             "the cube, torque by the cube); the gait scales its lengths with it"),
         "width_m": RobotParameter(
             "width_m", 0.321, (0.27, 0.29, 0.36, 0.42),
-            {"passage": (0.4, 0.45, 0.50, 0.5566, 0.7746, 1.0779),
+            {"passage": (0.4, 0.45, 0.50, 0.5566, 0.7746, 1.0779, 1.5),
              "stairs": (0.125, 0.15, 0.20, 0.25), "rubble": (0.1125, 0.175, 0.2375, 0.3)},
             "outer width, toe to toe in the URDF's zero pose: the hip joints move sideways "
             "(legs unchanged, so the stance widens with them), the trunk widens as much, "
