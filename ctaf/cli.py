@@ -53,9 +53,10 @@ def _register_physics(sub: argparse._SubParsersAction) -> None:
                    "with --robot calibration/NAME.json)")
     p.add_argument("--log", help="trial log JSONL (default: OUT with .trials.jsonl)")
     p.add_argument("--record", metavar="DIR", help="save a GIF of one trial per proxy x hazard")
-    p.add_argument("--reuse", metavar="FILE",
+    p.add_argument("--reuse", metavar="FILE", action="append", default=[],
                    help="copy entries FILE already holds (same key, seed, trials) instead of "
-                        "running them; the table notes it (check with calibration verify)")
+                        "running them; the table notes it (check with calibration verify); "
+                        "repeatable (the tables must agree where they overlap)")
     p.set_defaults(func=_calibrate)
 
     calp = sub.add_parser("calibration", help="inspect and verify calibration tables")
@@ -105,7 +106,7 @@ def _calibrate(args) -> int:
     from pathlib import Path
     from ctaf.capability.calibration import load
     from ctaf.physics.registry import PROXIES, ProxyUnavailable
-    from ctaf.physics.runner import calibrate
+    from ctaf.physics.runner import ReuseConflict, calibrate
     from ctaf.terrain.levels import HAZARDS
     if args.robot:
         from ctaf.robot_command import calibrate_robot_command
@@ -117,10 +118,10 @@ def _calibrate(args) -> int:
     proxies = _phys_list(args.proxies or ",".join(PROXIES), PROXIES, "--proxies")
     hazards = _phys_list(args.hazards, HAZARDS, "--hazards")
     log = args.log or str(Path(args.out).with_suffix(".trials.jsonl"))
-    reuse = load(args.reuse) if args.reuse else None
+    reuse = [load(path) for path in args.reuse]
     command = (f"ctaf calibrate --proxies {','.join(proxies)} --hazards {','.join(hazards)} "
                f"--levels {args.levels} --trials {args.trials} --axis-trials {args.axis_trials} "
-               f"--workers {args.workers} " + (f"--reuse {args.reuse} " if args.reuse else "") +
+               f"--workers {args.workers} " + "".join(f"--reuse {p} " for p in args.reuse) +
                f"--seed {args.seed} --out {args.out}")
     try:
         doc, st = calibrate(proxies, hazards, args.levels, args.trials, args.seed, args.out,
@@ -128,6 +129,8 @@ def _calibrate(args) -> int:
                             axis_trials=args.axis_trials, reuse=reuse)
     except ProxyUnavailable as exc:
         raise InputError("argument", "--proxies", str(exc)) from None
+    except ReuseConflict as exc:
+        raise InputError("argument", "--reuse", str(exc)) from None
     print(f"{st.ran} trials run, {st.skipped} resumed from {log}, {st.wall_s:.1f} s; "
           f"{len(doc['entries'])} entries written to {args.out}")
     for note in doc["notes"]:

@@ -295,6 +295,33 @@ def test_axis_plan_and_reuse(tmp_path, monkeypatch):
                                tmp_path / "a.jsonl", axis_trials=2)
     assert st.ran == 8 and [f["robot_parameter"] for f in doc["axis_fits"]] == ["span_m"]
     again, st2 = runner.calibrate(["flying"], ["passage"], 2, 2, 0, tmp_path / "b.json",
-                                  tmp_path / "b.jsonl", axis_trials=2, reuse=doc)
+                                  tmp_path / "b.jsonl", axis_trials=2, reuse=[doc])
     assert st2.ran == 0 and again["entries"] == doc["entries"]
     assert any(n.startswith("4 entries copied") for n in again["notes"])
+
+
+def test_reuse_of_two_tables_copies_their_union_and_refuses_a_disagreement(tmp_path, capsys):
+    from ctaf.physics import runner
+    doc, _ = runner.calibrate(["flying"], ["passage"], 2, 2, 0, tmp_path / "a.json",
+                              tmp_path / "a.jsonl")
+    first, second = doc["entries"][:1], doc["entries"][1:]
+    halves = [cal.make_table(part, {**doc["provenance"], "git_commit": name}) for part, name in
+              ((first, "c1"), (first + second, "c2"))]
+    union, st = runner.calibrate(["flying"], ["passage"], 2, 2, 0, tmp_path / "b.json",
+                                 tmp_path / "b.jsonl", reuse=halves[::-1])
+    assert st.ran == 0 and union["entries"] == doc["entries"]
+    assert [n.split(" (")[0] for n in union["notes"] if "copied" in n] == [
+        "1 entries copied from a table of commit c1", "2 entries copied from a table of commit c2"]
+    wrong = {**first[0], "successes": first[0]["trials"] - first[0]["successes"],
+             "failures": {"collision": first[0]["successes"]} if first[0]["successes"] else {},
+             "p": 1.0 - first[0]["p"]}
+    paths = []
+    for name, entries in (("one", first), ("other", [wrong])):
+        paths.append(tmp_path / f"{name}.json")
+        cal.save(cal.make_table(entries, doc["provenance"]), paths[-1])
+    code = cli.main(["calibrate", "--proxies", "flying", "--hazards", "passage", "--levels", "2",
+                     "--trials", "2", "--axis-trials", "0", "--workers", "1",
+                     "--out", str(tmp_path / "c.json"),
+                     "--reuse", str(paths[0]), "--reuse", str(paths[1])])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--reuse" in err[0] and "disagree" in err[0]

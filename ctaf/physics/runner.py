@@ -411,14 +411,16 @@ def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed:
               out: str | Path, log_path: str | Path, workers: int = 1,
               progress: bool | None = None, record_dir: str | Path | None = None,
               command: str | None = None, axis_trials: int = 0,
-              reuse: dict[str, Any] | None = None) -> tuple[dict[str, Any], RunStats]:
+              reuse: Iterable[dict[str, Any]] = ()) -> tuple[dict[str, Any], RunStats]:
     """Run (or resume) a calibration and write the table to ``out``.
 
-    ``reuse``: a validated calibration document; planned entries it holds (same
-    key, seed and trial count) are copied from it instead of run, and the table
-    notes how many and from which commit (``calibration verify`` reruns them).
+    ``reuse``: validated calibration documents; planned entries they hold (same
+    key, seed and trial count) are copied instead of run, and the table notes how
+    many each held and its commit (``calibration verify`` reruns them). Two
+    documents holding one entry must agree on it (:class:`ReuseConflict` otherwise).
     """
     entries = plan(proxies, hazards, k, trials, seed, axis_trials)
+    reuse = list(reuse)
     kept = _reusable(entries, reuse)
     todo = [e for e in entries if (e.key, e.seed, e.trials) not in kept]
     st = run_entries(todo, log_path, workers, progress)
@@ -429,10 +431,10 @@ def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed:
     notes = [f"proxy {p} not calibrated in this file" for p in missing]
     notes += [f"{p} x {h} not calibrated: {why}" for p in proxies
               for h, why in sorted(proxy_class(p).unsupported_hazards.items()) if h in hazards]
-    if kept:
-        notes.append(f"{len(kept)} entries copied from a table of commit "
-                     f"{reuse['provenance'].get('git_commit')} (its proxy sources "
-                     f"{reuse['provenance'].get('proxy_sources')}), not rerun")
+    notes += sorted(f"{n} entries copied from a table of commit "
+                    f"{doc['provenance'].get('git_commit')} (its proxy sources "
+                    f"{doc['provenance'].get('proxy_sources')}), not rerun"
+                    for doc in reuse if (n := len(_reusable(entries, [doc]))))
     sources = {p: proxy_source(p) for p in proxies}
     doc = cal.make_table(summary, provenance(seed, command, levels=k, trials_per_entry=trials,
                                              axis_trials_per_entry=axis_trials,
@@ -444,13 +446,25 @@ def calibrate(proxies: list[str], hazards: list[str], k: int, trials: int, seed:
     return doc, st
 
 
-def _reusable(entries: list[Entry], doc: dict[str, Any] | None
+class ReuseConflict(ValueError):
+    """Two ``--reuse`` tables hold different results for the same entry."""
+
+
+def _reusable(entries: list[Entry], docs: list[dict[str, Any]]
               ) -> dict[tuple[str, int, int], dict[str, Any]]:
-    """Entries of ``doc`` matching a planned entry, by (key, seed, trials)."""
-    if not doc:
-        return {}
-    have = {(entry_key(e["proxy"], e["hazard"], e["params"], e["capability"]), e["seed"],
-             e["trials"]): e for e in doc["entries"]}
+    """Entries of ``docs`` matching a planned entry, by (key, seed, trials).
+
+    Raises:
+        ReuseConflict: two documents hold different results for one entry.
+    """
+    have: dict[tuple[str, int, int], dict[str, Any]] = {}
+    for doc in docs:
+        for e in doc["entries"]:
+            key = (entry_key(e["proxy"], e["hazard"], e["params"], e["capability"]),
+                   e["seed"], e["trials"])
+            if have.setdefault(key, e) != e:
+                raise ReuseConflict(f"the tables disagree on {e['proxy']} x {e['hazard']} "
+                                    f"{e['params']} (seed {e['seed']})")
     return {(e.key, e.seed, e.trials): have[(e.key, e.seed, e.trials)] for e in entries
             if (e.key, e.seed, e.trials) in have}
 
