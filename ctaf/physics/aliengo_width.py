@@ -11,7 +11,7 @@ loads a copy of aliengo.urdf in which
 - the trunk's collision box and visual mesh are widened by the same (width_m -
   0.321 m), keeping their 3.8 cm gap to the hip rotors;
 - the trunk's mass scales with the box's surface area (a shell of constant wall
-  thickness: 9.04 kg at the reference, x1.38 at +30 % width). The trunk's inertia
+  thickness: 9.04 kg at the reference, x0.79 at 0.27 m, x1.40 at 0.42 m). The trunk's inertia
   follows without edits: pybullet computes it from the collision box.
 
 Files are written once per process into the temp directory (atomic rename, so
