@@ -48,7 +48,10 @@ def test_proxies_expose_their_parameters_with_reference_defaults(proxy):
     params = proxy_class(proxy).parameters
     assert params is ROBOT_PARAMETERS[proxy] and params
     for name, spec in params.items():
-        assert spec.default == default_capability(proxy)[name]
+        # legged width_m is the one parameter the reference entries were keyed without
+        # (docs/calibration.md); tests/test_legged_width.py checks its default.
+        if (proxy, name) != ("legged", "width_m"):
+            assert spec.default == default_capability(proxy)[name]
         assert spec.lo < spec.default < spec.hi
         assert spec.axes and spec.default not in spec.levels
 
@@ -56,7 +59,8 @@ def test_proxies_expose_their_parameters_with_reference_defaults(proxy):
 def test_override_problems_name_the_reason():
     assert override_problem("wheeled", "wheel_radius_m", 0.19) is None
     assert "outside the calibrated range" in override_problem("wheeled", "wheel_radius_m", 0.5)
-    assert "not modelled" in override_problem("legged", "width_m", 0.4)
+    assert override_problem("legged", "width_m", 0.4) is None
+    assert "outside the calibrated range" in override_problem("legged", "width_m", 0.5)
     assert "span_m" in override_problem("flying", "width_m", 0.4)
     assert override_problem("wheeled", "speed_mps", 3.0) is None   # not physical: no range
 
@@ -68,7 +72,8 @@ def test_override_problems_name_the_reason():
     ("legged", "leg_length_m", 0.2, "outside the calibrated range"),
     ("flying", "thrust_to_weight", 1.0, "outside the calibrated range"),
     ("wheeled", "height_m", 0.5, "not modelled"),
-    ("legged", "width_m", 0.4, "not modelled"),
+    ("legged", "width_m", 0.5, "outside the calibrated range"),
+    ("legged", "width_m", 0.2, "outside the calibrated range"),
 ])
 def test_bad_override_exits_2_with_one_line(tmp_path, capsys, rtype, key, value, words):
     path = _scenario(tmp_path, rtype, {key: value})
@@ -168,6 +173,7 @@ def test_shipped_table_has_every_axis_and_slopes():
     ("flying", Hazard.make("shaft", width_m=0.55), "span_m", (0.48, 0.32, 0.22)),
     ("flying", Hazard.make("shaft", width_m=0.6708), "thrust_to_weight", (1.1, 1.2, 2.25)),
     ("wheeled", Hazard.make("passage", width_m=0.80), "width_m", (0.95, 0.67, 0.58)),
+    ("legged", Hazard.make("passage", width_m=0.45), "width_m", (0.42, 0.321, 0.27)),
 ])
 def test_shipped_override_moves_p_the_way_the_physics_says(tmp_path, rtype, hazard, name,
                                                            values):
@@ -289,6 +295,33 @@ def test_axis_plan_and_reuse(tmp_path, monkeypatch):
                                tmp_path / "a.jsonl", axis_trials=2)
     assert st.ran == 8 and [f["robot_parameter"] for f in doc["axis_fits"]] == ["span_m"]
     again, st2 = runner.calibrate(["flying"], ["passage"], 2, 2, 0, tmp_path / "b.json",
-                                  tmp_path / "b.jsonl", axis_trials=2, reuse=doc)
+                                  tmp_path / "b.jsonl", axis_trials=2, reuse=[doc])
     assert st2.ran == 0 and again["entries"] == doc["entries"]
     assert any(n.startswith("4 entries copied") for n in again["notes"])
+
+
+def test_reuse_of_two_tables_copies_their_union_and_refuses_a_disagreement(tmp_path, capsys):
+    from ctaf.physics import runner
+    doc, _ = runner.calibrate(["flying"], ["passage"], 2, 2, 0, tmp_path / "a.json",
+                              tmp_path / "a.jsonl")
+    first, second = doc["entries"][:1], doc["entries"][1:]
+    halves = [cal.make_table(part, {**doc["provenance"], "git_commit": name}) for part, name in
+              ((first, "c1"), (first + second, "c2"))]
+    union, st = runner.calibrate(["flying"], ["passage"], 2, 2, 0, tmp_path / "b.json",
+                                 tmp_path / "b.jsonl", reuse=halves[::-1])
+    assert st.ran == 0 and union["entries"] == doc["entries"]
+    assert [n.split(" (")[0] for n in union["notes"] if "copied" in n] == [
+        "1 entries copied from a table of commit c1", "2 entries copied from a table of commit c2"]
+    wrong = {**first[0], "successes": first[0]["trials"] - first[0]["successes"],
+             "failures": {"collision": first[0]["successes"]} if first[0]["successes"] else {},
+             "p": 1.0 - first[0]["p"]}
+    paths = []
+    for name, entries in (("one", first), ("other", [wrong])):
+        paths.append(tmp_path / f"{name}.json")
+        cal.save(cal.make_table(entries, doc["provenance"]), paths[-1])
+    code = cli.main(["calibrate", "--proxies", "flying", "--hazards", "passage", "--levels", "2",
+                     "--trials", "2", "--axis-trials", "0", "--workers", "1",
+                     "--out", str(tmp_path / "c.json"),
+                     "--reuse", str(paths[0]), "--reuse", str(paths[1])])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--reuse" in err[0] and "disagree" in err[0]
