@@ -93,25 +93,25 @@ class MissionModel:
                                  state.remaining, state.reported, state.lost, state.collapsed,
                                  state.comms, tuple(started), state.relays, state.relays_left)
         now = rules.next_epoch(state)
-        state = MissionState(now, state.robots, state.visited, state.coverage,
-                             state.remaining, state.reported, state.lost, state.collapsed,
-                             state.comms, state.tasks, state.relays, state.relays_left)
-        if rules.rate_robots:
-            state = rules.random_failures(state, start_s, now, rng)
-        if now >= rules.first_deadline:
-            state = rules.apply_battery(state)
-        ended = state.tasks  # every task ending now cleared at once (Rules.outcome)
-        ending = [i for i in rules.canonical
-                  if ended[i] is not None and ended[i].finish_s <= now]
-        if ending:
-            cleared = list(ended)
-            for i in ending:
-                cleared[i] = None
+        if rules.rate_robots or now >= rules.first_deadline:
             state = MissionState(now, state.robots, state.visited, state.coverage,
                                  state.remaining, state.reported, state.lost, state.collapsed,
-                                 state.comms, tuple(cleared), state.relays, state.relays_left)
-            for i in ending:
-                state = rules.outcome(state, i, ended[i], rng)
+                                 state.comms, state.tasks, state.relays, state.relays_left)
+            if rules.rate_robots:
+                state = rules.random_failures(state, start_s, now, rng)
+            state = rules.apply_battery(state)
+        ended = state.tasks  # every task ending now cleared at once (Rules.outcome)
+        cleared = list(ended)
+        ending = []
+        for i in rules.canonical:
+            if ended[i] is not None and ended[i].finish_s <= now:
+                cleared[i] = None
+                ending.append(i)
+        state = MissionState(now, state.robots, state.visited, state.coverage,
+                             state.remaining, state.reported, state.lost, state.collapsed,
+                             state.comms, tuple(cleared), state.relays, state.relays_left)
+        for i in ending:
+            state = rules.outcome(state, i, ended[i], rng)
         state, reward = rules.report(state)
         failures = -failures_before
         found = state.reported + state.lost - found_before

@@ -143,6 +143,7 @@ class Rules:
         self.rate_robots = tuple(i for i in self.canonical if any(self.failure_rates[i]))
         self.perception = tuple(r.capability.perception for r in scenario.robots)
         self.start_time = tuple(r.start_s for r in scenario.robots)
+        self.last_start = max(self.start_time, default=0.0)  # every robot deployed from then
         self.battery_deadline = tuple(
             r.start_s + r.capability.param("endurance_s") for r in scenario.robots)
         self.first_deadline = min(self.battery_deadline, default=math.inf)
@@ -475,10 +476,11 @@ class Rules:
         for task in state.tasks:
             if task is not None and task.finish_s < t:
                 t = task.finish_s
-        for i, r in enumerate(state.robots):
-            start = self.start_time[i]
-            if now < start < t and r.status & MOBILE:
-                t = start
+        if now < self.last_start:  # a robot still to deploy
+            for i, r in enumerate(state.robots):
+                start = self.start_time[i]
+                if now < start < t and r.status & MOBILE:
+                    t = start
         if t == math.inf:
             t = now + self.stay_time
         return min(t, self.time_limit)
