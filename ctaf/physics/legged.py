@@ -205,7 +205,7 @@ def _ik(x: float, y: float, z: float, d: float, dd: float, r2_min: float,
 
 
 class TerrainModel:
-    """What the gait knows of the ground: known stair geometry, or nothing.
+    """What the gait knows of the ground: known stairs or ramp geometry, or nothing.
 
     Args:
         course: the trial's course.
@@ -216,13 +216,21 @@ class TerrainModel:
         self.floor_z = float(g.get("floor_z", 0.0))
         self.edges = np.asarray(g.get("edges_x", []), dtype=float)
         self.treads = np.asarray(g.get("tread_z", []), dtype=float)
-        self.known = course.hazard in ("stairs", "flat", "passage", "shaft") or len(self.edges) > 0
+        # A ramp (slope course): flat up to x0, rising at ``grade`` to ``top`` at x1.
+        self.ramp = tuple(float(v) for v in g["ramp_x"]) if "ramp_x" in g else None
+        if self.ramp is not None:
+            self.ramp_top = float(g["top_z"])
+            self.grade = self.ramp_top / (self.ramp[1] - self.ramp[0])
+        self.known = (course.hazard in ("stairs", "flat", "passage", "shaft")
+                      or len(self.edges) > 0 or self.ramp is not None)
         if len(self.treads) != len(self.edges):
             n = min(len(self.treads), len(self.edges))
             self.edges, self.treads = self.edges[:n], self.treads[:n]
 
     def height(self, x: float) -> float:
-        """Ground height at ``x`` (stairs ascend along +x)."""
+        """Ground height at ``x`` (stairs and ramps ascend along +x)."""
+        if self.ramp is not None:
+            return self.floor_z + min(self.ramp_top, max(0.0, (x - self.ramp[0]) * self.grade))
         if len(self.edges) == 0:
             return self.floor_z
         k = int(np.searchsorted(self.edges, x, side="right")) - 1
@@ -310,12 +318,6 @@ class LeggedProxy(Proxy):
     }
 
     parameters: ClassVar = ROBOT_PARAMETERS["legged"]
-    # Measured on 18 Dec: on a 10-40 degree ramp the crawl climbs ~0.7 m and then
-    # slides back and falls, on known or scanned ground alike. That is this gait's
-    # limit, not a quadruped's, so slopes keep the labelled prior for legged robots.
-    unsupported_hazards: ClassVar[dict[str, str]] = {
-        "slope": "the crawl gait slides back and falls on ramps of 10 degrees and more "
-                 "(a gait limitation); legged x slope keeps the labelled prior"}
 
     SETTLE_S = 0.5           # stand still before the first step
     LEAD_MAX_M = 0.08        # desired body position may lead the real one by this much
@@ -339,6 +341,11 @@ class LeggedProxy(Proxy):
     substeps: ClassVar[int] = 1
     POS_GAIN = 0.35
     SWING_GAIN = 1.0         # stiffer servo for swing legs (they must track their path)
+    # On a ramp, softer servos (docs/calibration.md "Slopes"): with the stiff ones the
+    # stance legs fought each other (tangential foot forces at the friction limit, feet
+    # creeping downhill) and the swing legs' reaction jerked the trunk back down.
+    RAMP_STANCE_GAINS = (0.1, 0.05, 0.1)   # hip roll, thigh, knee
+    RAMP_SWING_GAIN = 0.2
     VEL_GAIN = 1.0
 
     def __init__(self, capability: dict[str, float] | None = None,
@@ -367,6 +374,10 @@ class LeggedProxy(Proxy):
         self.h_nom = cap["rough_body_height_m" if rough else "body_height_m"] * self.scale
         self.wide = cap["rough_stance_extra_m" if rough else "stance_extra_m"] * self.scale
         self.speed = cap["rough_speed_mps" if rough else "speed_mps"]
+        if self.terrain.ramp is None:   # servo gains of a (hip roll, thigh, knee) triple
+            self.stance_gains, self.swing_gains = (self.POS_GAIN,) * 3, (self.SWING_GAIN,) * 3
+        else:
+            self.stance_gains, self.swing_gains = self.RAMP_STANCE_GAINS, (self.RAMP_SWING_GAIN,) * 3
 
         start = np.asarray(course.start_xyz, dtype=float)
         goal_c = 0.5 * (np.asarray(course.goal_min, float) + np.asarray(course.goal_max, float))
@@ -522,7 +533,7 @@ class LeggedProxy(Proxy):
         kp = self._kp.get(mask)
         if kp is None:
             kp = self._kp[mask] = [g for m in mask
-                                   for g in [self.SWING_GAIN if m else self.POS_GAIN] * 3]
+                                   for g in (self.swing_gains if m else self.stance_gains)]
         # Positional arguments (bodyUniqueId, jointIndices, controlMode, targetPositions,
         # targetVelocities, forces, positionGains, velocityGains, physicsClientId):
         # pybullet parses keywords ~1 us slower a call; zero target velocities are the
