@@ -159,7 +159,7 @@ def test_shipped_table_has_every_axis_and_slopes():
         spec = ROBOT_PARAMETERS[f["proxy"]][f["robot_parameter"]]
         assert (f["y_min"], f["y_max"]) == (spec.lo, spec.hi)
         assert f["transform"] == spec.transform
-    assert {("wheeled", "slope"), ("flying", "slope")} <= set(table.fits)
+    assert {("wheeled", "slope"), ("legged", "slope"), ("flying", "slope")} <= set(table.fits)
 
 
 @pytest.mark.parametrize("rtype,hazard,name,values", [
@@ -188,11 +188,11 @@ def test_shipped_reference_robots_use_the_reference_fit():
         assert _p(table, proxy, h) == fit(x)
 
 
-def test_subt_hazards_need_no_fallback_for_wheeled_and_flying_slopes():
+def test_subt_hazards_need_no_fallback_for_slopes():
     table = _shipped()
     with warnings.catch_warnings():
         warnings.simplefilter("error", cal.CalibrationFallbackWarning)
-        for rtype in ("wheeled", "flying"):
+        for rtype in ("wheeled", "legged", "flying"):
             for angle in (5.0, 15.0, 30.0):
                 table.physical_success(RobotCapability.make(rtype),
                                        Hazard.make("slope", angle_deg=angle))
@@ -248,6 +248,13 @@ def test_slope_steepness_stops_the_wheeled_robot_not_the_flyer():
     assert _successes("wheeled", "slope", gentle, None, 3) == 3
     assert _successes("wheeled", "slope", steep, None, 3) == 0
     assert _successes("flying", "slope", steep, None, 3) == 3
+
+
+@pytest.mark.slow
+def test_legged_climbs_a_gentle_ramp_not_a_steep_one():
+    gentle, steep = {"angle_deg": 10.0, "length_m": 2.0}, {"angle_deg": 40.0, "length_m": 2.0}
+    assert _successes("legged", "slope", gentle, None, 3) >= _successes(
+        "legged", "slope", steep, None, 3) + 2
 
 
 @pytest.mark.slow
