@@ -1,8 +1,10 @@
 """Episodes whose results and logs must not move when no robot carries relays.
 
 ``python tests/k0_baseline.py`` (run with a checkout of main without relays on
-``PYTHONPATH``; last recorded on 02eef02, after the SubT link model changed)
-recorded ``tests/fixtures/relays_k0.json``; ``test_relays.py`` reruns the same
+``PYTHONPATH``; recorded on 02eef02, after the SubT link model changed; last
+re-recorded on 18 Dec with relays = 0 after legged x slope was calibrated: the
+urban rows stayed identical, 4 of the 10 tunnel_qual_ign episodes moved) recorded
+``tests/fixtures/relays_k0.json``; ``test_relays.py`` reruns the same
 episodes with the current code and compares them field for field, the SHA-256 of
 each episode's event log and the results store's run fingerprint included.
 """

@@ -548,7 +548,8 @@ def test_large_teams_trust_autonomy_more(big, urban):
 
 
 @pytest.mark.slow
-@pytest.mark.filterwarnings("ignore:.*not calibrated")  # slopes use the labelled prior
+# every hazard of an imported world is calibrated for every robot type
+@pytest.mark.filterwarnings("error::ctaf.capability.calibration.CalibrationFallbackWarning")
 def test_mcts_beats_naive_on_an_imported_subt_world_with_seven_robots():
     """final_event_07, 7 robots, one supervisor: paired episodes, same seeds."""
     from conftest import SUBT_DATA, require

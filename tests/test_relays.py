@@ -197,7 +197,8 @@ def _k0_records():
 
 
 @pytest.mark.slow
-@pytest.mark.filterwarnings("ignore:.*not calibrated")
+# every hazard of an imported world is calibrated for every robot type
+@pytest.mark.filterwarnings("error::ctaf.capability.calibration.CalibrationFallbackWarning")
 def test_without_relays_every_episode_is_as_before_the_relays():
     """Results and event logs of urban and tunnel_qual_ign episodes under every policy
     equal those recorded on the commit before relays existed. (The store fingerprints
