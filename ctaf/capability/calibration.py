@@ -14,8 +14,8 @@ A calibration file (JSON, ``format`` 1; see docs/calibration.md) holds:
 :class:`CalibrationTable` answers ``physical_success(capability, hazard)`` from the
 fit of (robot type, hazard type), shifted by the axis fits of the robot's
 parameters that differ from the reference robot's. The uncalibrated-hazard rule: a plain passage
-("none") is 1.0; a (robot type, hazard type) pair with no fit in the file (e.g.
-slope) falls back to the labelled prior table, with a one-time warning per pair,
+("none") is 1.0; a (robot type, hazard type) pair with no fit in the file (e.g. a
+type a robot-file table lacks) falls back to the labelled prior table, with a one-time warning per pair,
 and the table lists such pairs in :attr:`CalibrationTable.fallbacks`. Parameter
 values outside the calibrated range are clamped to it.
 """

@@ -24,7 +24,7 @@ order, then every axis fit's three), so
 its values do not depend on what is asked or in which order: the same level gives
 the same p wherever it is asked, and two scenarios given the same generator share
 the same physics. Hazards with no fit
-(e.g. slope) keep the labelled prior (with the usual fallback warning); plain
+(e.g. a type missing from the file) keep the labelled prior (with the usual fallback warning); plain
 passages stay 1.0; the operational factor is unchanged.
 """
 
