@@ -44,15 +44,17 @@ def naive_joint(model: MissionModel, state: MissionState,
     now = state.time_s
     coverage = state.coverage
     tasks = state.tasks
+    relays_left = state.relays_left  # empty: no robot carries a relay to drop
     joint = []
     for i, r in enumerate(state.robots):
-        if tasks[i] is not None:  # mid-action: it carries on
-            joint.append(task_action(tasks[i]) if carrying_on is None else carrying_on)
+        task = tasks[i]
+        if task is not None:  # mid-action: it carries on
+            joint.append(task_action(task) if carrying_on is None else carrying_on)
         elif fixed and i in fixed:
             joint.append(fixed[i])
         elif not r.status & MOBILE or now < start[i]:
             joint.append(STAY_ACTION)
-        elif wants_relay(rules, state, i):
+        elif relays_left and relays_left[i] and wants_relay(rules, state, i):
             joint.append(DROP_ACTION)
         elif r.status & PERCEIVING and coverage[r.location] < 2:
             joint.append(SEARCH_ACTION)
@@ -199,7 +201,7 @@ class JointActionSampler:
     def _supervision_choice(self, model: MissionModel, state: MissionState, i: int,
                             claimed: int) -> tuple[Action, int]:
         robot = state.robots[i]
-        if wants_relay(model.rules, state, i):  # as the baseline: a breadcrumb first
+        if state.relays_left and wants_relay(model.rules, state, i):  # a breadcrumb first
             return DROP_ACTION, -1
         if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
                 and not claimed >> robot.location & 1:

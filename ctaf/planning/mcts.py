@@ -272,6 +272,7 @@ class DPWPlanner:
         wa, ws = self._wa, self._ws
         select_ucb, reuse_outcome, fresh = self._select_ucb, self._reuse_outcome, \
             self.outcomes.fresh
+        widen_actions = self._widen_actions
         path: list[tuple[int, int, float]] = []  # (state node, action node, reward)
         while True:
             if s_terminal[snode]:
@@ -283,9 +284,13 @@ class DPWPlanner:
             N = s_N[snode]
             if N >= len(wa):
                 self._grow_tables(N)
-            if len(s_children[snode]) <= wa[N] and s_open[snode]:
-                self._widen_actions(snode, rng)
-            a = select_ucb(s_children[snode], N)
+            children = s_children[snode]
+            if len(children) <= wa[N] and s_open[snode]:
+                a = widen_actions(snode, rng)
+                if a < 0:  # nothing new: select among the children there are
+                    a = select_ucb(children, N)
+            else:
+                a = select_ucb(children, N)
             if len(a_out[a]) <= ws[a_N[a]]:
                 spnode, new_node, r = fresh(tree, snode, a, rng)
             else:
@@ -342,27 +347,34 @@ class DPWPlanner:
             q = r + gamma * q
             if half_life is not None:  # the return fades over the step's model time
                 q *= 0.5 ** ((s_state[child].time_s - s_state[s].time_s) / half_life)
+                child = s
             n = a_N[a] + 1
             a_N[a] = n
             a_Q[a] += (q - a_Q[a]) / n
             s_N[s] += 1
-            child = s
         return q
 
-    def _widen_actions(self, snode: int, rng) -> None:
-        """Add one new joint action; note whether another one may follow."""
-        self._add_joint_action(snode, rng)
+    def _widen_actions(self, snode: int, rng) -> int:
+        """Add one new joint action and note whether another one may follow.
+
+        Returns the new action node, or -1 if none was added. A new child is the one
+        unvisited child (each child is selected in the simulation that adds it), so
+        UCB selection would pick it: the caller takes it without scoring.
+        """
+        a = self._add_joint_action(snode, rng)
         tree = self.tree
         space = tree.s_space[snode]
         tree.s_open[snode] = space < 0 or len(tree.s_tried[snode]) < space
+        return a
 
-    def _add_joint_action(self, snode: int, rng) -> None:
-        """The sampler's heuristic joint actions first, then samples."""
+    def _add_joint_action(self, snode: int, rng) -> int:
+        """The sampler's heuristic joint actions first, then samples: the new action
+        node, or -1."""
         tree = self.tree
         space = tree.s_space[snode]
         tried = tree.s_tried[snode]
         if space >= 0 and tried is not None and len(tried) >= space:
-            return  # every joint action the prior can produce is a child already
+            return -1  # every joint action the prior can produce is a child already
         model = self.model
         sampler = self.sampler
         state = tree.s_state[snode]
@@ -389,7 +401,7 @@ class DPWPlanner:
                 space = tree.s_space[snode] = count_joint_actions(options, held,
                                                                   model.capacity)
                 if repeat and len(tried) >= space:
-                    return
+                    return -1
             for _ in range(4):
                 cand = sampler.sample(options, held, model.capacity, rng)
                 if not repeat or cand not in tried:
@@ -397,9 +409,9 @@ class DPWPlanner:
                     break
             if joint is None:
                 tree.s_space[snode] = len(tried)  # the prior's reachable set looks used up
-                return
+                return -1
         tried.add(joint)
-        tree.add_action_node(snode, joint)
+        return tree.add_action_node(snode, joint)
 
     # -- leaf estimate ---------------------------------------------------------------
     def leaf(self, state: MissionState) -> float:

@@ -51,8 +51,9 @@ class DPWTree:
     def n_action_nodes(self) -> int:
         return len(self.a_joint)
 
-    def add_state_node(self, state, terminal: bool) -> int:
-        """A new state node for ``state`` (entered in ``lookup`` when states merge)."""
+    def add_state_node(self, state, terminal: bool, enter: bool = True) -> int:
+        """A new state node for ``state``, entered in ``lookup`` when states merge
+        (``enter`` False: the caller has entered it)."""
         node = len(self.s_state)
         self.s_state.append(state)
         self.s_N.append(0)
@@ -65,7 +66,7 @@ class DPWTree:
         self.s_terminal.append(terminal)
         self.s_first_step.append(None)
         self.s_held.append(None)
-        if self.merge_states:
+        if enter and self.merge_states:
             self.lookup[state] = node
         return node
 
@@ -101,7 +102,7 @@ class DPWTree:
             spnode = self.lookup.setdefault(sp, fresh)  # one hash of sp
             new_node = spnode == fresh
             if new_node:
-                self.add_state_node(sp, is_terminal(sp))
+                self.add_state_node(sp, is_terminal(sp), False)
         else:
             spnode, new_node = self.add_state_node(sp, is_terminal(sp)), True
         index = self.a_out_index[a]
