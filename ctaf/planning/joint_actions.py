@@ -146,8 +146,13 @@ def risky(model: MissionModel, state: MissionState, i: int, action: Action,
 def seeks_safely(model: MissionModel, state: MissionState, i: int, threshold: float) -> bool:
     """Whether frontier-seeking would move robot ``i`` with every move it may make at
     least ``threshold`` safe on its own."""
-    return model.rules.has_frontier_target(state, i) and not risky(
-        model, state, i, FRONTIER_ACTION, threshold, threshold)
+    moves = model.rules.frontier_moves(state, i)  # risky()'s test, on one call of it
+    if not moves:
+        return False
+    if threshold <= 0.0:
+        return True
+    p_cross = model.rules.p_cross[i]
+    return min(p_cross[e][0] for _, e in moves) >= threshold
 
 
 class JointActionSampler:
@@ -400,28 +405,32 @@ class JointActionSampler:
                rng: np.random.Generator) -> JointAction:
         """One joint action drawn robot by robot, respecting the supervisor capacity."""
         n = len(options)
-        if type(options) is RobotChoices and options.held is fixed and len(options.free) < 2:
-            # At most one robot chooses (the others are held): the robot order does
-            # not matter, only its uniform does. The same draws and result as below.
-            draws = uniform_list(rng, 2 * n)
-            base = options.base
-            if not options.free:
-                return base
-            i = options.free[0]
-            actions, cum, unguided = options[i]
-            if len(actions) == 1:
-                a = actions[0]
-            else:
-                if options.guided >= capacity:
-                    actions, cum = unguided
-                a = pick_weighted(actions, cum, draws[n + i])
-            return base[:i] + (a,) + base[i + 1:]
-        joint: list[Action] = [STAY_ACTION] * n
-        guided = 0
-        for i, a in fixed.items():
-            joint[i] = a
-            if a.kind == GUIDED:
-                guided += 1
+        if type(options) is RobotChoices and options.held is fixed:
+            if len(options.free) < 2:
+                # At most one robot chooses (the others are held): the robot order
+                # does not matter, only its uniform does. The same draws and result.
+                draws = uniform_list(rng, 2 * n)
+                base = options.base
+                if not options.free:
+                    return base
+                i = options.free[0]
+                actions, cum, unguided = options[i]
+                if len(actions) == 1:
+                    a = actions[0]
+                else:
+                    if options.guided >= capacity:
+                        actions, cum = unguided
+                    a = pick_weighted(actions, cum, draws[n + i])
+                return base[:i] + (a,) + base[i + 1:]
+            joint = list(options.base)  # the held actions in place, stay elsewhere
+            guided = options.guided
+        else:
+            joint = [STAY_ACTION] * n
+            guided = 0
+            for i, a in fixed.items():
+                joint[i] = a
+                if a.kind == GUIDED:
+                    guided += 1
         draws, order = robot_draws(n, rng)
         for i in order:
             opt = options[i]
