@@ -88,8 +88,10 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     for opt in options:
         if opt is None:
             continue
-        guided = sum(1 for a in opt[0] if a.kind == GUIDED)
-        other = len(opt[0]) - guided
+        unguided = opt[2] if len(opt) == 3 else None  # (actions, weights) without guided
+        other = len(unguided[0]) if unguided is not None else \
+            sum(1 for a in opt[0] if a.kind != GUIDED)
+        guided = len(opt[0]) - other
         new = [0] * (capacity + 1)
         for g, w in enumerate(ways):
             if not w:

@@ -82,13 +82,13 @@ def insert(trie, trace: list[tuple], outcome):
         RuntimeError: the recorded draws disagree with the stored ones (a draw that
             bypassed the rules' helpers would do this).
     """
+    if trie is None:  # a new trie: the one path, built from its end
+        node = outcome
+        for kind, parameter, value in reversed(trace):
+            node = (kind, parameter, {draw_result(kind, parameter, value): node})
+        return node
     if not trace:
-        if trie is not None:
-            raise RuntimeError("a transition drew nothing once and something another time")
-        return outcome
-    kind, parameter, _ = trace[0]
-    if trie is None:
-        trie = (kind, parameter, {})
+        raise RuntimeError("a transition drew nothing once and something another time")
     node = trie
     last = len(trace) - 1
     for k, (kind, parameter, value) in enumerate(trace):
