@@ -264,17 +264,7 @@ class JointActionSampler:
             if choices is None:
                 choices = self._choices_at(model, state)
             sup = self.supervision_choice(model, state, i, 0, choices)[0]
-            weights = []
-            total = 0.0
-            for a in actions:
-                w = 1.0
-                if a == naive[i]:
-                    w += self.prior_weight
-                if a == sup:
-                    w += self.prior_weight
-                total += w
-                weights.append(total)
-            out.append(_choice_entry(actions, weights))
+            out.append(self._weighted(actions, naive[i], sup))
         out.held = fixed
         out.free = [i for i, o in enumerate(out) if o is not None]
         out.base = tuple([fixed.get(i, STAY_ACTION) for i in range(len(out))])
@@ -284,6 +274,27 @@ class JointActionSampler:
                 guided += 1
         out.guided = guided
         return out
+
+    def _weighted(self, actions: list[Action], naive: Action, sup: Action) -> tuple:
+        """The choice entry of one robot (as :func:`_choice_entry`): weight 1 per
+        action, plus ``prior_weight`` for the naive and for the supervision choice."""
+        prior = self.prior_weight
+        weights, kept, kept_weights = [], [], []
+        total = kept_total = 0.0
+        for a in actions:
+            w = 1.0
+            if a == naive:
+                w += prior
+            if a == sup:
+                w += prior
+            before = total
+            total += w
+            weights.append(total)
+            if a.kind != GUIDED:  # keep_weighted's arithmetic, on the same sums
+                kept_total += total - before
+                kept.append(a)
+                kept_weights.append(kept_total)
+        return actions, weights, (kept, kept_weights)
 
     def heuristic(self, model: MissionModel, state: MissionState,
                   held: Mapping[int, Action], kind: str) -> JointAction:
