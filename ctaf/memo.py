@@ -10,12 +10,17 @@ class Memo:
 
     Each use states its key where it builds it: ``memo.get(key, compute, *args)``
     returns ``compute(*args)``, computed the first time ``key`` is asked for. A
-    result may be anything, None included.
+    result may be anything, None included. ``limit=None`` never forgets (for
+    tables with few keys, or results that must stay once made).
+
+    The fast path, for the planner's hottest memos, spells ``get`` out without a
+    call: ``hit = memo.table.get(key, MISSING)``, then on a miss
+    ``hit = memo.store(key, value)``.
     """
 
     __slots__ = ("limit", "table")
 
-    def __init__(self, limit: int = 100_000):
+    def __init__(self, limit: int | None = 100_000):
         self.limit = limit
         self.table: dict = {}
 
@@ -28,7 +33,7 @@ class Memo:
     def store(self, key, value):
         """Keep ``value`` for ``key`` (after forgetting everything, past ``limit``)."""
         table = self.table
-        if len(table) >= self.limit:
+        if self.limit is not None and len(table) >= self.limit:
             table.clear()
         table[key] = value
         return value

@@ -42,6 +42,7 @@ from ctaf.capability.model import CapabilityModel, Hazard, RobotCapability
 from ctaf.capability.prior import PriorTable
 from ctaf.capability.stats import LogisticFit
 from ctaf.errors import InputError
+from ctaf.memo import Memo
 
 # Spawn-key head of the posterior draws of a run: episode keys are (k,) with k < 2**31.
 DRAW_KEY = 2 ** 31
@@ -181,14 +182,11 @@ class PosteriorSource:
             self.fits[key] = LogisticFit(point.parameter, float(a - slope * mu), float(slope),
                                          point.x_min, point.x_max, point.pseudo)
         self.axes = _drawn_axes(table, rng)
-        self._cache: dict[tuple[RobotCapability, Hazard], float] = {}
+        self._success = Memo(limit=None)  # keyed (capability, hazard): a team's few pairs
 
     def physical_success(self, capability: RobotCapability, hazard: Hazard) -> float:
         """The drawn fit at the hazard's parameter (module doc)."""
-        key = (capability, hazard)
-        if key not in self._cache:
-            self._cache[key] = self._answer(capability, hazard)
-        return self._cache[key]
+        return self._success.get((capability, hazard), self._answer, capability, hazard)
 
     def _answer(self, capability: RobotCapability, hazard: Hazard) -> float:
         pair = (capability.type, hazard.type)

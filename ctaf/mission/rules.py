@@ -61,6 +61,7 @@ import math
 import numpy as np
 
 from ctaf.capability.model import FAILURE_RATES, CapabilityModel
+from ctaf.memo import MISSING, Memo
 from ctaf.mission.actions import (DROP, DROP_ACTION, FRONTIER, FRONTIER_ACTION, GUIDED,
                                   SEARCH, SEARCH_ACTION, STAY, STAY_ACTION, Action)
 from ctaf.mission.state import (DOCKED, FAILED, MOBILE, PERCEIVING, UNKNOWN,
@@ -98,7 +99,9 @@ class Rules:
         self.fresh_memos()
         self.map = MissionMap(scenario)
         self.comms = CommsModel(scenario)
-        self._relay_conditions: dict[tuple[int, int], int] = {}  # (condition, relays) -> condition
+        # the comms condition registered for (condition, relays): never forgotten, as
+        # forgetting one would register it again
+        self._relay_conditions = Memo(limit=None)
         self.n_sectors = len(scenario.sectors)
         self.n_robots = len(scenario.robots)
         self.adjacency = self.map.adjacency
@@ -168,16 +171,16 @@ class Rules:
         that it never sees the truth's answers. ``memos`` holds such memos for other
         modules by name (:meth:`memo`: the planner's routes and leaf terms).
         """
-        self._frontier_routes: dict[tuple, list[tuple[int, int]]] = {}  # frontier_moves
-        self._ways_home: dict[tuple, tuple | None] = {}  # homing in frontier_moves
-        self._actions: dict[tuple, list[Action]] = {}  # robot_actions of an idle robot
-        self.memos: dict[str, dict] = {}
+        self._frontier_routes = Memo(200_000)  # frontier_moves' route step (key there)
+        self._ways_home = Memo(200_000)  # way_home (key there)
+        self._actions = Memo(100_000)  # robot_actions of an idle robot (key there)
+        self.memos: dict[str, Memo] = {}
 
-    def memo(self, name: str, limit: int = 100_000) -> dict:
-        """Another module's per-map memo ``name`` (in ``memos``), emptied past ``limit``."""
+    def memo(self, name: str, limit: int = 100_000) -> Memo:
+        """Another module's per-map memo ``name`` (in ``memos``; its users state its key)."""
         memo = self.memos.get(name)
-        if memo is None or len(memo) > limit:
-            memo = self.memos[name] = {}
+        if memo is None:
+            memo = self.memos[name] = Memo(limit)
         return memo
 
     # -- random draws (the only places the rules touch a generator) ------------
@@ -257,12 +260,10 @@ class Rules:
         key = (loc, state.visited, collapsed, state.coverage if perceiving else None,
                (state.comms, state.relays) if carrying else -1)
         routes = self._frontier_routes
-        moves = routes.get(key)
+        moves = routes.table.get(key)  # Memo.get spelled out: the step's hot path
         if moves is None:
-            if len(routes) > 200_000:
-                routes.clear()
             step = self._known_route(state, loc, perceiving, carrying)
-            moves = routes[key] = [] if step is None else [step]
+            moves = routes.store(key, [] if step is None else [step])
         return moves
 
     def _known_route(self, state: MissionState, loc: int, perceiving: int,
@@ -289,19 +290,18 @@ class Rules:
         None (in range, or no route). Memoized; do not modify the list."""
         loc = state.robots[i].location
         key = (i, loc, state.visited, state.collapsed, state.comms, state.relays)
-        ways = self._ways_home
-        if key in ways:
-            return ways[key]
-        if len(ways) > 200_000:
-            ways.clear()
+        home = self._ways_home.table.get(key, MISSING)
+        if home is MISSING:
+            home = self._ways_home.store(key, self._way_home(state, i, loc))
+        return home
+
+    def _way_home(self, state: MissionState, i: int, loc: int) -> tuple[list, float] | None:
         route = self.map.route_toward(loc, self.home_mask(state), state.visited,
                                       state.collapsed)
-        home = None
-        if route:
-            times = self.travel_time[i]
-            home = ([route[0]], sum(times[e] for _, e in route))
-        ways[key] = home
-        return home
+        if not route:
+            return None
+        times = self.travel_time[i]
+        return [route[0]], sum(times[e] for _, e in route)
 
     def has_frontier_target(self, state: MissionState, i: int) -> bool:
         """Whether frontier-seeking would move robot i (no randomness involved)."""
@@ -603,14 +603,15 @@ class Rules:
         testbed's, 2 m per breadcrumb crossed; geometric ones chain them like robots)."""
         if not state.relays:
             return self.comms.tables(state.comms)
-        key = (state.comms, state.relays)
-        condition = self._relay_conditions.get(key)
-        if condition is None:
-            factor, cut, _ = self.comms.conditions[state.comms]
-            dropped = tuple(k for k in range(self.n_sectors) if state.relays >> k & 1)
-            condition = self._relay_conditions[key] = self.comms.condition(factor, tuple(cut),
-                                                                           dropped)
+        condition = self._relay_conditions.get((state.comms, state.relays),
+                                               self._relay_condition, state)
         return self.comms.tables(condition)
+
+    def _relay_condition(self, state: MissionState) -> int:
+        """The comms condition of ``state.comms`` with its dropped relays (registered)."""
+        factor, cut, _ = self.comms.conditions[state.comms]
+        dropped = tuple(k for k in range(self.n_sectors) if state.relays >> k & 1)
+        return self.comms.condition(factor, tuple(cut), dropped)
 
     def reach(self, state: MissionState) -> int:
         """Bitmask of sectors whose radios reach the base, relaying through deployed,
@@ -675,16 +676,14 @@ class Rules:
         # planning.belief). The list may be shared: do not modify it.
         droppable = self.can_drop(state, i)
         key = (i, state.robots[i].location, state.collapsed, droppable)
-        actions = self._actions.get(key)
+        actions = self._actions.table.get(key)  # Memo.get spelled out: hot
         if actions is None:
-            if len(self._actions) > 100_000:
-                self._actions.clear()
             actions = [FRONTIER_ACTION]
             actions += [Action(GUIDED, j) for j in self.guided_targets(state, i)]
             actions += [SEARCH_ACTION, STAY_ACTION]
             if droppable:
                 actions.append(DROP_ACTION)
-            self._actions[key] = actions
+            self._actions.store(key, actions)
         return actions
 
 

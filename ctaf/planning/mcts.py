@@ -68,7 +68,8 @@ from ctaf.planning.value import potential, potential_key
 from ctaf.seeding import BlockUniforms
 
 _INF = math.inf
-_TABLES: dict[tuple, tuple[list, ...]] = {}  # widening and UCB tables per (k, alpha, c)
+# widening and UCB tables (grown on demand), keyed by the parameters they are made of
+_TABLES = Memo(limit=None)
 
 
 class DPWPlanner:
@@ -99,10 +100,7 @@ class DPWPlanner:
             cfg.min_autonomous_success, cfg.no_idle_success)
         key = (cfg.k_action, cfg.alpha_action, cfg.k_state, cfg.alpha_state,
                cfg.exploration_constant)
-        tables = _TABLES.get(key)
-        if tables is None:
-            tables = _TABLES[key] = ([], [], [], [])
-        self._wa, self._ws, self._inv_sqrt, self._c_log = tables
+        self._wa, self._ws, self._inv_sqrt, self._c_log = _TABLES.get(key, _empty_tables)
         self._grow_tables(256)
         self.last_info: dict = {}
         self.new_tree()
@@ -527,6 +525,10 @@ class DPWPlanner:
         path = Path(path)
         path.write_text(json.dumps(self.root_summary(), indent=2))
         return path
+
+
+def _empty_tables() -> tuple[list, list, list, list]:
+    return [], [], [], []
 
 
 def _action_label(action: Action, sectors) -> str:

@@ -22,11 +22,12 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
     probability go to fewer hops. Memoized in ``rules.memo`` (per map); callers must
     not modify the returned dict.
     """
-    memo = rules.memo("routes")
-    key = (i, start, visited, collapsed, min_success)
-    hit = memo.get(key)
-    if hit is not None:
-        return hit
+    return rules.memo("routes").get((i, start, visited, collapsed, min_success),
+                                    _routes, rules, i, start, visited, collapsed, min_success)
+
+
+def _routes(rules, i: int, start: int, visited: int, collapsed: int,
+            min_success: float) -> dict[int, tuple[float, int, int, int]]:
     p_cross = rules.p_cross[i]
     best = {start: (1.0, 0, -1, -1)}
     heap = [(-1.0, 0, start)]
@@ -52,7 +53,6 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
                 hop = (v, e) if u == start else (first[2], first[3])
                 best[v] = (pv, hops + 1, hop[0], hop[1])
                 heapq.heappush(heap, (-pv, hops + 1, v))
-    memo[key] = best
     return best
 
 
@@ -63,13 +63,12 @@ def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
     Memoized in ``rules.memo`` (per map); callers must not modify the returned dict.
     """
     rules = model.rules
-    memo = rules.memo("reach")
     key = (i, state.robots[i].location, state.visited, state.collapsed)
-    hit = memo.get(key)
-    if hit is None:
-        table = routes(rules, *key, 0.0)
-        hit = memo[key] = {k: v[0] for k, v in table.items() if v[0] > 0.0}
-    return hit
+    return rules.memo("reach").get(key, _reach, rules, key)
+
+
+def _reach(rules, key: tuple) -> dict[int, float]:
+    return {k: v[0] for k, v in routes(rules, *key, 0.0).items() if v[0] > 0.0}
 
 
 def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
@@ -80,11 +79,13 @@ def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
     sectors only; ``inf`` when no target is reachable. Memoized in ``rules.memo`` (per
     map).
     """
-    memo = rules.memo("guided_time")
-    key = (i, start, visited, collapsed, targets)
-    hit = memo.get(key)
-    if hit is not None:
-        return hit
+    return rules.memo("guided_time").get((i, start, visited, collapsed, targets),
+                                         _guided_time, rules, i, start, visited, collapsed,
+                                         targets)
+
+
+def _guided_time(rules, i: int, start: int, visited: int, collapsed: int,
+                 targets: int) -> float:
     move_time = rules.move_time
     best = {start: 0.0}
     heap = [(0.0, start)]
@@ -105,5 +106,4 @@ def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
             if tv < best.get(v, math.inf):
                 best[v] = tv
                 heapq.heappush(heap, (tv, v))
-    memo[key] = out
     return out

@@ -54,7 +54,7 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
     if rules.is_terminal(state):
         return 0.0
     coverage, visited, collapsed = state.coverage, state.visited, state.collapsed
-    memo = rules.memo("search_misses")  # keyed (robot, sector, visited, collapsed)
+    memo = rules.memo("search_misses")
     miss: dict[int, float] = {}
     beyond: dict[int, float] = {}
     carried = 0.0
@@ -78,9 +78,9 @@ def potential(model: MissionModel, state: MissionState, frontier: int = 0,
         if not status & PERCEIVING:
             continue
         key = (i, r.location, visited, collapsed)
-        terms = memo.get(key)
+        terms = memo.table.get(key)  # Memo.get spelled out: per robot of every leaf
         if terms is None:
-            terms = memo[key] = _search_misses(model, state, i)
+            terms = memo.store(key, _search_misses(model, state, i))
         for k, keep in terms:
             if coverage[k] < 2:
                 m = miss.get(k)

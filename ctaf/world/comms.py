@@ -32,6 +32,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ctaf.memo import Memo
 from ctaf.world.link import delivery_threshold_dbm
 from ctaf.world.scenario import Scenario
 
@@ -52,9 +53,9 @@ class CommsModel:
         fixed = frozenset(scenario.comms.relays)
         self.conditions: list[tuple[float, frozenset[int], frozenset[int]]] = [
             (1.0, frozenset(), fixed)]
-        self._tables: dict[int, tuple[tuple[int, ...], int]] = {}
+        self._tables = Memo(limit=None)  # link tables, keyed by the condition's index
         self._box_index: tuple[cKDTree, float] | None = None
-        self._direct: dict[float, np.ndarray] = {}
+        self._direct = Memo(limit=None)  # geometric direct links, keyed by range factor
         if scenario.comms.model == "subt":
             self._vis_cost = self._visibility_costs()
             self._threshold = delivery_threshold_dbm(
@@ -80,9 +81,9 @@ class CommsModel:
         ``link_masks[i]`` is the bitmask of sectors whose radios link with a radio
         in sector ``i``; ``base_mask`` the sectors linked directly to the base.
         """
-        table = self._tables.get(condition)
+        table = self._tables.table.get(condition)  # Memo.get spelled out: the step's hot path
         if table is None:
-            table = self._tables[condition] = self._compute(condition)
+            table = self._tables.store(condition, self._compute(condition))
         return table
 
     def in_comms_sectors(self, condition: int = 0) -> list[int]:
@@ -133,16 +134,17 @@ class CommsModel:
         A spatial index finds the pairs within range; only those are tested for line
         of sight, all at once.
         """
-        if factor not in self._direct:
-            spec = self.scenario.comms
-            radios = self._radio_positions()
-            pairs = cKDTree(radios).query_pairs(spec.range_m * factor, output_type="ndarray")
-            if spec.line_of_sight and len(pairs):
-                pairs = pairs[self.line_of_sight_many(radios[pairs[:, 0]], radios[pairs[:, 1]])]
-            near = np.eye(self.n + 1, dtype=bool)
-            near[pairs[:, 0], pairs[:, 1]] = near[pairs[:, 1], pairs[:, 0]] = True
-            self._direct[factor] = near
-        return self._direct[factor]
+        return self._direct.get(factor, self._direct_links, factor)
+
+    def _direct_links(self, factor: float) -> np.ndarray:
+        spec = self.scenario.comms
+        radios = self._radio_positions()
+        pairs = cKDTree(radios).query_pairs(spec.range_m * factor, output_type="ndarray")
+        if spec.line_of_sight and len(pairs):
+            pairs = pairs[self.line_of_sight_many(radios[pairs[:, 0]], radios[pairs[:, 1]])]
+        near = np.eye(self.n + 1, dtype=bool)
+        near[pairs[:, 0], pairs[:, 1]] = near[pairs[:, 1], pairs[:, 0]] = True
+        return near
 
     # -- SubT model -----------------------------------------------------------
     def _subt_links(self, sources: list[int], relays: list[int], factor: float) -> np.ndarray:

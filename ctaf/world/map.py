@@ -15,6 +15,7 @@ from collections import deque
 
 import networkx as nx
 
+from ctaf.memo import Memo
 from ctaf.world.scenario import Scenario
 
 
@@ -32,14 +33,14 @@ class MissionMap:
             tuple(sorted(a)) for a in adjacency)
         self.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in self.adjacency)
         # known_mask memo; a copy with other adjacency must get a fresh dict
-        self._known_cache: dict[int, int] = {}
+        self._known = Memo(100_000)  # known_mask, keyed by the visited mask
 
     def with_adjacency(self, adjacency) -> "MissionMap":
         """A copy of this map with other ``adjacency`` (and memos of its own)."""
         view = copy.copy(self)
         view.adjacency = adjacency
         view.neighbor_mask = tuple(sum(1 << j for j, _ in a) for a in adjacency)
-        view._known_cache = {}
+        view._known = Memo(100_000)
         return view
 
     def truth_graph(self) -> nx.Graph:
@@ -54,12 +55,9 @@ class MissionMap:
 
     def known_mask(self, visited: int) -> int:
         """Bitmask of known sectors: visited ones and their neighbours (memoized)."""
-        cache = self._known_cache
-        known = cache.get(visited)
+        known = self._known.table.get(visited)  # Memo.get spelled out: hot
         if known is None:
-            if len(cache) > 100_000:
-                cache.clear()
-            known = cache[visited] = self._known_mask(visited)
+            known = self._known.store(visited, self._known_mask(visited))
         return known
 
     def _known_mask(self, visited: int) -> int:
