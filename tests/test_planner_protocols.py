@@ -48,3 +48,23 @@ def test_memo_computes_once_per_key_keeps_none_and_forgets_past_its_limit():
     assert calls == [3, "none"]  # a None result is kept too
     memo.get("c", compute, 1)  # past the limit: forgotten all at once, then stored
     assert len(memo) == 1 and calls == [3, "none", 1]
+
+
+def test_memo_without_a_limit_never_forgets():
+    from ctaf.memo import Memo
+    memo = Memo(limit=None)
+    for k in range(1000):
+        memo.get(k, int, k)
+    assert len(memo) == 1000 and memo.get(0, lambda: "recomputed") == 0
+
+
+def test_rules_memos_are_memo_helpers_and_views_start_empty(urban_model):
+    from ctaf.memo import Memo
+    from ctaf.planning.belief import restricted_model
+    rules = urban_model.rules
+    state = urban_model.initial_state()
+    rules.robot_actions(state, 0)
+    assert isinstance(rules._actions, Memo) and len(rules._actions) == 1
+    assert isinstance(rules.memo("routes"), Memo) and rules.memo("routes") is rules.memo("routes")
+    view = restricted_model(urban_model, state.visited).rules
+    assert len(view._actions) == 0 and view.memo("routes") is not rules.memo("routes")
