@@ -8,8 +8,8 @@ the code::
     simulate(s, d):
         if terminal(s):  return leaf(s) if robot_value else 0
         if d == 0:       return leaf(s)
-        if |children(s)| <= k_a N(s)^alpha_a:   widen_actions(s)         # new joint action
-        a = select_ucb(s)                       # argmax q + c sqrt(log N(s) / n(a))
+        if |children(s)| <= k_a N(s)^alpha_a:   a = widen_actions(s)     # new joint action
+        if no new a:                            a = select_ucb(s)  # argmax q + c sqrt(log N / n)
         if |outcomes(a)| <= k_s n(a)^alpha_s:   s', r, new = outcomes.fresh(s, a)
         else:                                   s', r = reuse_outcome(a)  # by weight
         if new: q = r + gamma * estimate(s', d - 1)                       # rollout + leaf
@@ -17,8 +17,10 @@ the code::
         backup(s, a, q)                         # n(a) += 1; q(a) += (q - q(a)) / n(a)
         return q
 
-Widening takes the sampler's heuristic joint actions first (for primitive actions:
-naive, supervision, hybrid; :mod:`ctaf.planning.joint_actions`), then samples
+A child just added is the one unvisited child, the one UCB would pick, so it is
+taken without scoring the others. Widening takes the sampler's heuristic joint
+actions first (for primitive actions: naive, supervision, hybrid;
+:mod:`ctaf.planning.joint_actions`), then samples
 feasible ones robot by robot; joint actions are never enumerated. A stored outcome
 is reused in proportion to its weight, which counts reuses too unless
 ``count_reuses`` is off (MCTS.jl draws from its list of generated transitions).
