@@ -84,7 +84,7 @@ class ReplayOutcomes(StepOutcomes):
 
     def first_rollout_step(self, tree, snode, joint, rng):
         sp, r, trace = self._traced_step(tree.s_state[snode], joint, [], rng)
-        tree.s_first_step[snode] = (joint, insert(None, trace, [-1, r, sp]))
+        tree.s_first_step[snode] = (joint, trace, [-1, r, sp])  # a trie if it is needed
         return sp, r
 
     def fresh(self, tree, snode, a, rng):

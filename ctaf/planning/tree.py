@@ -12,8 +12,9 @@ there: ``tried`` (joint actions added), ``options`` (the sampler's per-robot
 choices), ``space`` (feasible joint actions, capped count; -1 unknown), ``stage``
 (next heuristic stage of the sampler), ``open`` (another joint action may still be
 added), ``held`` (actions held fixed there) and ``first_step`` (the joint action of
-its leaf rollout's first step and that step's draw trie, handed to the action node
-for that joint when it is added).
+its leaf rollout's first step, that step's record of draws and its trie leaf: the
+action node for that joint, if it is ever added, starts its draw trie from them;
+most nodes never get one, so no trie is built before).
 
 Action node fields: ``joint``, ``N``, ``Q``, its outcomes ``out`` (state nodes)
 with their rewards ``out_r`` and weights ``out_n`` (how often each was drawn),
@@ -24,6 +25,8 @@ its sampled steps, :mod:`ctaf.planning.transitions`).
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable
+
+from ctaf.planning.transitions import insert
 
 STATE_FIELDS = ("s_state", "s_N", "s_children", "s_tried", "s_options", "s_space", "s_stage",
                 "s_open", "s_terminal", "s_first_step", "s_held")
@@ -71,8 +74,8 @@ class DPWTree:
         return node
 
     def add_action_node(self, snode: int, joint) -> int:
-        """A new child of state node ``snode`` for ``joint``; it takes the draw trie
-        of ``snode``'s first rollout step when that step played ``joint``."""
+        """A new child of state node ``snode`` for ``joint``; its draw trie starts
+        from ``snode``'s first rollout step when that step played ``joint``."""
         node = len(self.a_joint)
         self.a_joint.append(joint)
         self.a_N.append(0)
@@ -83,7 +86,7 @@ class DPWTree:
         self.a_out_index.append({})
         first = self.s_first_step[snode]
         if first is not None and first[0] == joint:
-            self.a_trie.append(first[1])
+            self.a_trie.append(insert(None, first[1], first[2]))
             self.s_first_step[snode] = None  # a trie belongs to one action node
         else:
             self.a_trie.append(None)
