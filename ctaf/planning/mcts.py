@@ -350,7 +350,8 @@ class DPWPlanner:
                 child = s
             n = a_N[a] + 1
             a_N[a] = n
-            a_Q[a] += (q - a_Q[a]) / n
+            Q = a_Q[a]
+            a_Q[a] = Q + (q - Q) / n
             s_N[s] += 1
         return q
 
