@@ -437,6 +437,8 @@ class JointActionSampler:
                 return base[:i] + (a,) + base[i + 1:]
             joint = list(options.base)  # the held actions in place, stay elsewhere
             guided = options.guided
+            draws = uniform_list(rng, 2 * n)  # robot_draws' draws; its order, free robots only
+            order = sorted(options.free, key=draws.__getitem__)
         else:
             joint = [STAY_ACTION] * n
             guided = 0
@@ -444,7 +446,7 @@ class JointActionSampler:
                 joint[i] = a
                 if a.kind == GUIDED:
                     guided += 1
-        draws, order = robot_draws(n, rng)
+            draws, order = robot_draws(n, rng)
         for i in order:
             opt = options[i]
             if opt is None:
