@@ -60,11 +60,13 @@ def test_memo_without_a_limit_never_forgets():
 
 def test_rules_memos_are_memo_helpers_and_views_start_empty(urban_model):
     from ctaf.memo import Memo
+    from ctaf.mission.model import MissionModel
     from ctaf.planning.belief import restricted_model
-    rules = urban_model.rules
-    state = urban_model.initial_state()
+    model = MissionModel(urban_model.scenario, urban_model.rules.capability)  # fresh memos
+    rules = model.rules
+    state = model.initial_state()
     rules.robot_actions(state, 0)
     assert isinstance(rules._actions, Memo) and len(rules._actions) == 1
     assert isinstance(rules.memo("routes"), Memo) and rules.memo("routes") is rules.memo("routes")
-    view = restricted_model(urban_model, state.visited).rules
+    view = restricted_model(model, state.visited).rules
     assert len(view._actions) == 0 and view.memo("routes") is not rules.memo("routes")
