@@ -46,15 +46,17 @@ def naive_joint(model: MissionModel, state: MissionState,
     now = state.time_s
     coverage = state.coverage
     tasks = state.tasks
+    relays_left = state.relays_left  # empty: no robot carries a relay to drop
     joint = []
     for i, r in enumerate(state.robots):
-        if tasks[i] is not None:  # mid-action: it carries on
-            joint.append(task_action(tasks[i]) if carrying_on is None else carrying_on)
+        task = tasks[i]
+        if task is not None:  # mid-action: it carries on
+            joint.append(task_action(task) if carrying_on is None else carrying_on)
         elif fixed and i in fixed:
             joint.append(fixed[i])
         elif not r.status & MOBILE or now < start[i]:
             joint.append(STAY_ACTION)
-        elif wants_relay(rules, state, i):
+        elif relays_left and relays_left[i] and wants_relay(rules, state, i):
             joint.append(DROP_ACTION)
         elif r.status & PERCEIVING and coverage[r.location] < 2:
             joint.append(SEARCH_ACTION)
@@ -88,8 +90,10 @@ def count_joint_actions(options, fixed: Mapping[int, Action], capacity: int,
     for opt in options:
         if opt is None:
             continue
-        guided = sum(1 for a in opt[0] if a.kind == GUIDED)
-        other = len(opt[0]) - guided
+        unguided = opt[2] if len(opt) == 3 else None  # (actions, weights) without guided
+        other = len(unguided[0]) if unguided is not None else \
+            sum(1 for a in opt[0] if a.kind != GUIDED)
+        guided = len(opt[0]) - other
         new = [0] * (capacity + 1)
         for g, w in enumerate(ways):
             if not w:
@@ -146,8 +150,13 @@ def risky(model: MissionModel, state: MissionState, i: int, action: Action,
 def seeks_safely(model: MissionModel, state: MissionState, i: int, threshold: float) -> bool:
     """Whether frontier-seeking would move robot ``i`` with every move it may make at
     least ``threshold`` safe on its own."""
-    return model.rules.has_frontier_target(state, i) and not risky(
-        model, state, i, FRONTIER_ACTION, threshold, threshold)
+    moves = model.rules.frontier_moves(state, i)  # risky()'s test, on one call of it
+    if not moves:
+        return False
+    if threshold <= 0.0:
+        return True
+    p_cross = model.rules.p_cross[i]
+    return min(p_cross[e][0] for _, e in moves) >= threshold
 
 
 class JointActionSampler:
@@ -201,7 +210,7 @@ class JointActionSampler:
     def _supervision_choice(self, model: MissionModel, state: MissionState, i: int,
                             claimed: int) -> tuple[Action, int]:
         robot = state.robots[i]
-        if wants_relay(model.rules, state, i):  # as the baseline: a breadcrumb first
+        if state.relays_left and wants_relay(model.rules, state, i):  # a breadcrumb first
             return DROP_ACTION, -1
         if robot.status & PERCEIVING and state.coverage[robot.location] < 2 \
                 and not claimed >> robot.location & 1:
@@ -257,17 +266,7 @@ class JointActionSampler:
             if choices is None:
                 choices = self._choices_at(model, state)
             sup = self.supervision_choice(model, state, i, 0, choices)[0]
-            weights = []
-            total = 0.0
-            for a in actions:
-                w = 1.0
-                if a == naive[i]:
-                    w += self.prior_weight
-                if a == sup:
-                    w += self.prior_weight
-                total += w
-                weights.append(total)
-            out.append(_choice_entry(actions, weights))
+            out.append(self._weighted(actions, naive[i], sup))
         out.held = fixed
         out.free = [i for i, o in enumerate(out) if o is not None]
         out.base = tuple([fixed.get(i, STAY_ACTION) for i in range(len(out))])
@@ -277,6 +276,27 @@ class JointActionSampler:
                 guided += 1
         out.guided = guided
         return out
+
+    def _weighted(self, actions: list[Action], naive: Action, sup: Action) -> tuple:
+        """The choice entry of one robot (as :func:`_choice_entry`): weight 1 per
+        action, plus ``prior_weight`` for the naive and for the supervision choice."""
+        prior = self.prior_weight
+        weights, kept, kept_weights = [], [], []
+        total = kept_total = 0.0
+        for a in actions:
+            w = 1.0
+            if a == naive:
+                w += prior
+            if a == sup:
+                w += prior
+            before = total
+            total += w
+            weights.append(total)
+            if a.kind != GUIDED:  # keep_weighted's arithmetic, on the same sums
+                kept_total += total - before
+                kept.append(a)
+                kept_weights.append(kept_total)
+        return actions, weights, (kept, kept_weights)
 
     def heuristic(self, model: MissionModel, state: MissionState,
                   held: Mapping[int, Action], kind: str) -> JointAction:
@@ -410,29 +430,35 @@ class JointActionSampler:
                rng: np.random.Generator) -> JointAction:
         """One joint action drawn robot by robot, respecting the supervisor capacity."""
         n = len(options)
-        if type(options) is RobotChoices and options.held is fixed and len(options.free) < 2:
-            # At most one robot chooses (the others are held): the robot order does
-            # not matter, only its uniform does. The same draws and result as below.
-            draws = uniform_list(rng, 2 * n)
-            base = options.base
-            if not options.free:
-                return base
-            i = options.free[0]
-            actions, cum, unguided = options[i]
-            if len(actions) == 1:
-                a = actions[0]
-            else:
-                if options.guided >= capacity:
-                    actions, cum = unguided
-                a = pick_weighted(actions, cum, draws[n + i])
-            return base[:i] + (a,) + base[i + 1:]
-        joint: list[Action] = [STAY_ACTION] * n
-        guided = 0
-        for i, a in fixed.items():
-            joint[i] = a
-            if a.kind == GUIDED:
-                guided += 1
-        draws, order = robot_draws(n, rng)
+        if type(options) is RobotChoices and options.held is fixed:
+            if len(options.free) < 2:
+                # At most one robot chooses (the others are held): the robot order
+                # does not matter, only its uniform does. The same draws and result.
+                draws = uniform_list(rng, 2 * n)
+                base = options.base
+                if not options.free:
+                    return base
+                i = options.free[0]
+                actions, cum, unguided = options[i]
+                if len(actions) == 1:
+                    a = actions[0]
+                else:
+                    if options.guided >= capacity:
+                        actions, cum = unguided
+                    a = pick_weighted(actions, cum, draws[n + i])
+                return base[:i] + (a,) + base[i + 1:]
+            joint = list(options.base)  # the held actions in place, stay elsewhere
+            guided = options.guided
+            draws = uniform_list(rng, 2 * n)  # robot_draws' draws; its order, free robots only
+            order = sorted(options.free, key=draws.__getitem__)
+        else:
+            joint = [STAY_ACTION] * n
+            guided = 0
+            for i, a in fixed.items():
+                joint[i] = a
+                if a.kind == GUIDED:
+                    guided += 1
+            draws, order = robot_draws(n, rng)
         for i in order:
             opt = options[i]
             if opt is None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import heapq
 import math
 
+from ctaf.memo import MISSING
 from ctaf.mission.state import MissionState
 
 
@@ -24,13 +25,19 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
     """
     memo = rules.memo("routes")
     key = (i, start, visited, collapsed, min_success)
-    hit = memo.get(key)
-    if hit is not None:
-        return hit
-    first_of_class = crossing_class(rules, i)
-    if first_of_class != i:  # the same crossing table: the same routes
-        hit = memo[key] = routes(rules, first_of_class, start, visited, collapsed, min_success)
-        return hit
+    hit = memo.table.get(key, MISSING)
+    if hit is MISSING:
+        first_of_class = crossing_class(rules, i)
+        if first_of_class != i:  # the same crossing table: the same routes
+            hit = routes(rules, first_of_class, start, visited, collapsed, min_success)
+        else:
+            hit = _routes(rules, i, start, visited, collapsed, min_success)
+        memo.store(key, hit)
+    return hit
+
+
+def _routes(rules, i: int, start: int, visited: int, collapsed: int,
+            min_success: float) -> dict[int, tuple[float, int, int, int]]:
     p_cross = rules.p_cross[i]
     best = {start: (1.0, 0, -1, -1)}
     heap = [(-1.0, 0, start)]
@@ -56,7 +63,6 @@ def routes(rules, i: int, start: int, visited: int, collapsed: int,
                 hop = (v, e) if u == start else (first[2], first[3])
                 best[v] = (pv, hops + 1, hop[0], hop[1])
                 heapq.heappush(heap, (-pv, hops + 1, v))
-    memo[key] = best
     return best
 
 
@@ -68,12 +74,12 @@ def crossing_class(rules, i: int) -> int:
     types pays one route search per type. Memoized per map.
     """
     classes = rules.memo("crossing_class")
-    hit = classes.get(i)
-    if hit is None:
+    hit = classes.table.get(i, MISSING)
+    if hit is MISSING:  # key: the robot's index; all robots are filed at once
         first: dict[tuple, int] = {}
         for j, row in enumerate(rules.p_cross):
-            classes[j] = first.setdefault(tuple(row), j)
-        hit = classes[i]
+            classes.store(j, first.setdefault(tuple(row), j))
+        hit = classes.table[i]
     return hit
 
 
@@ -84,18 +90,17 @@ def reach_probabilities(model, state: MissionState, i: int) -> dict[int, float]:
     Memoized in ``rules.memo`` (per map); callers must not modify the returned dict.
     """
     rules = model.rules
-    memo = rules.memo("reach")
     key = (i, state.robots[i].location, state.visited, state.collapsed)
-    hit = memo.get(key)
-    if hit is None:
-        first_of_class = crossing_class(rules, i)
-        class_key = (first_of_class,) + key[1:]
-        hit = memo.get(class_key)
-        if hit is None:
-            table = routes(rules, *class_key, 0.0)
-            hit = memo[class_key] = {k: v[0] for k, v in table.items() if v[0] > 0.0}
-        memo[key] = hit
+    memo = rules.memo("reach")
+    hit = memo.table.get(key, MISSING)
+    if hit is MISSING:  # robots of one crossing class share one table
+        class_key = (crossing_class(rules, i),) + key[1:]
+        hit = memo.store(key, memo.get(class_key, _reach, rules, class_key))
     return hit
+
+
+def _reach(rules, key: tuple) -> dict[int, float]:
+    return {k: v[0] for k, v in routes(rules, *key, 0.0).items() if v[0] > 0.0}
 
 
 def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
@@ -106,11 +111,13 @@ def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
     sectors only; ``inf`` when no target is reachable. Memoized in ``rules.memo`` (per
     map).
     """
-    memo = rules.memo("guided_time")
-    key = (i, start, visited, collapsed, targets)
-    hit = memo.get(key)
-    if hit is not None:
-        return hit
+    return rules.memo("guided_time").get((i, start, visited, collapsed, targets),
+                                         _guided_time, rules, i, start, visited, collapsed,
+                                         targets)
+
+
+def _guided_time(rules, i: int, start: int, visited: int, collapsed: int,
+                 targets: int) -> float:
     move_time = rules.move_time
     best = {start: 0.0}
     heap = [(0.0, start)]
@@ -131,5 +138,4 @@ def guided_time_to(rules, i: int, start: int, visited: int, collapsed: int,
             if tv < best.get(v, math.inf):
                 best[v] = tv
                 heapq.heappush(heap, (tv, v))
-    memo[key] = out
     return out

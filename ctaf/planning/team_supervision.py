@@ -25,6 +25,7 @@ from ctaf.mission.state import PERCEIVING, MissionState
 from ctaf.planning.baselines import FullSupervision
 from ctaf.planning.relays import wants_relay
 from ctaf.planning.routes import crossing_class
+from ctaf.planning.sampling import ModelMemo
 
 Plan = dict[int, tuple[Action, int, float]]  # robot -> (action, goal or -1, value)
 
@@ -41,23 +42,15 @@ class PlannerSupervision(FullSupervision):
 
     def __init__(self, limit: int = 10_000):
         super().__init__()
-        self.limit = limit
-        self._tables: dict[tuple, tuple] = {}
-        self._tables_model = None
+        self._tables = ModelMemo(limit)
 
     def targets(self, state: MissionState, i: int):
         robot = state.robots[i]
         if robot.unreported:
             return super().targets(state, i)
-        if self._tables_model is not self.model or len(self._tables) > self.limit:
-            self._tables = {}
-            self._tables_model = self.model
         key = (crossing_class(self.model.rules, i), robot, state.visited, state.collapsed,
                state.coverage, state.remaining)
-        hit = self._tables.get(key)
-        if hit is None:
-            hit = self._tables[key] = super().targets(state, i)
-        return hit
+        return self._tables.get(self.model, key, super().targets, state, i)
 
 
 def assignment_key(state: MissionState, robots: tuple[int, ...], claimed: int) -> tuple:
