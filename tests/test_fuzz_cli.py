@@ -157,7 +157,8 @@ def mutated(draw, base, paths, words, values):
     for _ in range(draw(st.integers(0, 3))):
         path = draw(st.sampled_from(paths))
         wild = draw(st.integers(0, 2)) == 0
-        value = draw(values if wild else plausible(leaf(doc, path), words))
+        # plausible for the base's value there (an earlier mutation may have left nan)
+        value = draw(values if wild else plausible(leaf(base, path), words))
         doc = mutate(doc, path, value, delete=draw(st.integers(0, 5)) == 0)
     return doc
 
