@@ -131,13 +131,8 @@ def _calibrate(args) -> int:
         raise InputError("argument", "--proxies", str(exc)) from None
     except ReuseConflict as exc:
         raise InputError("argument", "--reuse", str(exc)) from None
-    print(f"{st.ran} trials run, {st.skipped} resumed from {log}, {st.wall_s:.1f} s; "
-          f"{len(doc['entries'])} entries written to {args.out}")
-    for note in doc["notes"]:
-        print(f"note: {note}")
-    if args.record:
-        print(f"recordings in {args.record}")
-    return 0
+    from ctaf.robot_command import report_run
+    return report_run(st, log, f"{len(doc['entries'])} entries", args.out, doc, args.record)
 
 
 def _calibration_show(args) -> int:

@@ -65,11 +65,17 @@ def calibrate_robot_command(args, hazards: list[str]) -> int:
     doc, st = calibrate_robot(robot, hazards, args.levels, args.trials, args.seed, out, log,
                               base, base_path, args.workers, record_dir=args.record,
                               command=command)
+    written = sum(1 for e in doc["entries"] if e.get("robot") == robot.name)
+    return report_run(st, log, f"{written} {robot.name} entries ({robot.type})", out, doc,
+                      args.record)
+
+
+def report_run(st, log: str, entries: str, out, doc: dict, record: str | None) -> int:
+    """A calibration run's closing lines: trials, what was written, notes, recordings."""
     print(f"{st.ran} trials run, {st.skipped} resumed from {log}, {st.wall_s:.1f} s; "
-          f"{sum(1 for e in doc['entries'] if e.get('robot') == robot.name)} {robot.name} "
-          f"entries ({robot.type}) written to {out}")
+          f"{entries} written to {out}")
     for note in doc["notes"]:
         print(f"note: {note}")
-    if args.record:
-        print(f"recordings in {args.record}")
+    if record:
+        print(f"recordings in {record}")
     return 0

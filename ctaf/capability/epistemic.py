@@ -20,7 +20,7 @@ physical source answers with ONE draw from the posterior of the calibration:
   the raw trial rate at that level, not on the fit the point model uses.
 
 A draw is made eagerly when the source is built (every fit's two normals in file
-order, then every axis fit's three), so
+order, then every axis fit's three, in ``table.axes`` order), so
 its values do not depend on what is asked or in which order: the same level gives
 the same p wherever it is asked, and two scenarios given the same generator share
 the same physics. Hazards with no fit
@@ -113,12 +113,14 @@ def _counted_levels(table: CalibrationTable) -> dict[tuple[str, str], list[list[
     return levels
 
 
-_BASES: "weakref.WeakKeyDictionary[CalibrationTable, list]" = weakref.WeakKeyDictionary()
+_BASES: "weakref.WeakKeyDictionary[CalibrationTable, tuple]" = weakref.WeakKeyDictionary()
 
 
-def _basis(table: CalibrationTable) -> list:
-    """Per fit, ``(key, point fit, *laplace(...))``, computed once per table
-    (InputError when a fit has no counts behind it)."""
+def _basis(table: CalibrationTable) -> tuple[list, list[tuple[AxisFit, np.ndarray]]]:
+    """Computed once per table: per fit ``(key, point fit, *laplace(...))``, and per
+    axis fit (``table.axes``) the fit and a square root ``R`` of its covariance
+    (``R @ R.T == cov``, from the eigenvalues so a singular ``cov`` is fine).
+    InputError when a fit has no counts behind it."""
     if table not in _BASES:
         levels = _counted_levels(table)
         fits = []
@@ -126,30 +128,18 @@ def _basis(table: CalibrationTable) -> list:
             key = (f["proxy"], f["hazard"])
             point = LogisticFit.from_dict(f)
             fits.append((key, point, *laplace(point, levels[key])))
-        _BASES[table] = fits
+        roots = []
+        for axes in table.axes.values():
+            for axis in axes:
+                values, vectors = np.linalg.eigh(np.array(axis.cov))
+                roots.append((axis, vectors * np.sqrt(np.clip(values, 0.0, None))))
+        _BASES[table] = fits, roots
     return _BASES[table]
 
 
-_AXIS_ROOTS: "weakref.WeakKeyDictionary[CalibrationTable, list]" = weakref.WeakKeyDictionary()
-
-
-def _axis_roots(table: CalibrationTable) -> list[tuple[AxisFit, np.ndarray]]:
-    """Per axis fit (file order), the fit and a square root ``R`` of its covariance
-    (``R @ R.T == cov``, from the eigenvalues so a singular ``cov`` is fine)."""
-    if table not in _AXIS_ROOTS:
-        roots = []
-        for f in table.doc.get("axis_fits", []):
-            axis = AxisFit.from_dict(f)
-            values, vectors = np.linalg.eigh(np.array(axis.cov))
-            roots.append((axis, vectors * np.sqrt(np.clip(values, 0.0, None))))
-        _AXIS_ROOTS[table] = roots
-    return _AXIS_ROOTS[table]
-
-
-def _drawn_axes(table: CalibrationTable, rng: np.random.Generator
+def _drawn_axes(roots: list[tuple[AxisFit, np.ndarray]], rng: np.random.Generator
                 ) -> dict[tuple[str, str], list[AxisFit]]:
     """One draw of every axis fit's (c, d, e), grouped as ``table.axes`` is."""
-    roots = _axis_roots(table)
     normals = rng.standard_normal((len(roots), 3))
     out: dict[tuple[str, str], list[AxisFit]] = {}
     for (axis, root), z in zip(roots, normals):
@@ -173,7 +163,7 @@ class PosteriorSource:
     def __init__(self, table: CalibrationTable, rng: np.random.Generator):
         self.table = table
         self.label = f"{table.label} (posterior draw)"
-        basis = _basis(table)
+        basis, roots = _basis(table)
         normals = rng.standard_normal((len(basis), 2))
         self.fits: dict[tuple[str, str], LogisticFit] = {}
         for (key, point, mu, sd, theta, chol), z in zip(basis, normals):
@@ -181,7 +171,7 @@ class PosteriorSource:
             slope = b / sd if sd > 0 else point.slope
             self.fits[key] = LogisticFit(point.parameter, float(a - slope * mu), float(slope),
                                          point.x_min, point.x_max, point.pseudo)
-        self.axes = _drawn_axes(table, rng)
+        self.axes = _drawn_axes(roots, rng)
         self._success = Memo(limit=None)  # keyed (capability, hazard): a team's few pairs
 
     def physical_success(self, capability: RobotCapability, hazard: Hazard) -> float:
