@@ -143,20 +143,25 @@ def risky(model: MissionModel, state: MissionState, i: int, action: Action,
     if action.kind == GUIDED:
         e = rules.passage_between[(loc, action.target)]
         return p_cross[e][1] < min_success
+    least = least_frontier_success(rules, state, i)
+    return least is not None and least < min_success
+
+
+def least_frontier_success(rules, state: MissionState, i: int) -> float | None:
+    """The lowest unsupervised success over the moves frontier-seeking may make robot
+    ``i`` take (``Rules.frontier_moves``), or None when it would not move."""
     moves = rules.frontier_moves(state, i)
-    return bool(moves) and min(p_cross[e][0] for _, e in moves) < min_success
+    if not moves:
+        return None
+    p_cross = rules.p_cross[i]
+    return min(p_cross[e][0] for _, e in moves)
 
 
 def seeks_safely(model: MissionModel, state: MissionState, i: int, threshold: float) -> bool:
     """Whether frontier-seeking would move robot ``i`` with every move it may make at
     least ``threshold`` safe on its own."""
-    moves = model.rules.frontier_moves(state, i)  # risky()'s test, on one call of it
-    if not moves:
-        return False
-    if threshold <= 0.0:
-        return True
-    p_cross = model.rules.p_cross[i]
-    return min(p_cross[e][0] for _, e in moves) >= threshold
+    least = least_frontier_success(model.rules, state, i)
+    return least is not None and (threshold <= 0.0 or least >= threshold)
 
 
 class JointActionSampler:
